@@ -4,6 +4,8 @@ project(cls VERSION 0.1.0 LANGUAGES C CXX)
 set(CMAKE_C_STANDARD 11)
 set(CMAKE_C_STANDARD_REQUIRED ON)
 set(CMAKE_C_EXTENSIONS OFF)
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
 if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE RelWithDebInfo)
 endif()
@@ -29,19 +31,30 @@ find_library(M_LIB m)
 # OpenGL through EGL (headless; Mesa's llvmpipe serves without a GPU): glvnd's libOpenGL + libEGL
 find_library(EGL_LIB EGL REQUIRED)
 find_library(OPENGL_LIB OpenGL REQUIRED)
+# OpenCV (images, chessboard corners) and Ceres (calibration), reached only from the thin
+# C++ adapters in acquire/ and calibrate/. Debian's per-module -dev packages ship no
+# pkg-config or CMake file for OpenCV, so the four modules are found one by one.
+find_path(OPENCV_INCLUDE opencv2/core.hpp PATHS /usr/include/opencv4 REQUIRED)
+foreach(m core imgproc imgcodecs calib3d)
+  find_library(OPENCV_${m}_LIB opencv_${m} REQUIRED)
+  list(APPEND OPENCV_LIBS ${OPENCV_${m}_LIB})
+endforeach()
+find_package(Ceres REQUIRED)
 
 # libcls is built from the module folders. Modules never include each other except core
 # (DESIGN.md §2): each folder's sources see only core/ and their own header, which
 # tests/check_layering.sh verifies.
 file(GLOB CORE_SRC CONFIGURE_DEPENDS core/*.c)
-file(GLOB ACQUIRE_SRC CONFIGURE_DEPENDS acquire/*.c)
+file(GLOB ACQUIRE_SRC CONFIGURE_DEPENDS acquire/*.c acquire/*.cpp)
+file(GLOB CALIBRATE_SRC CONFIGURE_DEPENDS calibrate/*.c calibrate/*.cpp)
 file(GLOB RESAMPLE_SRC CONFIGURE_DEPENDS resample/*.c)
 file(GLOB EXPORT_SRC CONFIGURE_DEPENDS export/*.c)
 file(GLOB RENDER_SRC CONFIGURE_DEPENDS render/*.c)
 
-add_library(cls STATIC ${CORE_SRC} ${ACQUIRE_SRC} ${RESAMPLE_SRC} ${EXPORT_SRC} ${RENDER_SRC})
-target_include_directories(cls PUBLIC core acquire resample export render PRIVATE ${FLANN_INCLUDE})
-target_link_libraries(cls PUBLIC PkgConfig::OPENEXR PkgConfig::CAIRO OpenMP::OpenMP_C ${FLANN_LIB} ${EGL_LIB} ${OPENGL_LIB} ${M_LIB})
+add_library(cls STATIC ${CORE_SRC} ${ACQUIRE_SRC} ${CALIBRATE_SRC} ${RESAMPLE_SRC} ${EXPORT_SRC} ${RENDER_SRC})
+target_include_directories(cls PUBLIC core acquire calibrate resample export render PRIVATE ${FLANN_INCLUDE} ${OPENCV_INCLUDE})
+target_link_libraries(cls PUBLIC PkgConfig::OPENEXR PkgConfig::CAIRO PkgConfig::JSONC OpenMP::OpenMP_C ${FLANN_LIB} ${EGL_LIB} ${OPENGL_LIB}
+                      ${OPENCV_LIBS} Ceres::ceres ${M_LIB})
 
 file(GLOB CLI_SRC CONFIGURE_DEPENDS cli/*.c)
 add_executable(cls_cli ${CLI_SRC})

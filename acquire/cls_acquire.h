@@ -95,6 +95,145 @@ void cls_tm25_writer_abort(cls_tm25_writer *w);
  * free(). Errors name the file. */
 cls_status cls_image_read_exr(float **out, int *w, int *h, cls_ctx *ctx, const char *path);
 
+/* ---------------------------------------------------------------- camera measurement sets */
+
+/* A camera-goniophotometer measurement set (docs/MEASUREMENT_SET.md): a directory with
+ * `manifest.json` and image files. Paths inside are relative to the set directory; the
+ * reader resolves them (the strings below are the resolved paths). Everything is owned by
+ * the set and freed by cls_mset_free. */
+typedef struct cls_mset_exposure {
+    char *file;        /* raw image: 16-bit PNG/TIFF (linear counts) or float EXR */
+    double exposure_s; /* > 0 */
+    double gain;       /* analog gain, > 0 (1 = the camera's unity) */
+    char *dark;        /* dark frame for this exposure (same size as the sensor) */
+} cls_mset_exposure;
+
+/* One lamp position: the goniometer angles and the exposure bracket. `roi` is the sensor
+ * window the images hold (x0, y0, w, h in sensor pixels); the full sensor when absent. */
+typedef struct cls_mset_frame {
+    double outer_deg, inner_deg;
+    int roi[4];
+    size_t n_exposures;
+    cls_mset_exposure *exposures;
+} cls_mset_frame;
+
+/* One image of the calibration target at goniometer angles (A, B). */
+typedef struct cls_mset_target_frame {
+    double outer_deg, inner_deg;
+    cls_mset_exposure image;
+} cls_mset_target_frame;
+
+typedef struct cls_mset {
+    char *dir;
+    char *manifest_path;
+    char *name;
+    /* goniometer */
+    char *gonio_type;             /* "lamp-rotating-two-axis" (the one supported type) */
+    double outer_range_deg[2];    /* allowed angles; frames outside are an error */
+    double inner_range_deg[2];
+    double nominal_distance_m;    /* camera centre to goniometer centre, nominal */
+    /* camera */
+    char *camera_model;
+    int width, height;            /* sensor (px) */
+    double pixel_pitch_m;         /* > 0 */
+    double focal_length_m;        /* nominal lens focal length; f_px = focal / pitch */
+    int bit_depth;                /* ADC bits (12): raw values are 0 .. 2^bits - 1 */
+    double saturation_dn;         /* raw values >= this are saturated */
+    double conversion_gain_e_per_dn; /* electrons per DN at gain 1 */
+    double read_noise_dn;         /* read noise (DN rms at gain 1) */
+    int dark_frames_averaged;     /* frames averaged into each dark file (>= 1) */
+    /* lamp */
+    char *lamp_description;
+    cls_box lamp_envelope;        /* mechanical envelope in the lamp frame (m) */
+    cls_quantity quantity;
+    /* calibration target: a chessboard, inner corners cols x rows, square size; its corner
+     * (i, j) lies at board coordinates (i*square, j*square, 0), and board -> lamp frame is
+     * X_L = R X_B + t (the plate sits in the lamp's seat) */
+    int target_cols, target_rows;
+    double target_square_m;
+    double target_R[9], target_t[3];
+    size_t n_target_frames;
+    cls_mset_target_frame *target_frames;
+    /* lamp frames */
+    size_t n_frames;
+    cls_mset_frame *frames;
+    /* photometric reference: a luminance standard filling the field of view */
+    double reference_luminance;   /* cd/m^2 */
+    double reference_rel_uncertainty; /* 1-sigma, relative */
+    size_t n_flat;
+    cls_mset_exposure *flat;
+} cls_mset;
+
+/* Reads and checks manifest.json in `dir` (syntax errors give line and column; unknown keys
+ * are warnings; angles outside the ranges, missing images, absurd numbers are errors naming
+ * the field). Images are not opened here. */
+cls_status cls_mset_read(cls_mset **out, cls_ctx *ctx, const char *dir);
+void cls_mset_free(cls_mset *set);
+/* Writes `set` as dir/manifest.json (paths written relative to dir; temporary file and
+ * rename). Used by the simulator. */
+cls_status cls_mset_write(cls_ctx *ctx, const cls_mset *set, const char *dir);
+
+/* Raw image I/O through OpenCV: 16-bit PNG/TIFF (and 8-bit, widened) or float EXR, one
+ * channel (a colour image is an error). `expect_w/h` > 0: a different size is an error that
+ * names the file and both sizes. */
+cls_status cls_raw_read(cls_image *out, cls_ctx *ctx, const char *path, int expect_w, int expect_h);
+/* Writes 16-bit PNG (values rounded and clamped to 0..65535) or, for a path ending in
+ * .exr, float EXR; through a temporary file and rename. */
+cls_status cls_raw_write(cls_ctx *ctx, const char *path, const cls_image *im);
+
+/* Linear HDR merge of one bracket (raw counts, not a response curve): for each pixel, each
+ * exposure gives rate = (raw - dark) / (t g) in DN/s at gain 1 with variance
+ * (max(raw - dark, 0) g / K_e + sigma_r^2 (1 + 1/n_dark)) / (t g)^2; saturated values
+ * (raw >= saturation) and near-dark ones (raw - dark < 3 sigma_r, unless every exposure is
+ * near-dark: then the longest is kept) are excluded; the rest are averaged with
+ * inverse-variance weights. Pixels with no usable exposure get rate NaN. */
+typedef struct cls_hdr_params {
+    double saturation_dn, conversion_gain_e_per_dn, read_noise_dn;
+    int dark_frames_averaged;
+} cls_hdr_params;
+typedef struct cls_hdr {
+    int w, h;
+    float *rate;     /* DN/s at gain 1, dark subtracted; NaN = no usable exposure */
+    float *var;      /* its variance */
+    size_t n_valid, n_saturated; /* pixels merged; pixels saturated in every exposure */
+} cls_hdr;
+void cls_hdr_free(cls_hdr *h);
+/* In-memory merge: n raw images and darks of w x h (darks already cropped to the window). */
+cls_status cls_hdr_merge(cls_hdr *out, cls_ctx *ctx, const cls_hdr_params *hp, size_t n,
+                         const cls_image *raw, const cls_image *dark, const double *exposure_s,
+                         const double *gain);
+/* Reads and merges a bracket of the set: images must have the window's size, darks the
+ * sensor's (cropped to the window `roi`, NULL = full sensor). `what` names the bracket in
+ * messages ("frame 12"). A bracket saturated everywhere is an error. */
+cls_status cls_mset_merge(cls_hdr *out, cls_ctx *ctx, const cls_mset *set,
+                          const cls_mset_exposure *exps, size_t n, const int roi[4], const char *what);
+
+/* Coverage of the sphere of directions by the lamp frames, from the nominal geometry: the
+ * largest angle from any direction to the nearest frame's camera direction, and where. */
+typedef struct cls_mset_coverage {
+    double max_gap_deg;
+    cls_vec3 worst_direction;
+    double cap_spacing_deg;  /* median nearest-neighbour spacing within 20 deg of +z */
+} cls_mset_coverage;
+void cls_mset_coverage_of(const cls_mset *set, const cls_rig *rig, cls_mset_coverage *out);
+
+/* Simulator: `cls synth camera` (docs/MEASUREMENT_SET.md §Simulator). Renders a measurement
+ * of a synthetic lamp into `dir` (created; must not exist or be empty): manifest, images,
+ * and truth.json holding every true parameter. */
+typedef struct cls_synth_camera_opts {
+    uint64_t seed;          /* 0: default */
+    double cap_step_deg;    /* angular step in the dense cap around +z; <= 0 default */
+    double sphere_step_deg; /* angular step elsewhere; <= 0 default */
+    int n_target;           /* target poses; <= 0 default */
+    int n_exposures;        /* per position (>= 3); <= 0 default */
+    double distance_m;      /* nominal camera distance; <= 0 default */
+    void (*progress_fn)(void *user, double fraction);
+    void *progress_user;
+} cls_synth_camera_opts;
+void cls_synth_camera_opts_default(cls_synth_camera_opts *o);
+cls_status cls_synth_camera(cls_ctx *ctx, const cls_lamp *lamp, const cls_synth_camera_opts *o,
+                            const char *dir);
+
 /* ---------------------------------------------------------------- IES LM-63 and EULUMDAT */
 
 /* Structured diagnostics for `cls validate`: a stable code ("ies.premature_eof",

@@ -68,6 +68,41 @@ void cls_resample_opts_default(cls_resample_opts *o);
 cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source *src,
                              const cls_resample_opts *opts, cls_resample_report *report);
 
+/* ---------------------------------------------------------------- radiance samples (camera pixels) */
+
+/* One lamp frame's merged pixels (docs/RESAMPLING.md §Camera pixels): goniometer angles, the
+ * window `roi` (x0, y0, w, h in sensor pixels) and the rate image over it (DN/s at gain 1,
+ * NaN = unusable) with its variance. Borrowed from the source until release(). */
+typedef struct cls_pixel_frame {
+    double outer_deg, inner_deg;
+    int roi[4];
+    const float *rate, *var;
+    void *opaque; /* the source's own */
+} cls_pixel_frame;
+
+/* Frames on demand: get() may be called from several threads at once, each with its own
+ * context `tctx` (its error is copied into the caller's context). */
+typedef struct cls_frame_source {
+    size_t n;
+    cls_status (*get)(void *user, cls_ctx *tctx, size_t i, cls_pixel_frame *f);
+    void (*release)(void *user, cls_pixel_frame *f);
+    void *user;
+    cls_quantity quantity;
+    const char *name;
+} cls_frame_source;
+
+/* Resamples calibrated camera pixels into a light field. Every usable pixel becomes a
+ * radiance sample L = rate / (S V) on its line in the lamp frame (cls_rig_pixel_line); the
+ * box is opts->box when given, else the cube around `envelope` grown by 1 %; st windows
+ * come from where the radiance falls; each node's value is the mean of the samples in its
+ * cell, and nodes without samples are regressed from their k nearest sampled neighbours
+ * (FLANN). weight = samples per node; sigma = standard error from pixel variance, the
+ * photometric scale's sigma and the geometry's covariance. Grid defaults for pixels:
+ * 16,16,96,96. */
+cls_status cls_resample_pixels(cls_lightfield **out, cls_ctx *ctx, const cls_rig *rig, cls_box envelope,
+                               cls_frame_source *src, const cls_resample_opts *opts,
+                               cls_resample_report *report);
+
 #ifdef __cplusplus
 }
 #endif
