@@ -184,9 +184,10 @@ cls_status cls_raw_write(cls_ctx *ctx, const char *path, const cls_image *im);
 /* Linear HDR merge of one bracket (raw counts, not a response curve): for each pixel, each
  * exposure gives rate = (raw - dark) / (t g) in DN/s at gain 1 with variance
  * (max(raw - dark, 0) g / K_e + sigma_r^2 (1 + 1/n_dark)) / (t g)^2; saturated values
- * (raw >= saturation) and near-dark ones (raw - dark < 3 sigma_r, unless every exposure is
- * near-dark: then the longest is kept) are excluded; the rest are averaged with
- * inverse-variance weights. Pixels with no usable exposure get rate NaN. */
+ * (raw >= saturation) and near-dark ones (raw - dark < 3 sigma_r) are excluded and the rest
+ * averaged with inverse-variance weights — except where the longest non-saturated exposure
+ * is itself near dark: then it alone is kept (a dark pixel keeps its most precise value).
+ * Pixels with no usable exposure get rate NaN. */
 typedef struct cls_hdr_params {
     double saturation_dn, conversion_gain_e_per_dn, read_noise_dn;
     int dark_frames_averaged;
@@ -229,6 +230,7 @@ typedef struct cls_synth_camera_opts {
     double distance_m;      /* nominal camera distance; <= 0 default */
     void (*progress_fn)(void *user, double fraction);
     void *progress_user;
+    cls_rig *truth_out;     /* optional: receives the true rig (what truth.json holds) */
 } cls_synth_camera_opts;
 void cls_synth_camera_opts_default(cls_synth_camera_opts *o);
 cls_status cls_synth_camera(cls_ctx *ctx, const cls_lamp *lamp, const cls_synth_camera_opts *o,
