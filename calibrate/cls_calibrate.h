@@ -37,7 +37,8 @@ typedef struct cls_calib_obs {
 } cls_calib_obs;
 
 typedef struct cls_calib_solve_report {
-    double rms_px, max_px;     /* reprojection residuals */
+    double rms_px, max_px;     /* reprojection residuals: rms of the x and y components (so
+                                  comparable with a per-axis noise), largest residual length */
     size_t n_views, n_points;
     int iterations;
     double initial_cost, final_cost;
@@ -49,7 +50,7 @@ typedef struct cls_calib_solve_report {
  * geometric parameters (intrinsics, distortion, camera pose, the inner axis's tilt, offset
  * and zero, the lamp offset) with a Huber loss on reprojection residuals; then the
  * covariance, scaled by the residual variance, gives rig->sigma and rig->cov for them.
- * Fails (CLS_ERR_DATA) with fewer than 6 views, when Ceres does not converge, or when the
+ * Fails (CLS_ERR_INPUT) with fewer than 6 views, when Ceres does not converge, or when the
  * covariance is rank-deficient (naming the parameter it cannot resolve). */
 cls_status cls_calib_solve(cls_rig *rig, cls_ctx *ctx, const cls_calib_target *tg, size_t n_obs,
                            const cls_calib_obs *obs, cls_calib_solve_report *rep);
