@@ -13,6 +13,7 @@
  * The baseline (CLS_RESAMPLE_NODE_KNN) holds every ray and asks FLANN for the k nearest
  * rays of every node: the textbook estimator, kept to measure against. */
 #include "cls_resample.h"
+#include "internal_resample.h"
 
 #include <flann/flann.h>
 #include <omp.h>
@@ -26,8 +27,6 @@
 #define RS_DEF_QUANTILE 2.5e-4
 #define RS_DEF_MAXTAN 8.0
 #define RS_DEF_THICK 1.0
-#define RS_HIST 4096
-#define RS_MIN_TAN 0.02
 
 void cls_resample_opts_default(cls_resample_opts *o) {
     memset(o, 0, sizeof *o);
@@ -96,13 +95,6 @@ typedef struct {
     double missed_box;
 } window_state;
 
-static inline int hist_bin(double q, double max_tan) {
-    if (q < -max_tan) return 0;
-    if (q >= max_tan) return RS_HIST + 1;
-    int b = 1 + (int)((q + max_tan) / (2 * max_tan) * RS_HIST);
-    return b > RS_HIST ? RS_HIST : b;
-}
-
 static cls_status window_fn(void *user, const cls_ray *r, size_t n) {
     window_state *w = user;
     for (size_t i = 0; i < n; i++) {
@@ -112,33 +104,12 @@ static cls_status window_fn(void *user, const cls_ray *r, size_t n) {
         const cls_slab *sl = &w->geo->slab[k];
         double f = r[i].flux;
         w->face_flux[k] += f;
-        w->hist[k][0][hist_bin((c[2] - sl->u0) / sl->h, w->max_tan)] += f;
-        w->hist[k][1][hist_bin((c[2] - sl->u1) / sl->h, w->max_tan)] += f;
-        w->hist[k][2][hist_bin((c[3] - sl->v0) / sl->h, w->max_tan)] += f;
-        w->hist[k][3][hist_bin((c[3] - sl->v1) / sl->h, w->max_tan)] += f;
+        w->hist[k][0][rs_hist_bin((c[2] - sl->u0) / sl->h, w->max_tan)] += f;
+        w->hist[k][1][rs_hist_bin((c[2] - sl->u1) / sl->h, w->max_tan)] += f;
+        w->hist[k][2][rs_hist_bin((c[3] - sl->v0) / sl->h, w->max_tan)] += f;
+        w->hist[k][3][rs_hist_bin((c[3] - sl->v1) / sl->h, w->max_tan)] += f;
     }
     return CLS_OK;
-}
-
-/* Lower (side 0) or upper (side 1) tangent leaving at most `allow` flux outside. */
-static double window_edge(const double *h, int upper, double allow, double max_tan) {
-    double bw = 2 * max_tan / RS_HIST, acc = 0;
-    if (!upper) {
-        if (h[0] > allow) return -max_tan;
-        acc = h[0];
-        for (int b = 1; b <= RS_HIST; b++) {
-            if (acc + h[b] > allow) return -max_tan + (b - 1) * bw;
-            acc += h[b];
-        }
-        return max_tan;
-    }
-    if (h[RS_HIST + 1] > allow) return max_tan;
-    acc = h[RS_HIST + 1];
-    for (int b = RS_HIST; b >= 1; b--) {
-        if (acc + h[b] > allow) return -max_tan + b * bw;
-        acc += h[b];
-    }
-    return -max_tan;
 }
 
 /* ---------------------------------------------------------------- pass C: deposit */
@@ -169,11 +140,6 @@ static inline int deposit_slab(deposit_state *d, const cls_ray *r, double c[4]) 
 }
 
 /* Nearest-node deposit (each ray to the node of the grid cell it falls in). */
-static inline int cell_of(double x, double x0, double x1, int n) {
-    int i = (int)floor((x - x0) / (x1 - x0) * n);
-    return i < 0 ? 0 : i >= n ? n - 1 : i;
-}
-
 static cls_status deposit_nearest_fn(void *user, const cls_ray *r, size_t n) {
     deposit_state *d = user;
     cls_lightfield *lf = d->lf;
@@ -182,8 +148,8 @@ static cls_status deposit_nearest_fn(void *user, const cls_ray *r, size_t n) {
         int k = deposit_slab(d, &r[i], c);
         if (k < 0) continue;
         const cls_slab *sl = &lf->slab[k];
-        size_t idx = cls_lf_index(lf, cell_of(c[0], sl->u0, sl->u1, lf->nu), cell_of(c[1], sl->v0, sl->v1, lf->nv),
-                                  cell_of(c[2], sl->s0, sl->s1, lf->ns), cell_of(c[3], sl->t0, sl->t1, lf->nt));
+        size_t idx = cls_lf_index(lf, rs_cell_of(c[0], sl->u0, sl->u1, lf->nu), rs_cell_of(c[1], sl->v0, sl->v1, lf->nv),
+                                  rs_cell_of(c[2], sl->s0, sl->s1, lf->ns), rs_cell_of(c[3], sl->t0, sl->t1, lf->nt));
         d->phi[k][idx] += f;
         d->phi2[k][idx] += f * f;
         d->cnt[k][idx] += 1.0f;
@@ -231,14 +197,6 @@ static cls_status deposit_fn(void *user, const cls_ray *r, size_t n) {
     return CLS_OK;
 }
 
-/* Node (iu,iv,is,it) of an index. */
-static inline void unindex(const cls_lightfield *lf, size_t idx, int q[4]) {
-    q[2] = (int)(idx % (size_t)lf->ns); idx /= (size_t)lf->ns;
-    q[3] = (int)(idx % (size_t)lf->nt); idx /= (size_t)lf->nt;
-    q[0] = (int)(idx % (size_t)lf->nu); idx /= (size_t)lf->nu;
-    q[1] = (int)idx;
-}
-
 /* Spreads the deposit of nodes holding fewer than k rays over the grid ball around them
  * that holds k rays (kNN over occupied nodes with FLANN). Returns the nodes spread. */
 static cls_status smooth_sparse(cls_ctx *ctx, cls_lightfield *lf, int k, const float *G,
@@ -268,7 +226,7 @@ static cls_status smooth_sparse(cls_ctx *ctx, cls_lightfield *lf, int k, const f
     for (size_t i = 0; i < cells; i++) {
         if (!(cnt[i] > 0)) continue;
         int q[4];
-        unindex(lf, i, q);
+        rs_unindex(lf, i, q);
         for (int j = 0; j < 4; j++) pts[a * 4 + j] = (float)q[j];
         occ[a++] = i;
         if (cnt[i] < k) {
@@ -312,7 +270,7 @@ static cls_status smooth_sparse(cls_ctx *ctx, cls_lightfield *lf, int k, const f
         double r = sqrt(r2);
         if (r > R_MAX) r = R_MAX;
         int q[4];
-        unindex(lf, src, q);
+        rs_unindex(lf, src, q);
         int ir = (int)floor(r);
         int lo[4], hi[4], n4[4] = {lf->nu, lf->nv, lf->ns, lf->nt};
         for (int d = 0; d < 4; d++) {
@@ -402,7 +360,7 @@ static cls_status node_knn(cls_ctx *ctx, cls_lightfield *lf, collect_state *c, i
         }
         for (size_t i = 0; i < cells; i++) {
             int qq[4];
-            unindex(lf, i, qq);
+            rs_unindex(lf, i, qq);
             for (int j = 0; j < 4; j++) q[i * 4 + j] = (float)qq[j];
         }
         double t0 = omp_get_wtime();
@@ -526,7 +484,7 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
         double t[4];
         for (int side = 0; side < 4; side++) {
             int upper = side & 1;
-            t[side] = ws->face_flux[k] > 0 ? window_edge(ws->hist[k][side], upper, allow, o.max_tan) : (upper ? 1.0 : -1.0);
+            t[side] = ws->face_flux[k] > 0 ? rs_window_edge(ws->hist[k][side], upper, allow, o.max_tan) : (upper ? 1.0 : -1.0);
         }
         /* a margin of 2 % of the window, and never thinner than +-RS_MIN_TAN */
         for (int ax = 0; ax < 2; ax++) {

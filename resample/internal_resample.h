@@ -1,0 +1,61 @@
+/* internal_resample.h — helpers shared by the ray resampler (resample.c) and the pixel
+ * resampler (pixels.c). Private to resample/: not installed, not seen by other modules. */
+#ifndef CLS_INTERNAL_RESAMPLE_H
+#define CLS_INTERNAL_RESAMPLE_H
+
+#include "cls_core.h"
+
+#include <math.h>
+#include <stddef.h>
+
+/* st-window histograms: RS_HIST bins in tan(theta) over [-max_tan, max_tan] per side, plus
+ * an underflow bin [0] and an overflow bin [RS_HIST + 1]. */
+#define RS_HIST 4096
+/* st windows are never thinner than +-RS_MIN_TAN (ray path) */
+#define RS_MIN_TAN 0.02
+
+static inline int rs_hist_bin(double q, double max_tan) {
+    if (q < -max_tan) return 0;
+    if (q >= max_tan) return RS_HIST + 1;
+    int b = 1 + (int)((q + max_tan) / (2 * max_tan) * RS_HIST);
+    return b > RS_HIST ? RS_HIST : b;
+}
+
+/* Lower (upper = 0) or upper (upper = 1) tangent of a histogram `h` (RS_HIST + 2 bins)
+ * leaving at most `allow` weight outside. */
+static inline double rs_window_edge(const double *h, int upper, double allow, double max_tan) {
+    double bw = 2 * max_tan / RS_HIST, acc = 0;
+    if (!upper) {
+        if (h[0] > allow) return -max_tan;
+        acc = h[0];
+        for (int b = 1; b <= RS_HIST; b++) {
+            if (acc + h[b] > allow) return -max_tan + (b - 1) * bw;
+            acc += h[b];
+        }
+        return max_tan;
+    }
+    if (h[RS_HIST + 1] > allow) return max_tan;
+    acc = h[RS_HIST + 1];
+    for (int b = RS_HIST; b >= 1; b--) {
+        if (acc + h[b] > allow) return -max_tan + b * bw;
+        acc += h[b];
+    }
+    return -max_tan;
+}
+
+/* The grid cell (of n over [x0, x1]) that x falls in, clamped: the node whose Voronoi cell
+ * holds x, nodes sitting at cell centres. */
+static inline int rs_cell_of(double x, double x0, double x1, int n) {
+    int i = (int)floor((x - x0) / (x1 - x0) * n);
+    return i < 0 ? 0 : i >= n ? n - 1 : i;
+}
+
+/* Node (iu,iv,is,it) of a slab index (the inverse of cls_lf_index). */
+static inline void rs_unindex(const cls_lightfield *lf, size_t idx, int q[4]) {
+    q[2] = (int)(idx % (size_t)lf->ns); idx /= (size_t)lf->ns;
+    q[3] = (int)(idx % (size_t)lf->nt); idx /= (size_t)lf->nt;
+    q[0] = (int)(idx % (size_t)lf->nu); idx /= (size_t)lf->nu;
+    q[1] = (int)idx;
+}
+
+#endif

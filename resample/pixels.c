@@ -1,0 +1,850 @@
+/* Camera pixels to the two-plane grid (docs/RESAMPLING.md §Camera pixels).
+ *
+ *   1. One parallel pass over the frames (OpenMP, dynamic): every usable pixel's line in
+ *      the lamp frame (the line cls_rig_pixel_line gives: the camera centre and the
+ *      undistorted pixel direction, turned into the lamp frame once per frame) becomes a
+ *      radiance sample L = rate / (S V), var_L = var / (S V)^2 on the slab it leaves the box
+ *      through. Samples are kept compactly (16 bytes: u, v and the two st tangents as
+ *      16-bit fixed point, L and var_L as floats) in per-thread blocks; radiance-weighted
+ *      histograms of the st tangents are filled on the way.
+ *   2. st windows per slab from those histograms (window_quantile of the slab's weight
+ *      outside each side, at most max_tan, grown by one st cell).
+ *   3. Cell means: each sample goes to the node whose Voronoi cell (nearest node on every
+ *      axis) holds it; L = mean, weight = count, statistical sigma = sqrt(sum var_L) / n.
+ *   4. Nodes without samples whose direction the frames cover are regressed from their k
+ *      nearest sampled nodes (FLANN k-d tree over grid-index coordinates, uv scaled by
+ *      PX_UV_SCALE so that the neighbours come from the node's own uv cell: interpolation
+ *      in direction at a fixed position) with inverse-distance weights; nodes whose
+ *      direction no frame saw stay 0 with weight 0 and sigma NaN.
+ *   5. sigma of every node: statistical term, photometric scale L sigma_S / S, and the
+ *      geometry's lateral position uncertainty times the radiance gradient along a rigid
+ *      shift of the line, in quadrature. */
+#include "cls_resample.h"
+#include "internal_resample.h"
+
+#include <flann/flann.h>
+#include <omp.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define PX_DEF_NU 16
+#define PX_DEF_NS 96
+#define PX_DEF_K 8
+#define PX_DEF_QUANTILE 2.5e-4
+#define PX_DEF_MAXTAN 8.0
+#define PX_BLOCK 65536           /* samples per storage block (1 MiB) */
+#define PX_QCHUNK ((size_t)1 << 18) /* kNN queries per FLANN call */
+#define PX_UV_SCALE 100.0        /* k-d tree distance of one uv cell, in st cells: neighbours
+                                    come from the node's own uv cell (see fill_slab) */
+#define PX_CUBE 64               /* coverage cube map: PX_CUBE^2 cells per cube face */
+
+/* ---------------------------------------------------------------- compact samples */
+
+typedef struct px_sample {
+    uint16_t q[4]; /* (u - u0)/(u1 - u0), (v - v0)/(v1 - v0), and the tangents
+                      (s - u)/h, (t - v)/h over [-T, T], in units of 1/65536 */
+    float L, var;
+} px_sample;
+
+typedef struct px_block {
+    struct px_block *next;
+    size_t n;
+    px_sample s[PX_BLOCK];
+} px_block;
+
+/* The fixed-point ranges of a slab: a tangent beyond +-T cannot fall inside any st window
+ * (windows end at +-max_tan, and s - u0 differs from s - u by at most the face's width). */
+typedef struct px_quant {
+    double Ts[CLS_SLABS], Tt[CLS_SLABS];
+} px_quant;
+
+static inline uint16_t q16(double f) {
+    double x = floor(f * 65536.0);
+    return x < 0 ? 0 : x > 65535 ? 65535 : (uint16_t)x;
+}
+static inline double dq16(uint16_t q) { return (q + 0.5) / 65536.0; }
+
+/* ---------------------------------------------------------------- per-thread state */
+
+typedef struct px_thread {
+    px_block *blocks[CLS_SLABS]; /* head = the block being filled */
+    double hist[CLS_SLABS][4][RS_HIST + 2];
+    double weight[CLS_SLABS];    /* sum of max(L, 0) per slab */
+    uint64_t n_box;              /* samples whose line meets the box */
+    uint64_t n_far;              /* of which beyond +-T (outside every window) */
+    uint64_t n_stored;
+} px_thread;
+
+static void free_blocks(px_block *b) {
+    while (b) {
+        px_block *n = b->next;
+        free(b);
+        b = n;
+    }
+}
+
+/* ---------------------------------------------------------------- the pass over frames */
+
+typedef struct px_pass {
+    const cls_rig *rig;
+    const cls_lightfield *geo; /* box, faces and h only */
+    cls_frame_source *src;
+    px_quant qt;
+    double max_tan;
+    uint64_t max_samples;
+    size_t max_pixels;
+    double *angles;            /* 2 per frame, filled as frames arrive */
+    unsigned char *seen;       /* frame fetched */
+    uint64_t stored_total;     /* shared, atomic */
+} px_pass;
+
+/* Pushes one sample; 0 when out of memory. */
+static inline int push_sample(px_thread *th, int k, const px_sample *s) {
+    px_block *b = th->blocks[k];
+    if (!b || b->n == PX_BLOCK) {
+        px_block *nb = malloc(sizeof *nb);
+        if (!nb) return 0;
+        nb->next = b;
+        nb->n = 0;
+        th->blocks[k] = b = nb;
+    }
+    b->s[b->n++] = *s;
+    th->n_stored++;
+    return 1;
+}
+
+/* Samples of one frame. Returns CLS_OK or an error recorded in tctx. */
+static cls_status frame_samples(px_pass *ps, px_thread *th, cls_ctx *tctx, size_t fi,
+                                const cls_pixel_frame *f) {
+    const cls_rig *rig = ps->rig;
+    const double *p = rig->p;
+    const char *name = ps->src->name;
+    const int *roi = f->roi;
+    if (!(roi[2] > 0 && roi[3] > 0 && roi[0] >= 0 && roi[1] >= 0 &&
+          (int64_t)roi[0] + roi[2] <= rig->width && (int64_t)roi[1] + roi[3] <= rig->height))
+        return cls_error(tctx, CLS_ERR_INPUT, name, 0,
+                         "frame %zu: window (x0 %d, y0 %d, w %d, h %d) is empty or outside the %dx%d sensor",
+                         fi, roi[0], roi[1], roi[2], roi[3], rig->width, rig->height);
+    if (!f->rate)
+        return cls_error(tctx, CLS_ERR_INPUT, name, 0, "frame %zu: no rate image", fi);
+    if (!(isfinite(f->outer_deg) && isfinite(f->inner_deg)))
+        return cls_error(tctx, CLS_ERR_INPUT, name, 0, "frame %zu: goniometer angles are not finite", fi);
+    size_t npx = (size_t)roi[2] * (size_t)roi[3];
+    if (npx > ps->max_pixels)
+        return cls_error(tctx, CLS_ERR_LIMIT, name, 0, "frame %zu: window of %zu pixels exceeds the limit of %zu",
+                         fi, npx, ps->max_pixels);
+    ps->angles[2 * fi] = f->outer_deg;
+    ps->angles[2 * fi + 1] = f->inner_deg;
+    ps->seen[fi] = 1;
+
+    const cls_lightfield *geo = ps->geo;
+    double S = p[CLS_RIG_PHOT_SCALE], v1 = p[CLS_RIG_VIG1], v2 = p[CLS_RIG_VIG2];
+    /* cls_rig_pixel_line, split: the rig transform once per frame, the lens per pixel */
+    double R[9], t[3];
+    cls_rig_lamp_to_camera(p, f->outer_deg, f->inner_deg, R, t);
+    cls_vec3 origin = cls_v3(-(R[0] * t[0] + R[3] * t[1] + R[6] * t[2]), -(R[1] * t[0] + R[4] * t[1] + R[7] * t[2]),
+                             -(R[2] * t[0] + R[5] * t[1] + R[8] * t[2]));
+    uint64_t stored0 = th->n_stored;
+    for (int y = 0; y < roi[3]; y++) {
+        for (int x = 0; x < roi[2]; x++) {
+            size_t i = (size_t)y * (size_t)roi[2] + (size_t)x;
+            double rate = f->rate[i];
+            if (!isfinite(rate)) continue;
+            double var = f->var ? f->var[i] : 0.0;
+            if (!(var >= 0 && isfinite(var))) continue;
+            double px = roi[0] + x, py = roi[1] + y;
+            cls_vec3 d;
+            if (!cls_cam_unproject(p, px, py, &d)) continue;
+            /* vignetting on the undistorted normalised coordinates (cls_cam_vignetting) */
+            double xn = d.x / d.z, yn = d.y / d.z, r2 = xn * xn + yn * yn;
+            double V = 1.0 + r2 * (v1 + v2 * r2);
+            double SV = S * V;
+            if (!(SV > 0)) continue;
+            cls_vec3 w = cls_v3(-(R[0] * d.x + R[3] * d.y + R[6] * d.z), -(R[1] * d.x + R[4] * d.y + R[7] * d.z),
+                                -(R[2] * d.x + R[5] * d.y + R[8] * d.z));
+            double c[4];
+            int k = cls_lf_line_coords(geo, origin, w, c, NULL);
+            if (k < 0) continue;
+            const cls_slab *sl = &geo->slab[k];
+            double L = rate / SV, varL = var / (SV * SV);
+            double wgt = L > 0 ? L : 0.0;
+            th->n_box++;
+            th->weight[k] += wgt;
+            th->hist[k][0][rs_hist_bin((c[2] - sl->u0) / sl->h, ps->max_tan)] += wgt;
+            th->hist[k][1][rs_hist_bin((c[2] - sl->u1) / sl->h, ps->max_tan)] += wgt;
+            th->hist[k][2][rs_hist_bin((c[3] - sl->v0) / sl->h, ps->max_tan)] += wgt;
+            th->hist[k][3][rs_hist_bin((c[3] - sl->v1) / sl->h, ps->max_tan)] += wgt;
+            double ts = (c[2] - c[0]) / sl->h, tt = (c[3] - c[1]) / sl->h;
+            double Ts = ps->qt.Ts[k], Tt = ps->qt.Tt[k];
+            if (!(fabs(ts) <= Ts && fabs(tt) <= Tt)) { th->n_far++; continue; }
+            px_sample s;
+            s.q[0] = q16((c[0] - sl->u0) / (sl->u1 - sl->u0));
+            s.q[1] = q16((c[1] - sl->v0) / (sl->v1 - sl->v0));
+            s.q[2] = q16((ts + Ts) / (2 * Ts));
+            s.q[3] = q16((tt + Tt) / (2 * Tt));
+            s.L = (float)L;
+            s.var = (float)varL;
+            if (!push_sample(th, k, &s))
+                return cls_error(tctx, CLS_ERR_NOMEM, name, 0,
+                                 "out of memory holding the radiance samples (frame %zu)", fi);
+        }
+    }
+    uint64_t add = th->n_stored - stored0, total;
+#pragma omp atomic capture
+    total = ps->stored_total += add;
+    if (total > ps->max_samples)
+        return cls_error(tctx, CLS_ERR_LIMIT, name, 0,
+                         "more than %llu radiance samples (frame %zu) — the context's max_rays limit; "
+                         "use fewer frames or smaller windows",
+                         (unsigned long long)ps->max_samples, fi);
+    return CLS_OK;
+}
+
+/* ---------------------------------------------------------------- coverage of directions */
+
+/* Cube-map cell of a unit direction. */
+static inline size_t cube_cell(cls_vec3 d) {
+    double ax = fabs(d.x), ay = fabs(d.y), az = fabs(d.z);
+    int face;
+    double a, b, m;
+    if (ax >= ay && ax >= az) { face = d.x > 0 ? 0 : 1; m = ax; a = d.y; b = d.z; }
+    else if (ay >= az) { face = d.y > 0 ? 2 : 3; m = ay; a = d.z; b = d.x; }
+    else { face = d.z > 0 ? 4 : 5; m = az; a = d.x; b = d.y; }
+    int i = (int)floor((a / m + 1) * 0.5 * PX_CUBE), j = (int)floor((b / m + 1) * 0.5 * PX_CUBE);
+    i = i < 0 ? 0 : i >= PX_CUBE ? PX_CUBE - 1 : i;
+    j = j < 0 ? 0 : j >= PX_CUBE ? PX_CUBE - 1 : j;
+    return ((size_t)face * PX_CUBE + (size_t)j) * PX_CUBE + (size_t)i;
+}
+
+static inline cls_vec3 cube_dir(size_t cell) {
+    int i = (int)(cell % PX_CUBE), j = (int)(cell / PX_CUBE % PX_CUBE), face = (int)(cell / (PX_CUBE * PX_CUBE));
+    double a = (i + 0.5) / PX_CUBE * 2 - 1, b = (j + 0.5) / PX_CUBE * 2 - 1, m = face % 2 ? -1.0 : 1.0;
+    cls_vec3 d;
+    if (face < 2) d = cls_v3(m, a, b);
+    else if (face < 4) d = cls_v3(b, m, a);
+    else d = cls_v3(a, b, m);
+    return cls_v3_norm(d);
+}
+
+static inline double chord_to_angle(double d2) {
+    double c = 0.5 * sqrt(d2 > 0 ? d2 : 0);
+    return 2 * asin(c > 1 ? 1 : c);
+}
+
+/* Which directions the frames observe: a cube map of flags. A direction is covered when
+ * the nearest frame's camera direction (seen from the box centre) is at most that frame's
+ * spacing to its own nearest frame away, plus the box's angular radius seen from the camera
+ * (the parallax between the box centre and any point of a face) and one cube cell. */
+static cls_status coverage_map(cls_ctx *ctx, const cls_rig *rig, const cls_lightfield *lf, const double *angles,
+                               size_t nframes, unsigned char *covered, double *parallax_out,
+                               double *t_index, double *t_query) {
+    cls_vec3 c = cls_v3_scale(cls_v3_add(lf->box.min, lf->box.max), 0.5);
+    double rb = 0.5 * cls_v3_len(cls_v3_sub(lf->box.max, lf->box.min));
+    float *dirs = malloc(nframes * 3 * sizeof(float));
+    int knn = nframes > 1 ? 2 : 1;
+    int *nn = malloc(nframes * 2 * sizeof(int));
+    float *dist = malloc(nframes * 2 * sizeof(float));
+    double *spacing = malloc(nframes * sizeof(double));
+    size_t ncube = (size_t)6 * PX_CUBE * PX_CUBE;
+    float *q = malloc(ncube * 3 * sizeof(float));
+    int *nq = malloc(ncube * sizeof(int));
+    float *dq = malloc(ncube * sizeof(float));
+    cls_status st = CLS_OK;
+    if (!dirs || !nn || !dist || !spacing || !q || !nq || !dq) {
+        st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the coverage map");
+        goto done;
+    }
+    if (nframes > (size_t)INT32_MAX) {
+        st = cls_error(ctx, CLS_ERR_LIMIT, NULL, 0, "too many frames for the coverage index");
+        goto done;
+    }
+    double parallax = 0;
+    for (size_t i = 0; i < nframes; i++) {
+        cls_vec3 cam = cls_rig_camera_in_lamp(rig->p, angles[2 * i], angles[2 * i + 1]);
+        cls_vec3 v = cls_v3_sub(cam, c);
+        double dlen = cls_v3_len(v);
+        double par = dlen > rb ? asin(rb / dlen) : 0.5 * CLS_PI;
+        if (par > parallax) parallax = par;
+        v = cls_v3_norm(v);
+        dirs[3 * i] = (float)v.x; dirs[3 * i + 1] = (float)v.y; dirs[3 * i + 2] = (float)v.z;
+    }
+    for (size_t m = 0; m < ncube; m++) {
+        cls_vec3 d = cube_dir(m);
+        q[3 * m] = (float)d.x; q[3 * m + 1] = (float)d.y; q[3 * m + 2] = (float)d.z;
+    }
+    double t0 = omp_get_wtime();
+    struct FLANNParameters fp = DEFAULT_FLANN_PARAMETERS;
+    fp.algorithm = FLANN_INDEX_KDTREE_SINGLE;
+    fp.checks = FLANN_CHECKS_UNLIMITED;
+    fp.log_level = FLANN_LOG_NONE;
+    fp.cores = 0;
+    float speedup;
+    flann_index_t index = flann_build_index_float(dirs, (int)nframes, 3, &speedup, &fp);
+    double t1 = omp_get_wtime();
+    *t_index += t1 - t0;
+    int rc = index ? flann_find_nearest_neighbors_index_float(index, dirs, (int)nframes, nn, dist, knn, &fp) : -1;
+    if (rc >= 0) rc = flann_find_nearest_neighbors_index_float(index, q, (int)ncube, nq, dq, 1, &fp);
+    *t_query += omp_get_wtime() - t1;
+    if (index) flann_free_index(index, &fp);
+    if (rc < 0) { st = cls_error(ctx, CLS_ERR_INTERNAL, NULL, 0, "FLANN search over the frames failed"); goto done; }
+    for (size_t i = 0; i < nframes; i++) spacing[i] = knn > 1 ? chord_to_angle(dist[2 * i + 1]) : 0.0;
+    double cell = 2.0 / PX_CUBE; /* a cube cell's largest angular size (rad, at a face centre) */
+    for (size_t m = 0; m < ncube; m++) {
+        int f = nq[m];
+        covered[m] = f >= 0 && chord_to_angle(dq[m]) <= spacing[f] + parallax + cell;
+    }
+    *parallax_out = parallax;
+done:
+    free(dirs); free(nn); free(dist); free(spacing); free(q); free(nq); free(dq);
+    return st;
+}
+
+/* Outgoing unit direction of node (iu, iv, is, it) of slab k, and its world (u,v,s,t). */
+static inline cls_vec3 node_dir(const cls_lightfield *lf, int k, const int q[4]) {
+    const cls_slab *sl = &lf->slab[k];
+    double u = sl->u0 + (q[0] + 0.5) * (sl->u1 - sl->u0) / lf->nu;
+    double v = sl->v0 + (q[1] + 0.5) * (sl->v1 - sl->v0) / lf->nv;
+    double s = sl->s0 + (q[2] + 0.5) * (sl->s1 - sl->s0) / lf->ns;
+    double t = sl->t0 + (q[3] + 0.5) * (sl->t1 - sl->t0) / lf->nt;
+    cls_vec3 d = cls_v3(0, 0, 0);
+    int a1 = (sl->axis + 1) % 3, a2 = (sl->axis + 2) % 3;
+    cls_v3_set(&d, sl->axis, sl->sign * sl->h);
+    cls_v3_set(&d, a1, s - u);
+    cls_v3_set(&d, a2, t - v);
+    return cls_v3_norm(d);
+}
+
+/* ---------------------------------------------------------------- regression of empty nodes */
+
+/* Fills the covered nodes of slab k that hold no sample from their k nearest sampled nodes
+ * (inverse-distance weights; the metric counts one uv cell as PX_UV_SCALE st cells, so the
+ * neighbours are those of the node's own uv cell unless it has fewer than k). `var` holds
+ * the statistical variance of each node's value (sampled nodes on entry; filled nodes on
+ * exit: the neighbours' variances propagated through the weights plus their weighted
+ * spread about the estimate). Nodes left without a value get var = NaN. */
+static cls_status fill_slab(cls_ctx *ctx, cls_lightfield *lf, int k, int kk, const unsigned char *covered,
+                            float *var, size_t *n_filled, size_t *n_empty, double *t_index, double *t_query) {
+    size_t cells = cls_lf_slab_cells(lf);
+    float *L = lf->L[k], *W = lf->weight[k];
+    size_t nocc = 0, nq = 0;
+    for (size_t i = 0; i < cells; i++) {
+        if (W[i] > 0) nocc++;
+        else var[i] = NAN;
+    }
+    *n_filled = 0;
+    *n_empty = 0;
+    if (nocc == cells) return CLS_OK;
+    if (nocc == 0) { *n_empty = cells; return CLS_OK; }
+    if (nocc > (size_t)INT32_MAX) return cls_error(ctx, CLS_ERR_LIMIT, NULL, 0, "too many sampled nodes for the index");
+    int knn = kk;
+    if ((size_t)knn > nocc) knn = (int)nocc;
+    float *pts = malloc(nocc * 4 * sizeof(float));
+    size_t *occ = malloc(nocc * sizeof(size_t));
+    size_t chunk = PX_QCHUNK;
+    size_t *qidx = malloc(chunk * sizeof(size_t));
+    float *qpts = malloc(chunk * 4 * sizeof(float));
+    int *nn = malloc(chunk * (size_t)knn * sizeof(int));
+    float *dist = malloc(chunk * (size_t)knn * sizeof(float));
+    cls_status st = CLS_OK;
+    flann_index_t index = NULL;
+    struct FLANNParameters fp = DEFAULT_FLANN_PARAMETERS;
+    fp.algorithm = FLANN_INDEX_KDTREE_SINGLE;
+    fp.checks = 128;
+    fp.log_level = FLANN_LOG_NONE;
+    fp.random_seed = 0; /* searches run from several threads: no global reseeding */
+    fp.cores = 1;
+    if (!pts || !occ || !qidx || !qpts || !nn || !dist) {
+        st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the regression of empty nodes");
+        goto done;
+    }
+    size_t a = 0;
+    for (size_t i = 0; i < cells; i++) {
+        if (!(W[i] > 0)) continue;
+        int q[4];
+        rs_unindex(lf, i, q);
+        pts[4 * a] = (float)(PX_UV_SCALE * q[0]);
+        pts[4 * a + 1] = (float)(PX_UV_SCALE * q[1]);
+        pts[4 * a + 2] = (float)q[2];
+        pts[4 * a + 3] = (float)q[3];
+        occ[a++] = i;
+    }
+    double t0 = omp_get_wtime();
+    float speedup;
+    index = flann_build_index_float(pts, (int)nocc, 4, &speedup, &fp);
+    *t_index += omp_get_wtime() - t0;
+    if (!index) { st = cls_error(ctx, CLS_ERR_INTERNAL, NULL, 0, "FLANN index build failed"); goto done; }
+    size_t i = 0;
+    while (i < cells) {
+        /* the next chunk of covered empty nodes */
+        nq = 0;
+        for (; i < cells && nq < chunk; i++) {
+            if (W[i] > 0) continue;
+            int q[4];
+            rs_unindex(lf, i, q);
+            if (!covered[cube_cell(node_dir(lf, k, q))]) { (*n_empty)++; continue; }
+            qidx[nq] = i;
+            qpts[4 * nq] = (float)(PX_UV_SCALE * q[0]);
+            qpts[4 * nq + 1] = (float)(PX_UV_SCALE * q[1]);
+            qpts[4 * nq + 2] = (float)q[2];
+            qpts[4 * nq + 3] = (float)q[3];
+            nq++;
+        }
+        if (nq == 0) break;
+        double t1 = omp_get_wtime();
+        /* the index is read-only during searches: each thread searches its share */
+        int rc = 0;
+#pragma omp parallel reduction(min : rc)
+        {
+            int nthr = omp_get_num_threads(), tid = omp_get_thread_num();
+            size_t a0 = nq * (size_t)tid / (size_t)nthr, a1 = nq * (size_t)(tid + 1) / (size_t)nthr;
+            if (a1 > a0)
+                rc = flann_find_nearest_neighbors_index_float(index, qpts + 4 * a0, (int)(a1 - a0), nn + a0 * (size_t)knn,
+                                                              dist + a0 * (size_t)knn, knn, &fp);
+        }
+        *t_query += omp_get_wtime() - t1;
+        if (rc < 0) { st = cls_error(ctx, CLS_ERR_INTERNAL, NULL, 0, "FLANN kNN search failed"); goto done; }
+#pragma omp parallel for schedule(static)
+        for (size_t j = 0; j < nq; j++) {
+            double sw = 0, swl = 0, sw2v = 0;
+            const int *nj = nn + j * (size_t)knn;
+            const float *dj = dist + j * (size_t)knn;
+            for (int m = 0; m < knn; m++) {
+                if (nj[m] < 0) continue;
+                size_t o = occ[nj[m]];
+                double w = 1.0 / sqrt(dj[m] > 0.25f ? dj[m] : 0.25f);
+                sw += w;
+                swl += w * L[o];
+                sw2v += w * w * var[o];
+            }
+            size_t dst = qidx[j];
+            if (!(sw > 0)) continue;
+            double Lh = swl / sw, spread = 0;
+            for (int m = 0; m < knn; m++) {
+                if (nj[m] < 0) continue;
+                size_t o = occ[nj[m]];
+                double w = 1.0 / sqrt(dj[m] > 0.25f ? dj[m] : 0.25f), e = L[o] - Lh;
+                spread += w * e * e;
+            }
+            L[dst] = (float)Lh;
+            var[dst] = (float)(sw2v / (sw * sw) + spread / sw);
+        }
+        *n_filled += nq;
+    }
+done:
+    if (index) flann_free_index(index, &fp);
+    free(pts); free(occ); free(qidx); free(qpts); free(nn); free(dist);
+    return st;
+}
+
+/* ---------------------------------------------------------------- geometric uncertainty */
+
+/* 1-sigma lateral position uncertainty (m) of the lamp frame relative to the camera: the
+ * covariance of the 20 geometric parameters propagated (central differences, steps of one
+ * sigma) to the point of the line seen by the box centre's pixel that is closest to the box
+ * centre; sqrt of the trace of the resulting 3x3 covariance. Angles: the first frame's. */
+static double lateral_sigma(const cls_rig *rig, cls_vec3 c, double a_deg, double b_deg) {
+    int any = 0;
+    for (int i = 0; i < CLS_RIG_GEOM_COUNT; i++) any |= rig->cov[i * CLS_RIG_GEOM_COUNT + i] > 0;
+    if (!any) return 0.0;
+    double px, py;
+    if (!cls_rig_project(rig->p, a_deg, b_deg, c, &px, &py)) return 0.0;
+    double J[3][CLS_RIG_GEOM_COUNT];
+    memset(J, 0, sizeof J);
+    for (int i = 0; i < CLS_RIG_GEOM_COUNT; i++) {
+        double vii = rig->cov[i * CLS_RIG_GEOM_COUNT + i];
+        if (!(vii > 0 && isfinite(vii))) continue;
+        double hstep = sqrt(vii), f[2][3];
+        int ok = 1;
+        for (int sgn = 0; sgn < 2; sgn++) {
+            double p[CLS_RIG_COUNT];
+            memcpy(p, rig->p, sizeof p);
+            p[i] += sgn ? -hstep : hstep;
+            cls_vec3 o, w;
+            if (!cls_rig_pixel_line(p, a_deg, b_deg, px, py, &o, &w)) { ok = 0; break; }
+            cls_vec3 x = cls_v3_add(o, cls_v3_scale(w, cls_v3_dot(cls_v3_sub(c, o), w)));
+            f[sgn][0] = x.x; f[sgn][1] = x.y; f[sgn][2] = x.z;
+        }
+        if (!ok) continue;
+        for (int r = 0; r < 3; r++) J[r][i] = (f[0][r] - f[1][r]) / (2 * hstep);
+    }
+    double tr = 0;
+    for (int r = 0; r < 3; r++)
+        for (int i = 0; i < CLS_RIG_GEOM_COUNT; i++)
+            for (int j = 0; j < CLS_RIG_GEOM_COUNT; j++) tr += J[r][i] * rig->cov[i * CLS_RIG_GEOM_COUNT + j] * J[r][j];
+    return tr > 0 && isfinite(tr) ? sqrt(tr) : 0.0;
+}
+
+/* Central (one-sided at the ends) difference of L along one grid axis, per metre. */
+static inline double grid_diff(const float *L, size_t idx, size_t stride, int i, int n, double step) {
+    if (n < 2) return 0.0;
+    if (i == 0) return (L[idx + stride] - L[idx]) / step;
+    if (i == n - 1) return (L[idx] - L[idx - stride]) / step;
+    return (L[idx + stride] - L[idx - stride]) / (2 * step);
+}
+
+/* ---------------------------------------------------------------- driver */
+
+cls_status cls_resample_pixels(cls_lightfield **out, cls_ctx *ctx, const cls_rig *rig, cls_box envelope,
+                               cls_frame_source *src, const cls_resample_opts *opts,
+                               cls_resample_report *rep_out) {
+    if (!out || !rig || !src || !src->get)
+        return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "cls_resample_pixels: missing argument");
+    *out = NULL;
+    const char *name = src->name ? src->name : "frames";
+    /* options: pixel defaults, overridden where given */
+    int nu = PX_DEF_NU, nv = PX_DEF_NU, ns = PX_DEF_NS, nt = PX_DEF_NS, kk = PX_DEF_K;
+    double quantile = PX_DEF_QUANTILE, max_tan = PX_DEF_MAXTAN, hopt = 0;
+    int have_box = 0;
+    cls_box box = envelope;
+    void (*progress)(void *, double) = NULL;
+    void *puser = NULL;
+    if (opts) {
+        if (opts->nu > 0) nu = opts->nu;
+        if (opts->nv > 0) nv = opts->nv;
+        if (opts->ns > 0) ns = opts->ns;
+        if (opts->nt > 0) nt = opts->nt;
+        if (opts->k > 0) kk = opts->k;
+        if (opts->window_quantile > 0) quantile = opts->window_quantile;
+        if (opts->max_tan > 0) max_tan = opts->max_tan;
+        hopt = opts->h;
+        have_box = opts->have_box;
+        if (have_box) box = opts->box;
+        progress = opts->progress_fn;
+        puser = opts->progress_user;
+    }
+    cls_resample_report rep;
+    memset(&rep, 0, sizeof rep);
+    rep.nu = nu; rep.nv = nv; rep.ns = ns; rep.nt = nt; rep.k = kk;
+    rep.flux_in = NAN;
+    rep.flux_missed_box = NAN;
+    rep.flux_missed_window = NAN;
+    double t_start = omp_get_wtime();
+    if (src->n == 0) {
+        if (rep_out) *rep_out = rep;
+        return cls_error(ctx, CLS_ERR_INPUT, name, 0, "no frames to resample");
+    }
+    if (!(rig->p[CLS_RIG_PHOT_SCALE] > 0 && isfinite(rig->p[CLS_RIG_PHOT_SCALE]))) {
+        if (rep_out) *rep_out = rep;
+        return cls_error(ctx, CLS_ERR_INPUT, name, 0, "the rig's photometric scale %g is not positive — calibrate it first",
+                         rig->p[CLS_RIG_PHOT_SCALE]);
+    }
+    if (!have_box) {
+        /* the cube about the envelope's centre, edge 1.01 x its longest edge */
+        double big = 0;
+        for (int a = 0; a < 3; a++) {
+            double mn = cls_v3_get(envelope.min, a), mx = cls_v3_get(envelope.max, a);
+            if (!(isfinite(mn) && isfinite(mx) && mx >= mn)) {
+                if (rep_out) *rep_out = rep;
+                return cls_error(ctx, CLS_ERR_INPUT, name, 0, "the lamp envelope is empty or not finite along %c — give a box",
+                                 "xyz"[a]);
+            }
+            if (mx - mn > big) big = mx - mn;
+        }
+        if (!(big > 0)) {
+            if (rep_out) *rep_out = rep;
+            return cls_error(ctx, CLS_ERR_INPUT, name, 0, "the lamp envelope is a point — give a box");
+        }
+        double half = 0.5 * 1.01 * big;
+        for (int a = 0; a < 3; a++) {
+            double m = 0.5 * (cls_v3_get(envelope.min, a) + cls_v3_get(envelope.max, a));
+            cls_v3_set(&box.min, a, m - half);
+            cls_v3_set(&box.max, a, m + half);
+        }
+    }
+
+    cls_status st = CLS_OK;
+    cls_lightfield *geo = NULL, *lf = NULL;
+    px_thread *ths = NULL;
+    int nth = omp_get_max_threads();
+    px_pass ps;
+    memset(&ps, 0, sizeof ps);
+    unsigned char *covered = NULL;
+    float *var[CLS_SLABS] = {0};
+    px_block **blist = NULL;
+    int *bslab = NULL;
+
+    cls_lf_params gp;
+    memset(&gp, 0, sizeof gp);
+    gp.nu = gp.nv = 1; gp.ns = gp.nt = 2;
+    gp.box = box; gp.h = hopt; gp.quantity = src->quantity;
+    st = cls_lf_create(&geo, ctx, &gp);
+    if (st) goto done;
+    ps.rig = rig;
+    ps.geo = geo;
+    ps.src = src;
+    ps.max_tan = max_tan;
+    ps.max_samples = cls_ctx_limits(ctx)->max_rays;
+    ps.max_pixels = cls_ctx_limits(ctx)->max_image_pixels;
+    for (int k = 0; k < CLS_SLABS; k++) {
+        const cls_slab *sl = &geo->slab[k];
+        ps.qt.Ts[k] = max_tan + (sl->u1 - sl->u0) / sl->h;
+        ps.qt.Tt[k] = max_tan + (sl->v1 - sl->v0) / sl->h;
+    }
+    size_t nframes = src->n;
+    ps.angles = malloc(nframes * 2 * sizeof(double));
+    ps.seen = calloc(nframes, 1);
+    ths = calloc((size_t)nth, sizeof *ths);
+    if (!ps.angles || !ps.seen || !ths) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
+
+    /* 1. the pass over the frames */
+    int stop = 0;
+    size_t done_frames = 0;
+#pragma omp parallel num_threads(nth)
+    {
+        int tid = omp_get_thread_num();
+        px_thread *th = &ths[tid];
+        cls_ctx *tctx = NULL;
+        if (cls_ctx_create(&tctx) != CLS_OK) {
+#pragma omp critical(px_err)
+            {
+                if (!stop) cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for a thread context");
+#pragma omp atomic write
+                stop = 1;
+            }
+        } else {
+            *cls_ctx_limits(tctx) = *cls_ctx_limits(ctx);
+        }
+#pragma omp for schedule(dynamic)
+        for (size_t i = 0; i < nframes; i++) {
+            int halt;
+#pragma omp atomic read
+            halt = stop;
+            if (halt || !tctx) continue;
+            cls_pixel_frame f;
+            memset(&f, 0, sizeof f);
+            cls_status fs = src->get(src->user, tctx, i, &f);
+            int from_source = fs != CLS_OK;
+            if (fs == CLS_OK) {
+                fs = frame_samples(&ps, th, tctx, i, &f);
+                if (src->release) src->release(src->user, &f);
+            } else if (cls_ctx_status(tctx) == CLS_OK) {
+                cls_error(tctx, fs, name, 0, "frame %zu could not be read", i);
+                from_source = 0; /* the message names the frame */
+            }
+            if (fs != CLS_OK) {
+#pragma omp critical(px_err)
+                {
+                    cls_status es = cls_ctx_status(tctx) ? cls_ctx_status(tctx) : fs;
+                    if (!stop && from_source)
+                        cls_error(ctx, es, NULL, 0, "frame %zu: %s", i, cls_ctx_message(tctx));
+                    else if (!stop)
+                        cls_error(ctx, es, NULL, 0, "%s", cls_ctx_message(tctx));
+#pragma omp atomic write
+                    stop = 1;
+                }
+            }
+            size_t nd;
+#pragma omp atomic capture
+            nd = ++done_frames;
+            if (progress && tid == 0) progress(puser, 0.6 * (double)nd / (double)nframes);
+        }
+        if (tctx) {
+#pragma omp critical(px_err)
+            {
+                for (size_t w = 0; w < cls_ctx_warning_count(tctx); w++) cls_warn(ctx, NULL, 0, "%s", cls_ctx_warning(tctx, w));
+            }
+            cls_ctx_free(tctx);
+        }
+    }
+    if (stop) { st = cls_ctx_status(ctx) ? cls_ctx_status(ctx) : CLS_ERR_INTERNAL; goto done; }
+    rep.seconds_pass1 = omp_get_wtime() - t_start;
+
+    /* merge the per-thread histograms and counts */
+    uint64_t n_box = 0;
+    size_t nblocks = 0;
+    for (int t = 1; t < nth; t++)
+        for (int k = 0; k < CLS_SLABS; k++) {
+            ths[0].weight[k] += ths[t].weight[k];
+            for (int side = 0; side < 4; side++)
+                for (int b = 0; b < RS_HIST + 2; b++) ths[0].hist[k][side][b] += ths[t].hist[k][side][b];
+        }
+    for (int t = 0; t < nth; t++) {
+        n_box += ths[t].n_box;
+        for (int k = 0; k < CLS_SLABS; k++)
+            for (px_block *b = ths[t].blocks[k]; b; b = b->next) nblocks++;
+    }
+    if (n_box == 0) {
+        st = cls_error(ctx, CLS_ERR_INPUT, name, 0,
+                       "no usable pixel: none of the %zu frames has a finite pixel whose line meets the box", nframes);
+        goto done;
+    }
+
+    /* 2. st windows: radiance-weighted quantiles, grown by one st cell */
+    cls_lf_params p;
+    memset(&p, 0, sizeof p);
+    p.nu = nu; p.nv = nv; p.ns = ns; p.nt = nt;
+    p.box = box; p.h = hopt; p.quantity = src->quantity; p.with_stats = 1;
+    for (int k = 0; k < CLS_SLABS; k++) {
+        const cls_slab *sl = &geo->slab[k];
+        double allow = quantile * ths[0].weight[k];
+        double t[4];
+        for (int side = 0; side < 4; side++) {
+            int upper = side & 1;
+            t[side] = ths[0].weight[k] > 0 ? rs_window_edge(ths[0].hist[k][side], upper, allow, max_tan) : (upper ? 1.0 : -1.0);
+        }
+        for (int ax = 0; ax < 2; ax++) {
+            double lo = t[2 * ax], hi = t[2 * ax + 1];
+            if (hi - lo < 2 * RS_MIN_TAN) {
+                double m = 0.5 * (lo + hi);
+                lo = m - RS_MIN_TAN;
+                hi = m + RS_MIN_TAN;
+            }
+            int n = ax ? nt : ns;
+            double face = ax ? (sl->v1 - sl->v0) / sl->h : (sl->u1 - sl->u0) / sl->h;
+            double cellw = (face + hi - lo) / (n > 2 ? n - 2 : n);
+            lo -= cellw;
+            hi += cellw;
+            if (lo < -max_tan) lo = -max_tan;
+            if (hi > max_tan) hi = max_tan;
+            p.st_tan[k][2 * ax] = lo;
+            p.st_tan[k][2 * ax + 1] = hi;
+        }
+    }
+    st = cls_lf_create(&lf, ctx, &p);
+    if (st) goto done;
+    if (progress) progress(puser, 0.65);
+
+    /* 3. cell means (sums into L, weight and sigma, then divided) */
+    double t_bin0 = omp_get_wtime();
+    blist = malloc((nblocks ? nblocks : 1) * sizeof *blist);
+    bslab = malloc((nblocks ? nblocks : 1) * sizeof *bslab);
+    if (!blist || !bslab) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
+    nblocks = 0;
+    for (int t = 0; t < nth; t++)
+        for (int k = 0; k < CLS_SLABS; k++)
+            for (px_block *b = ths[t].blocks[k]; b; b = b->next) { blist[nblocks] = b; bslab[nblocks++] = k; }
+    uint64_t n_in = 0;
+    double w_in = 0;
+#pragma omp parallel for schedule(dynamic) reduction(+ : n_in, w_in)
+    for (size_t bi = 0; bi < nblocks; bi++) {
+        const px_block *b = blist[bi];
+        int k = bslab[bi];
+        const cls_slab *sl = &lf->slab[k];
+        double Ts = ps.qt.Ts[k], Tt = ps.qt.Tt[k];
+        float *Lk = lf->L[k], *Wk = lf->weight[k], *Vk = lf->sigma[k];
+        for (size_t j = 0; j < b->n; j++) {
+            const px_sample *s = &b->s[j];
+            double u = sl->u0 + dq16(s->q[0]) * (sl->u1 - sl->u0);
+            double v = sl->v0 + dq16(s->q[1]) * (sl->v1 - sl->v0);
+            double ss = u + sl->h * (-Ts + dq16(s->q[2]) * 2 * Ts);
+            double tt = v + sl->h * (-Tt + dq16(s->q[3]) * 2 * Tt);
+            if (!(ss >= sl->s0 && ss <= sl->s1 && tt >= sl->t0 && tt <= sl->t1)) continue;
+            size_t idx = cls_lf_index(lf, rs_cell_of(u, sl->u0, sl->u1, lf->nu), rs_cell_of(v, sl->v0, sl->v1, lf->nv),
+                                      rs_cell_of(ss, sl->s0, sl->s1, lf->ns), rs_cell_of(tt, sl->t0, sl->t1, lf->nt));
+#pragma omp atomic
+            Lk[idx] += s->L;
+#pragma omp atomic
+            Wk[idx] += 1.0f;
+#pragma omp atomic
+            Vk[idx] += s->var;
+            n_in++;
+            if (s->L > 0) w_in += s->L;
+        }
+    }
+    /* the samples are no longer needed */
+    for (int t = 0; t < nth; t++)
+        for (int k = 0; k < CLS_SLABS; k++) { free_blocks(ths[t].blocks[k]); ths[t].blocks[k] = NULL; }
+    free(blist); blist = NULL;
+    free(bslab); bslab = NULL;
+    if (n_in == 0) {
+        st = cls_error(ctx, CLS_ERR_INPUT, name, 0, "no usable pixel: no sample falls inside the st windows");
+        goto done;
+    }
+    size_t cells = cls_lf_slab_cells(lf);
+    for (int k = 0; k < CLS_SLABS; k++) {
+        var[k] = lf->sigma[k]; /* statistical variance of each node's mean, for now */
+        float *Lk = lf->L[k], *Wk = lf->weight[k];
+#pragma omp parallel for schedule(static)
+        for (size_t i = 0; i < cells; i++) {
+            double n = Wk[i];
+            if (n > 0) { Lk[i] = (float)(Lk[i] / n); var[k][i] = (float)(var[k][i] / (n * n)); }
+        }
+    }
+    rep.seconds_bin = omp_get_wtime() - t_bin0;
+    if (progress) progress(puser, 0.75);
+
+    /* 4. regression of the empty nodes the frames cover */
+    size_t ncube = (size_t)6 * PX_CUBE * PX_CUBE;
+    covered = malloc(ncube);
+    if (!covered) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
+    size_t nseen = 0;
+    for (size_t i = 0; i < nframes; i++)
+        if (ps.seen[i]) { ps.angles[2 * nseen] = ps.angles[2 * i]; ps.angles[2 * nseen + 1] = ps.angles[2 * i + 1]; nseen++; }
+    double parallax = 0;
+    st = coverage_map(ctx, rig, lf, ps.angles, nseen, covered, &parallax, &rep.seconds_index, &rep.seconds_query);
+    if (st) goto done;
+    size_t n_empty = 0;
+    for (int k = 0; k < CLS_SLABS; k++) {
+        size_t filled = 0, empty = 0;
+        st = fill_slab(ctx, lf, k, kk, covered, var[k], &filled, &empty, &rep.seconds_index, &rep.seconds_query);
+        if (st) goto done;
+        rep.nodes_smoothed += filled;
+        n_empty += empty;
+    }
+    if (progress) progress(puser, 0.9);
+
+    /* 5. sigma: statistics, photometric scale, geometry (in quadrature) */
+    double S = rig->p[CLS_RIG_PHOT_SCALE];
+    double relS = rig->sigma[CLS_RIG_PHOT_SCALE] > 0 && isfinite(rig->sigma[CLS_RIG_PHOT_SCALE]) ? rig->sigma[CLS_RIG_PHOT_SCALE] / S : 0.0;
+    cls_vec3 centre = cls_v3_scale(cls_v3_add(box.min, box.max), 0.5);
+    double sx = lateral_sigma(rig, centre, ps.angles[0], ps.angles[1]);
+    for (int k = 0; k < CLS_SLABS; k++) {
+        const cls_slab *sl = &lf->slab[k];
+        const float *Lk = lf->L[k];
+        float *Vk = var[k];
+        double du = (sl->u1 - sl->u0) / nu, dv = (sl->v1 - sl->v0) / nv;
+        double ds = (sl->s1 - sl->s0) / ns, dt = (sl->t1 - sl->t0) / nt;
+        size_t su = (size_t)nt * ns, sv = su * nu, sst = 1, stt = (size_t)ns;
+#pragma omp parallel for schedule(static)
+        for (size_t i = 0; i < cells; i++) {
+            double v = Vk[i];
+            if (isnan(v)) continue; /* no information: sigma stays NaN */
+            int q[4];
+            rs_unindex(lf, i, q);
+            double g1 = grid_diff(Lk, i, su, q[0], nu, du) + grid_diff(Lk, i, sst, q[2], ns, ds);
+            double g2 = grid_diff(Lk, i, sv, q[1], nv, dv) + grid_diff(Lk, i, stt, q[3], nt, dt);
+            double Lr = Lk[i] * relS, geo2 = sx * sx * (g1 * g1 + g2 * g2);
+            Vk[i] = (float)sqrt(v + Lr * Lr + geo2); /* now sigma, in place */
+        }
+    }
+    /* var[] aliases lf->sigma: it now holds sigma */
+    rep.rays = n_in;
+    /* coverage: the radiance-weighted fraction of the in-box samples inside the windows
+       (the pixel analogue of the ray path's flux fraction); by count when all are dark */
+    double w_box = 0;
+    for (int k = 0; k < CLS_SLABS; k++) w_box += ths[0].weight[k];
+    rep.coverage = w_box > 0 ? w_in / w_box : (double)n_in / (double)n_box;
+    if (rep.coverage > 1) rep.coverage = 1;
+    rep.nodes_total = cells * CLS_SLABS;
+    for (int k = 0; k < CLS_SLABS; k++)
+        for (size_t i = 0; i < cells; i++) rep.nodes_nonzero += lf->L[k][i] != 0;
+    if (n_empty > 0)
+        cls_warn(ctx, name, 0,
+                 "%zu of %zu nodes (%.2f %%) look in directions no frame observed: they hold 0 with weight 0 "
+                 "and sigma NaN — add frames there for a complete light field",
+                 n_empty, rep.nodes_total, 100.0 * (double)n_empty / (double)rep.nodes_total);
+    lf->quantity = src->quantity;
+    lf->coverage = rep.coverage;
+    lf->flux = cls_lf_flux(lf);
+    rep.flux_out = lf->flux;
+    rep.seconds_total = omp_get_wtime() - t_start;
+    if (progress) progress(puser, 1.0);
+    *out = lf;
+    lf = NULL;
+done:
+    if (ths) {
+        for (int t = 0; t < nth; t++)
+            for (int k = 0; k < CLS_SLABS; k++) free_blocks(ths[t].blocks[k]);
+        free(ths);
+    }
+    free(blist);
+    free(bslab);
+    free(ps.angles);
+    free(ps.seen);
+    free(covered);
+    cls_lf_free(geo);
+    cls_lf_free(lf);
+    if (rep_out) *rep_out = rep;
+    return st;
+}
