@@ -224,7 +224,8 @@ void cls_mset_coverage_of(const cls_mset *set, const cls_rig *rig, cls_mset_cove
 typedef struct cls_synth_camera_opts {
     uint64_t seed;          /* 0: default */
     double cap_step_deg;    /* angular step in the dense cap around +z; <= 0 default */
-    double sphere_step_deg; /* angular step elsewhere; <= 0 default */
+    double sphere_step_deg; /* angular step where the survey saw light; <= 0 default */
+    double survey_step_deg; /* angular step of the survey of the whole sphere; <= 0 default */
     int n_target;           /* target poses; <= 0 default */
     int n_exposures;        /* per position (>= 3); <= 0 default */
     double distance_m;      /* nominal camera distance; <= 0 default */

@@ -262,8 +262,9 @@ cls_status write_file_atomic(cls_ctx *ctx, const char *path, const std::vector<u
         if (r <= 0) st = cls_error(ctx, CLS_ERR_IO, path, 0, "cannot write: %s — check free space", strerror(errno));
         else done += (size_t)r;
     }
-    if (st == CLS_OK && fsync(fd) != 0)
-        st = cls_error(ctx, CLS_ERR_IO, path, 0, "cannot flush the file: %s — check free space", strerror(errno));
+    /* No fsync: the temporary file and rename keep a failing or killed run from leaving a half
+     * image; durability against a system crash is not worth a disk flush per image (a set
+     * holds thousands, written into a directory that is itself renamed into place). */
     if (close(fd) != 0 && st == CLS_OK)
         st = cls_error(ctx, CLS_ERR_IO, path, 0, "cannot close the file: %s — check free space", strerror(errno));
     if (st == CLS_OK && rename(tmp.data(), path) != 0)

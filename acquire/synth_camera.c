@@ -61,8 +61,9 @@
 void cls_synth_camera_opts_default(cls_synth_camera_opts *o) {
     memset(o, 0, sizeof *o);
     o->seed = 1;
-    o->cap_step_deg = 1.5;
-    o->sphere_step_deg = 7.0;
+    o->cap_step_deg = 1.25;
+    o->sphere_step_deg = 2.5;
+    o->survey_step_deg = 10.0;
     o->n_target = 40;
     o->n_exposures = 3;
     o->distance_m = 0.8;
@@ -236,7 +237,35 @@ static int dir_is_empty(const char *path) {
 /* Camera directions of the lamp frames: a Fibonacci spiral over the cap within
  * SC_CAP_DEG of +z with about area/step^2 points, and a Fibonacci sphere of 4 pi/step^2
  * points with those inside the cap dropped. */
-static cls_vec3 *make_directions(double cap_step, double sph_step, size_t *n_out, size_t *n_cap_out) {
+/* Directions of the lamp frames, in two passes as an operator would measure:
+ * 1. the survey: the whole sphere on an equal-area spiral at survey_step (make_survey);
+ * 2. the dense plan (make_dense): a cap within SC_CAP_DEG of +z (the lamp frame's main
+ *    emission axis) at cap_step, and the rest of the sphere at sph_step wherever a survey
+ *    direction within 1.2 survey steps saw light; dark regions keep the survey's spacing. */
+static size_t spiral(cls_vec3 *v, size_t n, double zmax, int skip_above_zmax, double zcut) {
+    const double golden = CLS_PI * (3.0 - sqrt(5.0));
+    size_t m = 0;
+    for (size_t k = 0; k < n; k++) {
+        double z = zmax - (zmax + 1.0) * ((double)k + 0.5) / (double)n;
+        if (skip_above_zmax && z > zcut) continue;
+        double r = sqrt(fmax(0.0, 1.0 - z * z)), ph = golden * (double)k;
+        v[m++] = cls_v3(r * cos(ph), r * sin(ph), z);
+    }
+    return m;
+}
+
+static cls_vec3 *make_survey(double step, size_t *n_out) {
+    double ss = step * DEG;
+    size_t ns = (size_t)lround(4.0 * CLS_PI / (ss * ss));
+    if (ns < 2) ns = 2;
+    cls_vec3 *v = malloc(ns * sizeof *v);
+    if (!v) return NULL;
+    *n_out = spiral(v, ns, 1.0, 0, 1.0);
+    return v;
+}
+
+static cls_vec3 *make_dense(double cap_step, double sph_step, double survey_step, const cls_vec3 *lit, size_t n_lit,
+                            size_t *n_out, size_t *n_cap_out) {
     const double golden = CLS_PI * (3.0 - sqrt(5.0));
     double cz = cos(SC_CAP_DEG * DEG);
     double cs = cap_step * DEG, ss = sph_step * DEG;
@@ -252,11 +281,15 @@ static cls_vec3 *make_directions(double cap_step, double sph_step, size_t *n_out
         double r = sqrt(fmax(0.0, 1.0 - z * z)), ph = golden * (double)k;
         v[n++] = cls_v3(r * cos(ph), r * sin(ph), z);
     }
+    double near = cos(1.2 * survey_step * DEG);
     for (size_t k = 0; k < ns; k++) {
         double z = 1.0 - 2.0 * ((double)k + 0.5) / (double)ns;
         if (z > cz) continue;
         double r = sqrt(fmax(0.0, 1.0 - z * z)), ph = golden * (double)k;
-        v[n++] = cls_v3(r * cos(ph), r * sin(ph), z);
+        cls_vec3 d = cls_v3(r * cos(ph), r * sin(ph), z);
+        int keep = 0;
+        for (size_t j = 0; j < n_lit && !keep; j++) keep = cls_v3_dot(d, lit[j]) >= near;
+        if (keep) v[n++] = d;
     }
     *n_out = n;
     *n_cap_out = nc;
@@ -655,7 +688,7 @@ static void make_sensor_maps(job *J) {
     }
 }
 
-static cls_status write_truth(job *J, size_t n_frames, size_t n_cap, const double *lamp_t, int n_exp,
+static cls_status write_truth(job *J, size_t n_frames, size_t n_cap, size_t n_survey, const double *lamp_t, int n_exp,
                               double t_target, double t_flat) {
     json_object *root = json_object_new_object();
     if (!root) return cls_error(J->ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
@@ -685,9 +718,11 @@ static cls_status write_truth(job *J, size_t n_frames, size_t n_cap, const doubl
     json_object_object_add(smp, "cap_step_deg", json_object_new_double(J->o.cap_step_deg));
     json_object_object_add(smp, "cap_half_angle_deg", json_object_new_double(SC_CAP_DEG));
     json_object_object_add(smp, "sphere_step_deg", json_object_new_double(J->o.sphere_step_deg));
+    json_object_object_add(smp, "survey_step_deg", json_object_new_double(J->o.survey_step_deg));
     json_object_object_add(smp, "frames", json_object_new_int64((int64_t)n_frames));
+    json_object_object_add(smp, "survey_frames", json_object_new_int64((int64_t)n_survey));
     json_object_object_add(smp, "cap_frames", json_object_new_int64((int64_t)n_cap));
-    json_object_object_add(smp, "sphere_frames", json_object_new_int64((int64_t)(n_frames - n_cap)));
+    json_object_object_add(smp, "sphere_frames", json_object_new_int64((int64_t)(n_frames - n_cap - n_survey)));
     json_object_object_add(smp, "target_frames", json_object_new_int(J->o.n_target));
     json_object_object_add(smp, "lamp_subpixel_samples", json_object_new_int(4));
     json_object_object_add(smp, "target_subpixel_samples", json_object_new_int(16));
@@ -754,6 +789,22 @@ static int fill_exposure(job *J, cls_mset_exposure *x, const char *rel, double t
 
 /* ---------------------------------------------------------------- the run */
 
+/* Angles, sensor window and luminance buffer of frames [i0, i1). */
+static cls_status prepare_frames(job *J, lamp_frame *fr, const cls_vec3 *dirs, size_t i0, size_t i1, cls_vec3 bc, double rad) {
+    cls_status st = CLS_OK;
+    for (size_t i = i0; i < i1 && !st; i++) {
+        cls_gonio_angles_for_direction(dirs[i], &fr[i].A, &fr[i].B);
+        if (!sphere_roi(J->s.p, fr[i].A, fr[i].B, bc, rad, fr[i].roi))
+            st = cls_error(J->ctx, CLS_ERR_USAGE, NULL, 0,
+                           "the lamp lies outside the camera's view at frame %zu (A %.3f, B %.3f deg) — use a larger distance",
+                           i + 1, fr[i].A, fr[i].B);
+        else if (!(st = check_pixels(J, (size_t)fr[i].roi[2], (size_t)fr[i].roi[3], "a lamp frame window")) &&
+                 !(fr[i].L = malloc((size_t)fr[i].roi[2] * fr[i].roi[3] * sizeof(float))))
+            st = cls_error(J->ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for lamp frame %zu", i + 1);
+    }
+    return st;
+}
+
 static cls_status run(job *J) {
     cls_ctx *ctx = J->ctx;
     const cls_lamp *lamp = J->lamp;
@@ -762,7 +813,7 @@ static cls_status run(job *J) {
     memset(&set, 0, sizeof set);
     lamp_frame *fr = NULL;
     cls_vec3 *dirs = NULL;
-    size_t n = 0, n_cap = 0;
+    size_t n = 0, n_cap = 0, n_survey = 0;
     float *img = NULL;
     int *corner = NULL;
     cls_ctx **tctx = NULL;
@@ -774,36 +825,57 @@ static cls_status run(job *J) {
     draw_truth(J);
     make_sensor_maps(J);
 
-    dirs = make_directions(J->o.cap_step_deg, J->o.sphere_step_deg, &n, &n_cap);
-    if (!dirs) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the frame directions");
-    if (n > SC_MAX_FRAMES) {
-        free(dirs);
-        return cls_error(ctx, CLS_ERR_USAGE, NULL, 0,
-                         "%zu lamp frames is more than %d — choose larger cap and sphere steps", n, SC_MAX_FRAMES);
-    }
-    fr = calloc(n, sizeof *fr);
     tctx = calloc((size_t)nthreads, sizeof *tctx);
-    if (!fr || !tctx) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the frames"); goto done; }
+    if (!tctx) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
     for (int k = 0; k < nthreads; k++) {
         if (cls_ctx_create(&tctx[k]) != CLS_OK) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
         *cls_ctx_limits(tctx[k]) = *cls_ctx_limits(ctx); /* cls_raw_write checks the caller's limits */
     }
 
-    /* lamp frames: angles, windows, luminance */
+    /* lamp frames, pass 1: the survey of the whole sphere */
     cls_box box = cls_lamp_box(lamp);
     cls_vec3 bc = cls_v3_scale(cls_v3_add(box.min, box.max), 0.5);
     double rad = 0.5 * sqrt(3.0) * 1.02 * cls_box_size(box);
-    for (size_t i = 0; i < n && !st; i++) {
-        cls_gonio_angles_for_direction(dirs[i], &fr[i].A, &fr[i].B);
-        if (!sphere_roi(J->s.p, fr[i].A, fr[i].B, bc, rad, fr[i].roi))
-            st = cls_error(ctx, CLS_ERR_USAGE, NULL, 0,
-                           "the lamp lies outside the camera's view at frame %zu (A %.3f, B %.3f deg) — use a larger distance",
-                           i + 1, fr[i].A, fr[i].B);
-        else if (!(st = check_pixels(J, (size_t)fr[i].roi[2], (size_t)fr[i].roi[3], "a lamp frame window")) &&
-                 !(fr[i].L = malloc((size_t)fr[i].roi[2] * fr[i].roi[3] * sizeof(float))))
-            st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for lamp frame %zu", i + 1);
+    dirs = make_survey(J->o.survey_step_deg, &n_survey);
+    if (!dirs) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the frame directions"); goto done; }
+    fr = calloc(n_survey, sizeof *fr);
+    if (!fr) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the frames"); goto done; }
+    n = n_survey;
+    if ((st = prepare_frames(J, fr, dirs, 0, n, bc, rad))) goto done;
+    prog_phase(&J->pr, 0.0, 0.10, n);
+#pragma omp parallel for schedule(dynamic, 1)
+    for (size_t i = 0; i < n; i++) {
+        render_lamp_frame(lamp, &J->s, &fr[i]);
+        prog_step(&J->pr);
     }
-    if (st) goto done;
+    /* pass 2: the dense plan where the survey saw light */
+    {
+        cls_vec3 *lit = malloc(n_survey * sizeof *lit);
+        if (!lit) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
+        size_t n_lit = 0;
+        for (size_t i = 0; i < n_survey; i++)
+            if (fr[i].vlmax > 0.0) lit[n_lit++] = dirs[i];
+        size_t n_dense = 0;
+        cls_vec3 *dd = make_dense(J->o.cap_step_deg, J->o.sphere_step_deg, J->o.survey_step_deg, lit, n_lit, &n_dense, &n_cap);
+        free(lit);
+        if (!dd) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the frame directions"); goto done; }
+        if (n_survey + n_dense > SC_MAX_FRAMES) {
+            free(dd);
+            st = cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "%zu lamp frames is more than %d — choose larger cap and sphere steps",
+                           n_survey + n_dense, SC_MAX_FRAMES);
+            goto done;
+        }
+        cls_vec3 *all = realloc(dirs, (n_survey + n_dense) * sizeof *all);
+        lamp_frame *fr2 = all ? realloc(fr, (n_survey + n_dense) * sizeof *fr2) : NULL;
+        if (all) dirs = all;
+        if (fr2) fr = fr2;
+        if (!all || !fr2) { free(dd); st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the frames"); goto done; }
+        memcpy(dirs + n_survey, dd, n_dense * sizeof *dd);
+        memset(fr + n_survey, 0, n_dense * sizeof *fr);
+        free(dd);
+        n = n_survey + n_dense;
+    }
+    if ((st = prepare_frames(J, fr, dirs, n_survey, n, bc, rad))) goto done;
     {
         size_t total = 0;
         for (size_t i = 0; i < n; i++) total += (size_t)fr[i].roi[2] * fr[i].roi[3];
@@ -814,9 +886,9 @@ static cls_status run(job *J) {
             goto done;
         }
     }
-    prog_phase(&J->pr, 0.0, 0.70, n);
+    prog_phase(&J->pr, 0.10, 0.60, n - n_survey);
 #pragma omp parallel for schedule(dynamic, 1)
-    for (size_t i = 0; i < n; i++) {
+    for (size_t i = n_survey; i < n; i++) {
         render_lamp_frame(lamp, &J->s, &fr[i]);
         prog_step(&J->pr);
     }
@@ -999,7 +1071,7 @@ static cls_status run(job *J) {
     set.reference_luminance = SC_REF_CD;
     set.reference_rel_uncertainty = SC_REF_REL;
     if ((st = cls_mset_write(ctx, &set, J->tmp))) goto done;
-    st = write_truth(J, n, n_cap, lamp_t, ne, t_target, t_flat);
+    st = write_truth(J, n, n_cap, n_survey, lamp_t, ne, t_target, t_flat);
 
 done:
     if (fr)
@@ -1028,6 +1100,8 @@ cls_status cls_synth_camera(cls_ctx *ctx, const cls_lamp *lamp, const cls_synth_
         if (opts->seed) J.o.seed = opts->seed;
         if (opts->cap_step_deg > 0) J.o.cap_step_deg = opts->cap_step_deg;
         if (opts->sphere_step_deg > 0) J.o.sphere_step_deg = opts->sphere_step_deg;
+        if (opts->survey_step_deg > 0) J.o.survey_step_deg = opts->survey_step_deg;
+        else if (J.o.survey_step_deg < J.o.sphere_step_deg) J.o.survey_step_deg = J.o.sphere_step_deg;
         if (opts->n_target > 0) J.o.n_target = opts->n_target;
         if (opts->n_exposures > 0) J.o.n_exposures = opts->n_exposures;
         if (opts->distance_m > 0) J.o.distance_m = opts->distance_m;
@@ -1040,6 +1114,9 @@ cls_status cls_synth_camera(cls_ctx *ctx, const cls_lamp *lamp, const cls_synth_
         return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "cap step %g deg is outside 0.25 .. %g deg", J.o.cap_step_deg, SC_CAP_DEG);
     if (!(J.o.sphere_step_deg >= 0.5 && J.o.sphere_step_deg <= 90.0))
         return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "sphere step %g deg is outside 0.5 .. 90 deg", J.o.sphere_step_deg);
+    if (!(J.o.survey_step_deg >= J.o.sphere_step_deg && J.o.survey_step_deg <= 90.0))
+        return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "survey step %g deg must lie between the sphere step (%g deg) and 90 deg",
+                         J.o.survey_step_deg, J.o.sphere_step_deg);
     if (J.o.n_target > 1000)
         return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "%d target poses is more than 1000", J.o.n_target);
     if (J.o.n_exposures < 3 || J.o.n_exposures > SC_MAX_EXPOSURES)

@@ -5,3 +5,7 @@ foreach(src ${BENCH_SRC})
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE cls)
 endforeach()
+# bench_camera drives the cls command (simulate, calibrate, resample) and measures each run.
+target_compile_definitions(bench_camera PRIVATE CLS_BINARY="$<TARGET_FILE:cls_cli>")
+target_link_libraries(bench_camera PRIVATE PkgConfig::JSONC)
+add_dependencies(bench_camera cls_cli)

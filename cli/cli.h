@@ -29,6 +29,8 @@ int cmd_validate(int argc, char **argv);
 int cmd_export(int argc, char **argv);
 int cmd_plot(int argc, char **argv);
 int cmd_compare(int argc, char **argv);
+int cmd_calibrate(int argc, char **argv);
+int cli_synth_camera(int argc, char **argv); /* `synth camera ...`, argv[0] = "camera" */
 
 /* Full command line (for provenance), set by main. */
 extern const char *cli_command_line;
@@ -64,6 +66,16 @@ cls_status cli_write_rays(cls_ctx *ctx, const char *out, const cls_tm25_write_in
                           uint64_t seed, cli_draw_fn draw, const void *user);
 /* n rays of a synthetic lamp into a TM-25 file. */
 cls_status cli_synth_rays(cls_ctx *ctx, cls_lamp *lamp, uint64_t n, uint64_t seed, const char *out);
+
+/* ---------------------------------------------------------------- camera measurement sets (camera.c) */
+/* Whether path is a directory holding manifest.json. */
+int cli_is_measurement_set(const char *path);
+/* Resamples a calibrated set (calibration file: calib_path, or DIR/calibration.json). */
+cls_status cli_resample_set(cls_ctx *ctx, const char *dir, const char *calib_path, const cls_resample_opts *o,
+                            cls_lightfield **lf, cls_resample_report *rep);
+/* Calibrates a set and writes the calibration file `out` (for the demo). */
+cls_status cli_calibrate_set_file(cls_ctx *ctx, const char *dir, const char *out, cls_rig *rig, double *rms_px,
+                                  double *seconds);
 
 /* ---------------------------------------------------------------- sources */
 typedef enum { SRC_CLS, SRC_TM25, SRC_LAMP, SRC_FARFIELD } cli_source_kind;

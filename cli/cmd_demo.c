@@ -1,4 +1,5 @@
 /* cls demo: the main job on the embedded default lamp, end to end. */
+#define _XOPEN_SOURCE 700 /* nftw */
 #include "cli.h"
 
 #include <errno.h>
@@ -11,29 +12,86 @@
 #define DEMO_RAYS 1000000
 #define DEMO_LAMP "parabolic"
 
+#include <ftw.h>
+#include <unistd.h>
+
+/* Removes the demo's own previous measurement set (only a directory that holds truth.json,
+ * i.e. one the simulator wrote). */
+static int rm_entry(const char *path, const struct stat *sb, int flag, struct FTW *ftw) {
+    (void)sb; (void)flag; (void)ftw;
+    return remove(path);
+}
+static int remove_old_set(const char *dir) {
+    char t[4200];
+    struct stat sb;
+    if (stat(dir, &sb) != 0) return 0;
+    snprintf(t, sizeof t, "%s/truth.json", dir);
+    if (stat(t, &sb) != 0) return -1; /* not ours: leave it alone */
+    return nftw(dir, rm_entry, 16, FTW_DEPTH | FTW_PHYS);
+}
+
+/* Calibration errors against the truth the simulator returned (never read from truth.json). */
+static void print_calibration_errors(const cls_rig *cal, const cls_rig *truth, double rms) {
+    double d = cls_v3_len(cls_rig_camera_in_lamp(truth->p, 0, 0)); /* ~ camera distance */
+    printf("     reprojection rms %.4f px; errors against the simulator's truth (and in sigmas):\n", rms);
+    printf("     focal %+.4f %% (%.1f sigma), principal point %.3f / %.3f px, k1 %+.3f %%\n",
+           100 * (cal->p[CLS_RIG_FX] / truth->p[CLS_RIG_FX] - 1),
+           fabs(cal->p[CLS_RIG_FX] - truth->p[CLS_RIG_FX]) / cal->sigma[CLS_RIG_FX],
+           fabs(cal->p[CLS_RIG_CX] - truth->p[CLS_RIG_CX]), fabs(cal->p[CLS_RIG_CY] - truth->p[CLS_RIG_CY]),
+           100 * (cal->p[CLS_RIG_K1] / truth->p[CLS_RIG_K1] - 1));
+    double lo = 0, go = 0, worst = 0;
+    int wi = 0;
+    for (int i = CLS_RIG_LAMP_X; i <= CLS_RIG_LAMP_Z; i++) lo = fmax(lo, fabs(cal->p[i] - truth->p[i]));
+    go = fabs(cal->p[CLS_RIG_INNER_OFFSET] - truth->p[CLS_RIG_INNER_OFFSET]);
+    for (int i = 0; i < CLS_RIG_COUNT; i++) {
+        if (!(cal->sigma[i] > 0)) continue;
+        double z = fabs(cal->p[i] - truth->p[i]) / cal->sigma[i];
+        if (z > worst) { worst = z; wi = i; }
+    }
+    printf("     lamp offset %.3f mm, inner-axis offset %.3f mm (%.4f %% of the %.3f m distance);\n"
+           "     photometric scale %+.3f %%; largest deviation %.2f sigma (%s)\n",
+           1e3 * lo, 1e3 * go, 100 * fmax(lo, go) / d, d,
+           100 * (cal->p[CLS_RIG_PHOT_SCALE] / truth->p[CLS_RIG_PHOT_SCALE] - 1), worst, cls_rig_param_name(wi));
+}
+
 static void path_join(char *buf, size_t cap, const char *dir, const char *name) { snprintf(buf, cap, "%s/%s", dir, name); }
 
 int cmd_demo(int argc, char **argv) {
     const char *dir = "cls-demo";
+    int from_rays = 0;
     for (int i = 1; i < argc; i++) {
         if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
-            printf("usage: cls demo [--out DIR]\n\n"
-                   "The main job on the embedded default: the synthetic '%s' lamp (a small emitter\n"
-                   "in the focus of a parabolic mirror) -> %d synthetic rays in a TM-25 file ->\n"
-                   "resampling -> canned light source (.cls.exr) -> verification against the exact\n"
-                   "lamp -> a picture comparing truth, canned light source and point source on one\n"
-                   "scale. Writes into DIR (default cls-demo) and prints a summary.\n", DEMO_LAMP, DEMO_RAYS);
+            printf("usage: cls demo [--out DIR] [--from camera|rays]\n\n"
+                   "The main job on the embedded default, the synthetic '%s' lamp (a small emitter\n"
+                   "in the focus of a parabolic mirror):\n"
+                   "  camera (default): a simulated camera-goniophotometer measurement -> calibration\n"
+                   "         (camera, goniometer, lamp offset, photometric scale; errors against the\n"
+                   "         simulator's truth) -> resampling of the calibrated pixels;\n"
+                   "  rays:   %d synthetic rays in a TM-25 file -> resampling;\n"
+                   "then the canned light source (.cls.exr) -> verification against the exact lamp ->\n"
+                   "a picture comparing truth, canned light source and point source on one scale ->\n"
+                   "IES and EULUMDAT exports. Writes into DIR (default cls-demo) and prints a summary.\n",
+                   DEMO_LAMP, DEMO_RAYS);
             return 0;
         }
         if (!strcmp(argv[i], "--out") && i + 1 < argc) dir = argv[++i];
-        else return cli_usage_error("demo", "unknown argument '%s'", argv[i]);
+        else if (!strcmp(argv[i], "--from") && i + 1 < argc) {
+            i++;
+            if (!strcmp(argv[i], "rays")) from_rays = 1;
+            else if (!strcmp(argv[i], "camera")) from_rays = 0;
+            else return cli_usage_error("demo", "--from is camera or rays, not '%s'", argv[i]);
+        } else return cli_usage_error("demo", "unknown argument '%s'", argv[i]);
     }
     if (mkdir(dir, 0755) != 0 && errno != EEXIST) {
         cli_err("%s: cannot create the output directory: %s", dir, strerror(errno));
         return 1;
     }
-    char rays[4096], exr[4096], png[4096];
+    char rays[4096], exr[4096], png[4096], setdir[4096], calib[4096], ies[4096], ldt[4096];
     path_join(rays, sizeof rays, dir, DEMO_LAMP ".tm25ray");
+    path_join(setdir, sizeof setdir, dir, DEMO_LAMP "-set");
+    path_join(calib, sizeof calib, dir, DEMO_LAMP "-calibration.json");
+    path_join(ies, sizeof ies, dir, DEMO_LAMP ".ies");
+    path_join(ldt, sizeof ldt, dir, DEMO_LAMP ".ldt");
     path_join(exr, sizeof exr, dir, DEMO_LAMP ".cls.exr");
     path_join(png, sizeof png, dir, DEMO_LAMP "-compare.png");
     cls_ctx *ctx;
@@ -46,30 +104,70 @@ int cmd_demo(int argc, char **argv) {
     double *E[3] = {NULL, NULL, NULL};
     cls_resample_report rep;
     cli_verify_result vr;
+    cls_farfield *ff = NULL;
     cls_status st = cls_lamp_create(&lamp, ctx, DEMO_LAMP);
     if (st) goto done;
     printf("cls demo: lamp '%s' — %s\n", DEMO_LAMP, cls_lamp_description(lamp));
     printf("  exact flux %.6g lm\n", cls_lamp_flux(lamp));
-    t = omp_get_wtime();
-    st = cli_synth_rays(ctx, lamp, DEMO_RAYS, 1, rays);
-    if (st) goto done;
-    printf("  1. %d rays sampled -> %s (%.1f s)\n", DEMO_RAYS, rays, omp_get_wtime() - t);
-    t = omp_get_wtime();
     cls_resample_opts o;
     cls_resample_opts_default(&o);
-    st = cli_resample_file(ctx, rays, &o, 0, &lf, &rep);
-    if (st) goto done;
+    int step = 1;
+    if (from_rays) {
+        t = omp_get_wtime();
+        st = cli_synth_rays(ctx, lamp, DEMO_RAYS, 1, rays);
+        if (st) goto done;
+        printf("  %d. %d rays sampled -> %s (%.1f s)\n", step++, DEMO_RAYS, rays, omp_get_wtime() - t);
+        t = omp_get_wtime();
+        st = cli_resample_file(ctx, rays, &o, 0, &lf, &rep);
+        if (st) goto done;
+    } else {
+        t = omp_get_wtime();
+        if (remove_old_set(setdir) != 0) {
+            st = cls_error(ctx, CLS_ERR_USAGE, setdir, 0, "exists and is not a set the demo simulated; remove it or choose --out");
+            goto done;
+        }
+        cls_synth_camera_opts so;
+        cls_synth_camera_opts_default(&so);
+        cls_rig truth;
+        so.truth_out = &truth;
+        so.progress_fn = cli_progress;
+        so.progress_user = (void *)"synth camera";
+        st = cls_synth_camera(ctx, lamp, &so, setdir);
+        if (st) goto done;
+        cls_mset *set = NULL;
+        size_t nf = 0, nimg = 0, nt = 0;
+        if (cls_mset_read(&set, ctx, setdir) == CLS_OK) {
+            nf = set->n_frames;
+            nt = set->n_target_frames;
+            for (size_t i = 0; i < nf; i++) nimg += set->frames[i].n_exposures;
+        }
+        cls_mset_free(set);
+        printf("  %d. simulated camera-goniophotometer measurement: %zu lamp positions (%zu images), %zu target\n"
+               "     poses, flat field -> %s (%.1f s)\n", step++, nf, nimg, nt, setdir, omp_get_wtime() - t);
+        t = omp_get_wtime();
+        cls_rig cal;
+        double rms, secs;
+        st = cli_calibrate_set_file(ctx, setdir, calib, &cal, &rms, &secs);
+        if (st) goto done;
+        printf("  %d. calibrated (OpenCV corners, one Ceres problem, luminance standard) -> %s (%.1f s)\n", step++, calib,
+               omp_get_wtime() - t);
+        print_calibration_errors(&cal, &truth, rms);
+        t = omp_get_wtime();
+        o.nu = o.nv = o.ns = o.nt = 0; /* the pixel path's defaults */
+        st = cli_resample_set(ctx, setdir, calib, &o, &lf, &rep);
+        if (st) goto done;
+    }
     st = cls_lf_write_exr(ctx, lf, exr);
     if (st) goto done;
-    printf("  2. resampled to a %d,%d,%d,%d grid on six slabs, coverage %.3f %% -> %s (%.1f s)\n", rep.nu, rep.nv,
-           rep.ns, rep.nt, 100 * rep.coverage, exr, omp_get_wtime() - t);
+    printf("  %d. resampled %s to a %d,%d,%d,%d grid on six slabs -> %s (%.1f s)\n", step++,
+           from_rays ? "rays" : "calibrated pixels", rep.nu, rep.nv, rep.ns, rep.nt, exr, omp_get_wtime() - t);
     t = omp_get_wtime();
     st = cli_source_open(&ref, ctx, "lamp:" DEMO_LAMP);
     if (st) goto done;
     double boxes[4] = {1, 2, 5, 10};
     st = cli_verify_run(ctx, lf, &ref, boxes, 4, CLI_VERIFY_RES, &vr);
     if (st) goto done;
-    printf("  3. verified against the exact lamp (%.1f s):\n", omp_get_wtime() - t);
+    printf("  %d. verified against the exact lamp (%.1f s):\n", step++, omp_get_wtime() - t);
     printf("     flux error %+.3f %%, far-field I(C,gamma) error %.2f %%\n", 100 * vr.flux_rel_err, 100 * vr.farfield_rel_l2);
     printf("     %-10s %-10s %-16s %-16s\n", "distance", "z [m]", "canned source", "point source");
     for (int i = 0; i < vr.nplanes; i++)
@@ -106,7 +204,13 @@ int cmd_demo(int argc, char **argv) {
                            {t3, {pl.n, pl.size_m, pl.z_m, E[2], "lx"}}};
     st = cls_export_panels_png(ctx, png, panels, 3, 1.5 * emax, cap);
     if (st) goto done;
-    printf("  4. picture: truth | canned light source | point source -> %s (%.1f s)\n", png, omp_get_wtime() - t);
+    printf("  %d. picture: truth | canned light source | point source -> %s (%.1f s)\n", step++, png, omp_get_wtime() - t);
+    t = omp_get_wtime();
+    st = cls_farfield_from_lightfield(&ff, ctx, lf, 2.5, 1);
+    if (!st) st = cls_export_ies(ctx, ies, ff);
+    if (!st) st = cls_export_ldt(ctx, ldt, ff);
+    if (st) goto done;
+    printf("  %d. far field exported: %s, %s (%.1f s)\n", step++, ies, ldt, omp_get_wtime() - t);
     int ok = 1;
     for (int i = 0; i < vr.nplanes && vr.planes[i].boxes <= 2; i++) ok &= vr.planes[i].E_rel_l2 * 5 <= vr.planes[i].E_rel_l2_ps;
     printf("summary: the canned light source is %s the point source near the lamp "
@@ -118,6 +222,7 @@ done:;
     if (!st) cli_print_warnings(ctx);
     for (int i = 0; i < 3; i++) free(E[i]);
     cli_source_close(&ref);
+    cls_farfield_free(ff);
     cls_lf_free(lf);
     cls_lamp_free(lamp);
     cls_ctx_free(ctx);

@@ -8,7 +8,16 @@
 static void resample_help(FILE *f) {
     fprintf(f, "usage: cls resample INPUT -o F.cls.exr [--res NU,NV,NS,NT] [--box X0,Y0,Z0,X1,Y1,Z1]\n"
                "                    [--h H] [--k K] [--method binned|knn] [--deposit hat|nearest]\n"
-               "                    [--rays N] [--json]\n\n"
+               "                    [--rays N] [--calibration FILE] [--json]\n\n"
+               "INPUT is a TM-25 ray file, an IES / EULUMDAT file (see below) or a calibrated\n"
+               "camera measurement set (a directory with manifest.json; 'cls calibrate SETDIR'\n"
+               "first). For a set, every calibrated, unsaturated pixel becomes a radiance sample on\n"
+               "its ray in the lamp frame; each node is the mean of the samples in its cell, empty\n"
+               "nodes are regressed from their nearest sampled neighbours (FLANN), and each node\n"
+               "carries its sample count and standard error. Box: the cube about the lamp's\n"
+               "envelope (manifest) plus 1 %%; default grid 16,16,96,96 (docs/RESAMPLING.md).\n"
+               "  --calibration FILE  the set's calibration (default SETDIR/calibration.json)\n\n"
+               "For rays:\n"
                "Resamples the rays of a TM-25 file into a canned light source: six two-plane slabs\n"
                "on a box (default: the cube about the rays' start points whose edge is their\n"
                "longest extent, plus 1 %%), st windows holding all but 0.025 %% of the flux per\n"
@@ -103,8 +112,8 @@ cls_status cli_resample_file(cls_ctx *ctx, const char *in, const cls_resample_op
 }
 
 int cmd_resample(int argc, char **argv) {
-    const char *in = NULL, *out = NULL;
-    int json = 0;
+    const char *in = NULL, *out = NULL, *calib = NULL;
+    int json = 0, res_given = 0;
     uint64_t ff_rays = 4000000;
     cls_resample_opts o;
     cls_resample_opts_default(&o);
@@ -120,6 +129,7 @@ int cmd_resample(int argc, char **argv) {
                 if (v[k] != floor(v[k]) || v[k] < (k < 2 ? 1 : 2) || v[k] > 4096)
                     return cli_usage_error("resample", "--res: each of NU,NV must be 1..4096 and NS,NT 2..4096");
             o.nu = (int)v[0]; o.nv = (int)v[1]; o.ns = (int)v[2]; o.nt = (int)v[3];
+            res_given = 1;
         } else if (!strcmp(a, "--box") && i + 1 < argc) {
             double v[6];
             if (!parse_list(argv[++i], v, 6, 1)) return cli_usage_error("resample", "--box wants X0,Y0,Z0,X1,Y1,Z1, not '%s'", argv[i]);
@@ -133,6 +143,8 @@ int cmd_resample(int argc, char **argv) {
             long k;
             if (!cli_parse_int(argv[++i], 1, 64, &k)) return cli_usage_error("resample", "--k wants 1..64, not '%s'", argv[i]);
             o.k = (int)k;
+        } else if (!strcmp(a, "--calibration") && i + 1 < argc) {
+            calib = argv[++i];
         } else if (!strcmp(a, "--rays") && i + 1 < argc) {
             long n;
             if (!cli_parse_int(argv[++i], 1000, 2000000000L, &n)) return cli_usage_error("resample", "--rays wants 1000..2e9, not '%s'", argv[i]);
@@ -157,7 +169,10 @@ int cmd_resample(int argc, char **argv) {
     if (cls_ctx_create(&ctx)) return 3;
     cls_lightfield *lf = NULL;
     cls_resample_report rep;
-    cls_status st = cli_resample_file(ctx, in, &o, ff_rays, &lf, &rep);
+    int is_set = cli_is_measurement_set(in);
+    if (is_set && !res_given) o.nu = o.nv = o.ns = o.nt = 0; /* the pixel path's own defaults */
+    if (calib && !is_set) { cls_ctx_free(ctx); return cli_usage_error("resample", "--calibration is for a measurement set (a directory with manifest.json)"); }
+    cls_status st = is_set ? cli_resample_set(ctx, in, calib, &o, &lf, &rep) : cli_resample_file(ctx, in, &o, ff_rays, &lf, &rep);
     if (!st) st = cls_lf_write_exr(ctx, lf, out);
     int rc = 0;
     if (st) rc = cli_fail(ctx, st);
@@ -168,6 +183,11 @@ int cmd_resample(int argc, char **argv) {
             json_object_object_add(j, "output", json_object_new_string(out));
             cli_print_json(j);
         } else {
+            if (is_set)
+                printf("%llu radiance samples -> %s: grid %d,%d,%d,%d, %zu of %zu nodes sampled, %zu regressed, flux %.6g %s, %.2f s\n",
+                       (unsigned long long)rep.rays, out, rep.nu, rep.nv, rep.ns, rep.nt, rep.nodes_total - rep.nodes_smoothed,
+                       rep.nodes_total, rep.nodes_smoothed, rep.flux_out, cls_quantity_flux_unit(lf->quantity), rep.seconds_total);
+            else
             printf("%llu rays, %.6g %s in -> %s: grid %d,%d,%d,%d, coverage %.4f %%, flux conservation %.6f, %.2f s\n",
                    (unsigned long long)rep.rays, rep.flux_in, cls_quantity_flux_unit(lf->quantity), out, rep.nu, rep.nv,
                    rep.ns, rep.nt, 100 * rep.coverage, rep.flux_out / (rep.flux_in * rep.coverage), rep.seconds_total);

@@ -7,7 +7,8 @@
 #define SYNTH_BLOCK 65536
 
 static void synth_help(FILE *f) {
-    fprintf(f, "usage: cls synth rays LAMP -n N [--seed S] -o F.tm25ray [--json]\n\n"
+    fprintf(f, "usage: cls synth rays LAMP -n N [--seed S] -o F.tm25ray [--json]\n"
+               "       cls synth camera LAMP -o SETDIR [...]   (cls synth camera --help)\n\n"
                "Samples N rays of equal flux from the synthetic lamp LAMP (see 'cls lamps') and\n"
                "writes them as an IES TM-25-13 ray file (positions in mm, luminous flux per ray).\n"
                "The same N and seed give the same file. Default seed 1.\n");
@@ -60,8 +61,8 @@ cls_status cli_synth_rays(cls_ctx *ctx, cls_lamp *lamp, uint64_t n, uint64_t see
 int cmd_synth(int argc, char **argv) {
     if (argc < 2 || !strcmp(argv[1], "--help") || !strcmp(argv[1], "-h")) { synth_help(argc < 2 ? stderr : stdout); return argc < 2 ? 2 : 0; }
     if (strcmp(argv[1], "rays") != 0) {
-        if (!strcmp(argv[1], "camera")) return cli_usage_error("synth", "'synth camera' is not implemented yet (camera goniophotometer path, issue 3)");
-        return cli_usage_error("synth", "unknown kind '%s' (known: rays)", argv[1]);
+        if (!strcmp(argv[1], "camera")) return cli_synth_camera(argc - 1, argv + 1);
+        return cli_usage_error("synth", "unknown kind '%s' (known: rays, camera)", argv[1]);
     }
     const char *lamp_name = NULL, *out = NULL;
     long n = -1, seed = 1;

@@ -7,8 +7,9 @@
 static const cli_command commands[] = {
     {"demo", "the main job on the embedded default lamp, end to end", cmd_demo},
     {"lamps", "list the built-in synthetic lamps", cmd_lamps},
-    {"synth", "synthesise measurements (synth rays LAMP -n N -o F.tm25ray)", cmd_synth},
-    {"resample", "rays -> canned light source (.cls.exr)", cmd_resample},
+    {"synth", "synthesise measurements (synth rays | synth camera)", cmd_synth},
+    {"calibrate", "camera, goniometer and photometric calibration of a measurement set", cmd_calibrate},
+    {"resample", "rays or a calibrated measurement set -> canned light source (.cls.exr)", cmd_resample},
     {"info", "header, counts, flux and extents of any supported file", cmd_info},
     {"render", "illuminance on a receiver plane, or an image of a scene (CPU or --gl)", cmd_render},
     {"verify", "errors of a canned light source against a lamp or rays", cmd_verify},
