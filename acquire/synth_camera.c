@@ -63,7 +63,7 @@ void cls_synth_camera_opts_default(cls_synth_camera_opts *o) {
     o->seed = 1;
     o->cap_step_deg = 1.25;
     o->sphere_step_deg = 2.5;
-    o->survey_step_deg = 10.0;
+    o->survey_step_deg = 0.0; /* at run time: 10 deg, or the sphere step if larger */
     o->n_target = 40;
     o->n_exposures = 3;
     o->distance_m = 0.8;
@@ -1101,13 +1101,13 @@ cls_status cls_synth_camera(cls_ctx *ctx, const cls_lamp *lamp, const cls_synth_
         if (opts->cap_step_deg > 0) J.o.cap_step_deg = opts->cap_step_deg;
         if (opts->sphere_step_deg > 0) J.o.sphere_step_deg = opts->sphere_step_deg;
         if (opts->survey_step_deg > 0) J.o.survey_step_deg = opts->survey_step_deg;
-        else if (J.o.survey_step_deg < J.o.sphere_step_deg) J.o.survey_step_deg = J.o.sphere_step_deg;
         if (opts->n_target > 0) J.o.n_target = opts->n_target;
         if (opts->n_exposures > 0) J.o.n_exposures = opts->n_exposures;
         if (opts->distance_m > 0) J.o.distance_m = opts->distance_m;
         J.o.progress_fn = opts->progress_fn;
         J.o.progress_user = opts->progress_user;
     }
+    if (!(J.o.survey_step_deg > 0)) J.o.survey_step_deg = fmax(10.0, J.o.sphere_step_deg);
     J.pr.o = &J.o;
     J.pr.last = -1.0;
     if (!(J.o.cap_step_deg >= 0.25 && J.o.cap_step_deg <= SC_CAP_DEG))

@@ -758,7 +758,9 @@ cls_status cls_resample_pixels(cls_lightfield **out, cls_ctx *ctx, const cls_rig
 #pragma omp parallel for schedule(static)
         for (size_t i = 0; i < cells; i++) {
             double n = Wk[i];
-            if (n > 0) { Lk[i] = (float)(Lk[i] / n); var[k][i] = (float)(var[k][i] / (n * n)); }
+            /* Radiance is never negative: a mean below zero is read noise about a dark node,
+             * and becomes 0 (its sigma keeps the noise). Exports and far fields rely on it. */
+            if (n > 0) { Lk[i] = (float)fmax(0.0, Lk[i] / n); var[k][i] = (float)(var[k][i] / (n * n)); }
         }
     }
     rep.seconds_bin = omp_get_wtime() - t_bin0;
