@@ -110,10 +110,17 @@ int main(void) {
     CHECK(r.status == 0);
     printf("synth: %s", r.out);
     t_run_free(&r);
+    snprintf(path, sizeof path, "%s/manifest.json", set);
+    char *manifest_before = t_slurp(path);
     check_calibration(set, full);
     snprintf(exr, sizeof exr, "%s/cam-parabolic.cls.exr", tmp);
     if (full) check_lightfield(set, "parabolic", exr, 0.02, 0.05, 0, 0, 1);
     else check_lightfield(set, "parabolic", exr, 0.05, 0.25, 0, 0, 0);
+    /* the set's inputs are never touched (calibrate only adds calibration.json) */
+    char *manifest_after = t_slurp(path);
+    CHECK(*manifest_before && strcmp(manifest_before, manifest_after) == 0);
+    free(manifest_before);
+    free(manifest_after);
 
     /* bad inputs on a copy of the set (the original is never touched) */
     snprintf(bad, sizeof bad, "%s/cam-bad", tmp);

@@ -144,7 +144,11 @@ int main(void) {
     long n_sph = lround(4.0 * CLS_PI / (ss * ss)), n_sph_kept = 0;
     for (long k = 0; k < n_sph; k++)
         if (1.0 - 2.0 * (k + 0.5) / n_sph <= cz) n_sph_kept++;
-    size_t n_frames = (size_t)(n_cap + n_sph_kept);
+    /* the survey (whole sphere at the survey step, here the sphere step) comes first; the
+     * dense sphere points are those of the full spiral near a lit survey direction */
+    double sv = fmax(10.0, o.sphere_step_deg) * CLS_PI / 180.0;
+    long n_survey = lround(4.0 * CLS_PI / (sv * sv));
+    size_t n_frames = 0; /* from truth.json's sampling, checked against the counts above */
 
     /* truth.json */
     snprintf(path, sizeof path, "%s/truth.json", dir);
@@ -169,7 +173,16 @@ int main(void) {
         json_object *smp = NULL;
         CHECK(json_object_object_get_ex(truth, "sensor", &v));
         CHECK(json_object_object_get_ex(truth, "sampling", &smp));
-        CHECK(smp && json_object_object_get_ex(smp, "frames", &v) && json_object_get_int64(v) == (int64_t)n_frames);
+        long nf = -1, nsv = -1, ncp = -1, nsp = -1;
+        if (smp && json_object_object_get_ex(smp, "frames", &v)) nf = (long)json_object_get_int64(v);
+        if (smp && json_object_object_get_ex(smp, "survey_frames", &v)) nsv = (long)json_object_get_int64(v);
+        if (smp && json_object_object_get_ex(smp, "cap_frames", &v)) ncp = (long)json_object_get_int64(v);
+        if (smp && json_object_object_get_ex(smp, "sphere_frames", &v)) nsp = (long)json_object_get_int64(v);
+        CHECK_MSG(nsv == n_survey && ncp == n_cap, "survey %ld (expected %ld), cap %ld (expected %ld)", nsv, n_survey, ncp, n_cap);
+        /* the disk lights only the upper hemisphere: some of the dense sphere points, not all */
+        CHECK_MSG(nsp > 0 && nsp < n_sph_kept, "dense sphere frames %ld of %ld", nsp, n_sph_kept);
+        CHECK(nf == nsv + ncp + nsp);
+        n_frames = nf > 0 ? (size_t)nf : 0;
         CHECK(smp && json_object_object_get_ex(smp, "cap_half_angle_deg", &v) && json_object_get_double(v) == 15.0);
         CHECK(smp && json_object_object_get_ex(smp, "cap_step_deg", &v) && json_object_get_double(v) == o.cap_step_deg);
     }
