@@ -162,6 +162,9 @@ typedef struct cls_mset {
     double reference_rel_uncertainty; /* 1-sigma, relative */
     size_t n_flat;
     cls_mset_exposure *flat;
+    struct cls_dark_cache *dark_cache; /* internal: decoded dark frames, shared by the threads
+                                          that merge brackets (cls_mset_read makes it; NULL
+                                          for a set built by hand: darks are then re-read) */
 } cls_mset;
 
 /* Reads and checks manifest.json in `dir` (syntax errors give line and column; unknown keys

@@ -1,6 +1,9 @@
 /* Linear HDR merge of exposure brackets and the coverage of a measurement set
  * (docs/MEASUREMENT_SET.md, "HDR merge" and "Coverage"). */
 #include "cls_acquire.h"
+#include "internal_mset.h"
+
+#include <pthread.h>
 
 #include <errno.h>
 #include <math.h>
@@ -140,6 +143,71 @@ static cls_status prefix_error(cls_ctx *ctx, cls_status st, const char *what) {
     return cls_error(ctx, st, NULL, 0, "%s: %s", what, msg);
 }
 
+/* ---------------------------------------------------------------- dark-frame cache */
+
+#define DARK_CACHE_MAX 64 /* distinct dark files kept decoded; beyond, they are re-read */
+
+typedef struct dark_entry { char *path; cls_image im; } dark_entry;
+struct cls_dark_cache {
+    pthread_mutex_t mu;
+    size_t n;
+    dark_entry e[DARK_CACHE_MAX];
+};
+
+struct cls_dark_cache *cls_dark_cache_new(void) {
+    struct cls_dark_cache *c = calloc(1, sizeof *c);
+    if (c && pthread_mutex_init(&c->mu, NULL) != 0) { free(c); c = NULL; }
+    return c;
+}
+
+void cls_dark_cache_free(struct cls_dark_cache *c) {
+    if (!c) return;
+    for (size_t i = 0; i < c->n; i++) { free(c->e[i].path); cls_image_free(&c->e[i].im); }
+    pthread_mutex_destroy(&c->mu);
+    free(c);
+}
+
+/* The window `roi` of a sensor-sized dark into *out (owned by the caller): decoded once per
+ * file under the cache's lock, copied out per bracket. */
+static cls_status cached_dark(struct cls_dark_cache *c, cls_image *out, cls_ctx *ctx, const char *path, int w, int h,
+                              const int roi[4]) {
+    cls_status st = CLS_OK;
+    pthread_mutex_lock(&c->mu);
+    const cls_image *im = NULL;
+    for (size_t i = 0; i < c->n && !im; i++)
+        if (strcmp(c->e[i].path, path) == 0) im = &c->e[i].im;
+    cls_image tmp = {0, 0, NULL};
+    if (!im) {
+        st = cls_raw_read(&tmp, ctx, path, w, h);
+        if (!st && c->n < DARK_CACHE_MAX) {
+            char *p = malloc(strlen(path) + 1);
+            if (p) {
+                strcpy(p, path);
+                c->e[c->n].path = p;
+                c->e[c->n].im = tmp;
+                im = &c->e[c->n++].im;
+                tmp.data = NULL;
+            }
+        }
+        if (!st && !im) im = &tmp; /* cache full: use this copy once */
+    }
+    if (!st) {
+        size_t bytes = (size_t)roi[2] * (size_t)roi[3] * sizeof(float);
+        out->data = malloc(bytes);
+        if (!out->data) st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
+        else {
+            out->w = roi[2];
+            out->h = roi[3];
+            for (int y = 0; y < roi[3]; y++)
+                memcpy(out->data + (size_t)y * (size_t)roi[2], im->data + (size_t)(y + roi[1]) * (size_t)im->w + (size_t)roi[0],
+                       (size_t)roi[2] * sizeof(float));
+        }
+    }
+    pthread_mutex_unlock(&c->mu);
+    cls_image_free(&tmp);
+    return st;
+}
+
 cls_status cls_mset_merge(cls_hdr *out, cls_ctx *ctx, const cls_mset *set,
                           const cls_mset_exposure *exps, size_t n, const int roi_in[4], const char *what) {
     if (!out) return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "cls_mset_merge: NULL output");
@@ -168,6 +236,7 @@ cls_status cls_mset_merge(cls_hdr *out, cls_ctx *ctx, const cls_mset *set,
 
     cls_image *raw = calloc(n, sizeof *raw), *dark = calloc(n, sizeof *dark);
     double *t = malloc(n * sizeof(double)), *g = malloc(n * sizeof(double));
+    struct cls_dark_cache *cache = set->dark_cache;
     cls_status st = CLS_OK;
     if (!raw || !dark || !t || !g) st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
     for (size_t i = 0; i < n && st == CLS_OK; i++) {
@@ -186,6 +255,11 @@ cls_status cls_mset_merge(cls_hdr *out, cls_ctx *ctx, const cls_mset *set,
             memcpy(dark[i].data, dark[same].data, bytes);
             dark[i].w = roi[2];
             dark[i].h = roi[3];
+            continue;
+        }
+        if (cache) {
+            st = cached_dark(cache, &dark[i], ctx, exps[i].dark, set->width, set->height, roi);
+            if (st) { st = prefix_error(ctx, st, what); break; }
             continue;
         }
         st = cls_raw_read(&dark[i], ctx, exps[i].dark, set->width, set->height);

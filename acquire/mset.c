@@ -7,6 +7,7 @@
  * here (decoding them is cls_raw_read's job, when a bracket is merged). */
 #define _XOPEN_SOURCE 700 /* realpath */
 #include "cls_acquire.h"
+#include "internal_mset.h"
 
 #include <errno.h>
 #include <json-c/json.h>
@@ -685,6 +686,7 @@ cls_status cls_mset_read(cls_mset **out, cls_ctx *ctx, const char *dir) {
         cls_mset_free(set);
         return st;
     }
+    set->dark_cache = cls_dark_cache_new(); /* NULL: darks are re-read, nothing else changes */
     *out = set;
     return CLS_OK;
 }
@@ -712,6 +714,7 @@ void cls_mset_free(cls_mset *set) {
     free(set->frames);
     for (size_t i = 0; set->flat && i < set->n_flat; i++) free_exposure(&set->flat[i]);
     free(set->flat);
+    cls_dark_cache_free(set->dark_cache);
     free(set);
 }
 

@@ -1,3 +1,4 @@
+#define _DEFAULT_SOURCE /* wait4 */
 /* Benchmark of the camera-goniophotometer path on the demo's measurement set: the time of
  * the simulator, of the calibration (corner detection and the Ceres solve apart), the
  * resampling throughput in pixels (radiance samples) per second, and each step's peak
@@ -20,6 +21,7 @@
  * the peak RSS (MiB). */
 static int run(char *const argv[], const char *out_path, double *secs, double *rss_mib) {
     double t0 = omp_get_wtime();
+    fflush(stdout); /* the child must not inherit unwritten output */
     pid_t pid = fork();
     if (pid < 0) return -1;
     if (pid == 0) {
@@ -73,9 +75,11 @@ int main(int argc, char **argv) {
     char *a3[] = {"cls", "resample", set, "-o", exr, "--json", NULL};
     if (run(a3, out, &s, &m) != 0) { fprintf(stderr, "resample failed\n"); return 1; }
     j = json_object_from_file(out);
-    double n = jnum(j, "rays"), rs = jnum(j, "seconds");
-    printf("resample:  %.2f s wall (%.2f s in the resampler), peak %.0f MiB; %.3g pixels -> %.3g pixels/s "
-           "(wall: %.3g pixels/s, including reading and merging the brackets)\n", s, rs, m, n, n / rs, n / s);
+    double n = jnum(j, "rays"), rs = jnum(j, "seconds"), rf = jnum(j, "seconds_frames");
+    printf("resample:  %.2f s wall, peak %.0f MiB; %.3g radiance samples (calibrated pixels in the windows):\n"
+           "           %.3g pixels/s over the whole command, %.3g pixels/s in the resampler (%.2f s), of which the\n"
+           "           frame pass (reading the PNGs, HDR merge, pixel lines) takes %.2f s (%.3g pixels/s)\n",
+           s, m, n, n / s, n / rs, rs, rf, n / rf);
     json_object_put(j);
     return 0;
 }

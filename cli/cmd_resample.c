@@ -76,6 +76,7 @@ json_object *cli_resample_report_json(const cls_resample_report *r, const cls_li
     json_object_object_add(o, "nodes_smoothed", json_object_new_int64((int64_t)r->nodes_smoothed));
     json_object_object_add(o, "k", json_object_new_int(r->k));
     json_object_object_add(o, "seconds", cli_json_num(r->seconds_total));
+    json_object_object_add(o, "seconds_frames", cli_json_num(r->seconds_pass1)); /* rays: the extent pass */
     return o;
 }
 
