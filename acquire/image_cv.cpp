@@ -8,7 +8,7 @@
 // taken. PNG and TIFF are decoded by cv::imread; OpenEXR by the project's own reader,
 // cls_image_read_exr (see read_exr for why not OpenCV).
 // Writing: PNG/TIFF are encoded in memory (cv::imencode) and written through a temporary
-// file and rename; EXR is written with the OpenEXR C library (image_exr_write.c) so that the
+// file and rename; EXR is written with the OpenEXR C library (core's cls_image_write_exr) so that the
 // result does not depend on how OpenCV was built.
 #include "cls_acquire.h"
 
@@ -29,8 +29,7 @@
 #include <unistd.h>
 
 extern "C" {
-// acquire/image_exr_write.c
-cls_status cls_raw_exr_write(cls_ctx *ctx, const char *path, const cls_image *im);
+// acquire/image_exr_probe.c
 int cls_raw_exr_probe(const char *path, int *channels, long *w, long *h);
 }
 
@@ -286,7 +285,7 @@ cls_status raw_write(cls_ctx *ctx, const char *path, const cls_image *im) {
                              i % (size_t)im->w, i / (size_t)im->w);
     char ext[8];
     extension_of(path, ext);
-    if (strcmp(ext, ".exr") == 0) return cls_raw_exr_write(ctx, path, im);
+    if (strcmp(ext, ".exr") == 0) return cls_image_write_exr(ctx, path, im);
     if (strcmp(ext, ".png") != 0 && strcmp(ext, ".tif") != 0 && strcmp(ext, ".tiff") != 0)
         return cls_error(ctx, CLS_ERR_USAGE, path, 0, "cannot tell the image format from the name — use .png, .tif or .exr");
     cv::Mat m(im->h, im->w, CV_16U);

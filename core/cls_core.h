@@ -422,6 +422,9 @@ void cls_gonio_angles_for_direction(cls_vec3 v, double *a_deg, double *b_deg);
 /* A single-channel float image, row major (owned). */
 typedef struct cls_image { int w, h; float *data; } cls_image;
 void cls_image_free(cls_image *im); /* frees data, zeroes the struct */
+/* Writes a single-channel float OpenEXR image (channel "Y", ZIP) through a temporary file
+ * and rename; errors name the file. Thread-safe. */
+cls_status cls_image_write_exr(cls_ctx *ctx, const char *path, const cls_image *im);
 
 /* ---------------------------------------------------------------- synthetic lamps */
 

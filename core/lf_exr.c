@@ -875,3 +875,105 @@ cls_status cls_lf_read_exr(cls_lightfield **out, cls_ctx *ctx, const char *path)
     close(r.io.fd);
     return st;
 }
+
+/* ---------------------------------------------------------------- single-channel float images */
+
+/* One FLOAT channel "Y", scanlines, ZIP: the raw and dark frames of measurement sets
+ * (acquire/), through the same callbacks as the light field. */
+static exr_result_t write_gray_chunks(exr_context_t ex, const cls_image *im) {
+    int32_t spc = 1;
+    exr_result_t rv = exr_get_scanlines_per_chunk(ex, 0, &spc);
+    if (rv != EXR_ERR_SUCCESS) return rv;
+    exr_encode_pipeline_t enc = EXR_ENCODE_PIPELINE_INITIALIZER;
+    int first = 1;
+    for (int y = 0; y < im->h && rv == EXR_ERR_SUCCESS; y += spc) {
+        exr_chunk_info_t ci;
+        rv = exr_write_scanline_chunk_info(ex, 0, y, &ci);
+        if (rv != EXR_ERR_SUCCESS) break;
+        rv = first ? exr_encoding_initialize(ex, 0, &ci, &enc) : exr_encoding_update(ex, 0, &ci, &enc);
+        if (rv != EXR_ERR_SUCCESS) break;
+        for (int c = 0; c < enc.channel_count; c++) {
+            exr_coding_channel_info_t *ch = &enc.channels[c];
+            ch->user_bytes_per_element = 4;
+            ch->user_data_type = EXR_PIXEL_FLOAT;
+            ch->user_pixel_stride = 4;
+            ch->user_line_stride = 4 * im->w;
+            ch->encode_from_ptr = (const uint8_t *)(im->data + (size_t)(ci.start_y) * (size_t)im->w);
+        }
+        if (first) rv = exr_encoding_choose_default_routines(ex, 0, &enc);
+        first = 0;
+        if (rv == EXR_ERR_SUCCESS) rv = exr_encoding_run(ex, 0, &enc);
+    }
+    if (!first) {
+        exr_result_t d = exr_encoding_destroy(ex, &enc);
+        if (rv == EXR_ERR_SUCCESS) rv = d;
+    }
+    return rv;
+}
+
+cls_status cls_image_write_exr(cls_ctx *ctx, const char *path, const cls_image *im) {
+    size_t n = strlen(path) + 16;
+    char *tmp = malloc(n);
+    if (!tmp) return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory");
+    snprintf(tmp, n, "%s.XXXXXX", path);
+    exr_io io;
+    memset(&io, 0, sizeof io);
+    io.fd = mkstemp(tmp);
+    if (io.fd < 0) {
+        cls_status st = cls_error(ctx, CLS_ERR_IO, path, 0,
+                                  "cannot create a temporary file next to it: %s — check that the directory exists and is writable",
+                                  strerror(errno));
+        free(tmp);
+        return st;
+    }
+    (void)fchmod(io.fd, 0644); /* mkstemp makes 0600; an image is no secret */
+
+    exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
+    init.error_handler_fn = on_exr_error;
+    init.user_data = &io;
+    init.write_fn = io_write;
+    exr_context_t ex = NULL;
+    const char *stage = "creating the OpenEXR context";
+    exr_result_t rv = exr_start_write(&ex, path, EXR_WRITE_FILE_DIRECTLY, &init);
+    int idx = -1;
+    if (rv == EXR_ERR_SUCCESS) {
+        stage = "defining the image";
+        rv = exr_add_part(ex, "raw", EXR_STORAGE_SCANLINE, &idx);
+    }
+    if (rv == EXR_ERR_SUCCESS) rv = exr_initialize_required_attr_simple(ex, idx, im->w, im->h, EXR_COMPRESSION_ZIP);
+    if (rv == EXR_ERR_SUCCESS) rv = exr_add_channel(ex, idx, "Y", EXR_PIXEL_FLOAT, EXR_PERCEPTUALLY_LINEAR, 1, 1);
+    if (rv == EXR_ERR_SUCCESS) {
+        stage = "writing the header";
+        rv = exr_write_header(ex);
+    }
+    if (rv == EXR_ERR_SUCCESS) {
+        stage = "writing the pixels";
+        rv = write_gray_chunks(ex, im);
+    }
+    char why[EXR_MSG_MAX] = "";
+    if (rv != EXR_ERR_SUCCESS) snprintf(why, sizeof why, "%s", io.msg[0] ? io.msg : exr_get_default_error_message(rv));
+    if (ex) {
+        /* exr_finish writes the chunk offset table: its failure is a failed write too */
+        io.msg[0] = 0;
+        exr_result_t fr = exr_finish(&ex);
+        if (rv == EXR_ERR_SUCCESS && fr != EXR_ERR_SUCCESS) {
+            rv = fr;
+            stage = "writing the chunk offset table";
+            snprintf(why, sizeof why, "%s", io.msg[0] ? io.msg : exr_get_default_error_message(fr));
+        }
+    }
+    cls_status st = CLS_OK;
+    if (rv != EXR_ERR_SUCCESS)
+        st = cls_error(ctx, io.io_errno ? CLS_ERR_IO : CLS_ERR_INTERNAL, path, 0, "OpenEXR failed while %s: %s — %s", stage,
+                       why, io.io_errno ? "check free space and permissions" : "this is a bug in cls or OpenEXR");
+    else if (fsync(io.fd) != 0)
+        st = cls_error(ctx, CLS_ERR_IO, path, 0, "cannot flush the file: %s — check free space", strerror(errno));
+    if (close(io.fd) != 0 && st == CLS_OK)
+        st = cls_error(ctx, CLS_ERR_IO, path, 0, "cannot close the file: %s — check free space", strerror(errno));
+    if (st == CLS_OK && rename(tmp, path) != 0)
+        st = cls_error(ctx, CLS_ERR_IO, path, 0, "cannot rename %s into place: %s", tmp, strerror(errno));
+    if (st != CLS_OK) unlink(tmp);
+    free(tmp);
+    return st;
+}
+
