@@ -36,28 +36,6 @@ double cls_calib_camera_distance(const cls_rig *rig) {
 
 /* ================================================================ writing */
 
-/* `<path>.<unique>.tmp` next to the destination, O_EXCL (as core/lf_exr.c does). */
-static int open_temp(const char *path, char **tmp_out) {
-    size_t n = strlen(path) + 64;
-    char *tmp = malloc(n);
-    if (!tmp) { errno = ENOMEM; return -1; }
-    struct timespec ts;
-    clock_gettime(CLOCK_REALTIME, &ts);
-    uint64_t seed = ((uint64_t)ts.tv_sec * 1000000007ull) ^ (uint64_t)ts.tv_nsec ^
-                    ((uint64_t)getpid() << 32) ^ (uint64_t)(uintptr_t)tmp;
-    for (int attempt = 0; attempt < 100; attempt++) {
-        seed = seed * 6364136223846793005ull + 1442695040888963407ull;
-        snprintf(tmp, n, "%s.%06llx.tmp", path, (unsigned long long)((seed >> 20) & 0xffffff));
-        int fd = open(tmp, O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
-        if (fd >= 0) { *tmp_out = tmp; return fd; }
-        if (errno != EEXIST) break;
-    }
-    int e = errno;
-    free(tmp);
-    errno = e;
-    return -1;
-}
-
 /* json-c takes ownership of `val`; a NULL from an allocation failure is caught at the end
  * by the serialiser returning NULL or by the add failing. */
 static int put(json_object *obj, const char *key, json_object *val) {
@@ -172,7 +150,7 @@ cls_status cls_calib_write(cls_ctx *ctx, const char *path, const cls_rig *rig, c
         return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory while writing the calibration file");
     }
     char *tmp = NULL;
-    int fd = open_temp(path, &tmp);
+    int fd = cls_open_temp(path, &tmp);
     if (fd < 0) {
         json_object_put(root);
         return cls_error(ctx, CLS_ERR_IO, path, 0,

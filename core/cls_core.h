@@ -76,6 +76,10 @@ int cls_status_exit_code(cls_status st);
 /* Overflow-checked size arithmetic: return 0 on overflow. */
 int cls_size_mul(size_t *out, size_t a, size_t b);
 int cls_size_add(size_t *out, size_t a, size_t b);
+/* Output files are written to a temporary file and renamed: this creates `<path>.<unique>.tmp`
+ * beside `path` with O_EXCL (safe with concurrent writers; the umask-filtered 0666 mode) and
+ * returns its descriptor, *tmp_out (malloc'd, the caller frees) its name; -1 with errno. */
+int cls_open_temp(const char *path, char **tmp_out);
 
 /* ---------------------------------------------------------------- geometry */
 

@@ -166,31 +166,6 @@ static const char *box_problem(cls_box b) {
 
 /* ================================================================ writing */
 
-/* Creates `<path>.<unique>.tmp` next to the destination with O_EXCL, so two writers never
- * share it and the file gets the ordinary umask-filtered mode (mkstemp would force 0600). */
-static int open_temp(const char *path, char **tmp_out) {
-    size_t n = strlen(path) + 64;
-    char *tmp = malloc(n);
-    if (!tmp) { errno = ENOMEM; return -1; }
-    /* No shared counter (threads may write concurrently): time, pid and the address of this
-     * call's buffer make collisions rare, and O_EXCL plus a retry makes them harmless. */
-    struct timespec ts;
-    clock_gettime(CLOCK_REALTIME, &ts);
-    uint64_t seed = ((uint64_t)ts.tv_sec * 1000000007ull) ^ (uint64_t)ts.tv_nsec ^
-                    ((uint64_t)getpid() << 32) ^ (uint64_t)(uintptr_t)tmp;
-    for (int attempt = 0; attempt < 100; attempt++) {
-        seed = seed * 6364136223846793005ull + 1442695040888963407ull;
-        snprintf(tmp, n, "%s.%06llx.tmp", path, (unsigned long long)((seed >> 20) & 0xffffff));
-        int fd = open(tmp, O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
-        if (fd >= 0) { *tmp_out = tmp; return fd; }
-        if (errno != EEXIST) break;
-    }
-    int e = errno;
-    free(tmp);
-    errno = e;
-    return -1;
-}
-
 /* Which optional arrays a light field carries: 1 all six, 0 none, -1 a mixture. */
 static int stats_presence(float *const arr[CLS_SLABS]) {
     int n = 0;
@@ -349,7 +324,7 @@ cls_status cls_lf_write_exr(cls_ctx *ctx, const cls_lightfield *lf, const char *
     exr_io io;
     memset(&io, 0, sizeof io);
     char *tmp = NULL;
-    io.fd = open_temp(path, &tmp);
+    io.fd = cls_open_temp(path, &tmp);
     if (io.fd < 0)
         return cls_error(ctx, CLS_ERR_IO, path, 0,
                          "cannot create a temporary file next to it: %s — check that the directory exists and is writable",
