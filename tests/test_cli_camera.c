@@ -24,7 +24,7 @@ static json_object *param(json_object *params, const char *name, const char *fie
 }
 
 /* Calibration of `set` against its truth.json: the acceptance lines of issue 3. */
-static void check_calibration(const char *set, int strict) {
+static void check_calibration(const char *set) {
     t_run_result r = t_cls("calibrate %s --json", set);
     CHECK(r.status == 0);
     printf("calibrate: %s", r.out);
@@ -57,7 +57,6 @@ static void check_calibration(const char *set, int strict) {
             CHECK_MSG(fabs(x - t) <= 0.001 * dist, "%s off by %.3f mm (limit %.3f mm)", name, 1e3 * (x - t), dist);
     }
     CHECK(n == CLS_RIG_COUNT);
-    (void)strict;
     json_object_put(truth);
     json_object_put(o);
     t_run_free(&r);
@@ -112,7 +111,7 @@ int main(void) {
     t_run_free(&r);
     snprintf(path, sizeof path, "%s/manifest.json", set);
     char *manifest_before = t_slurp(path);
-    check_calibration(set, full);
+    check_calibration(set);
     snprintf(exr, sizeof exr, "%s/cam-parabolic.cls.exr", tmp);
     if (full) check_lightfield(set, "parabolic", exr, 0.02, 0.05, 0, 0, 1);
     else check_lightfield(set, "parabolic", exr, 0.05, 0.25, 0, 0, 0);
@@ -175,7 +174,7 @@ int main(void) {
     r = t_cls("synth camera disk -o %s --seed 7 %s", set, full ? "" : coarse);
     CHECK(r.status == 0);
     t_run_free(&r);
-    check_calibration(set, full);
+    check_calibration(set);
     snprintf(exr, sizeof exr, "%s/cam-disk.cls.exr", tmp);
     if (full) check_lightfield(set, "disk", exr, 0.02, 0.03, 0.03, 0.03, 0);
     else check_lightfield(set, "disk", exr, 0.05, 0.15, 0, 0, 0);
