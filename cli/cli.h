@@ -60,8 +60,10 @@ int cli_same_file(const char *a, const char *b);
 /* Progress bar on stderr when it is a terminal (fraction in [0,1]); `user` is the label. */
 void cli_progress(void *label, double fraction);
 
-/* Draws cnt rays of block `stream` (flux n_total-th of the total each). Thread-safe. */
-typedef void (*cli_draw_fn)(const void *user, uint64_t seed, uint64_t stream, size_t cnt, uint64_t n_total, cls_ray *out);
+/* Draws cnt rays of block `stream`, whose first ray is ray `first` of the n_total drawn
+ * (flux n_total-th of the total each). Thread-safe. */
+typedef void (*cli_draw_fn)(const void *user, uint64_t seed, uint64_t stream, uint64_t first, size_t cnt,
+                            uint64_t n_total, cls_ray *out);
 cls_status cli_write_rays(cls_ctx *ctx, const char *out, const cls_tm25_write_info *info, uint64_t n,
                           uint64_t seed, cli_draw_fn draw, const void *user);
 /* n rays of a synthetic lamp into a TM-25 file. */

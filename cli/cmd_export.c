@@ -23,10 +23,14 @@ static void export_help(FILE *f) {
                "prefix and each format appends .ies, .ldt, .tm25ray, .pbrt.\n");
 }
 
-static void draw_lf(const void *user, uint64_t seed, uint64_t stream, size_t cnt, uint64_t n_total, cls_ray *out) {
-    cls_lf_sampler_draw((const cls_lf_sampler *)user, seed, stream, cnt, n_total, out);
+static void draw_lf(const void *user, uint64_t seed, uint64_t stream, uint64_t first, size_t cnt, uint64_t n_total,
+                    cls_ray *out) {
+    (void)stream; /* the sampler keys its streams by ray index */
+    cls_lf_sampler_draw((const cls_lf_sampler *)user, seed, first, cnt, n_total, out);
 }
-static void draw_ff(const void *user, uint64_t seed, uint64_t stream, size_t cnt, uint64_t n_total, cls_ray *out) {
+static void draw_ff(const void *user, uint64_t seed, uint64_t stream, uint64_t first, size_t cnt, uint64_t n_total,
+                    cls_ray *out) {
+    (void)first;
     cls_ff_sampler_draw((const cls_ff_sampler *)user, seed, stream, cnt, n_total, out);
 }
 

@@ -25,7 +25,7 @@ static void resample_help(FILE *f) {
                "field's flux over the flux it was given).\n"
                "  --res     grid resolution (default 16,16,64,64; see docs/RESAMPLING.md)\n"
                "  --box     the box in metres (units accepted: 5mm)\n"
-               "  --h       st-plane distance (default: the box's longest edge)\n"
+               "  --h       st-plane distance (default: 4 x the box's longest edge)\n"
                "  --k       rays a node must hold before it is left unsmoothed (default 8)\n"
                "  --method  binned (default: hat deposit + FLANN-adaptive smoothing of sparse\n"
                "            nodes) or knn (textbook: one FLANN kNN query per node; slow)\n"

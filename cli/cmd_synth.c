@@ -32,7 +32,7 @@ cls_status cli_write_rays(cls_ctx *ctx, const char *out, const cls_tm25_write_in
             if (blk >= nblocks) continue;
             uint64_t first = blk * SYNTH_BLOCK;
             cnt[j] = (size_t)(n - first < SYNTH_BLOCK ? n - first : SYNTH_BLOCK);
-            draw(user, seed, blk, cnt[j], n, buf + (size_t)j * SYNTH_BLOCK);
+            draw(user, seed, blk, first, cnt[j], n, buf + (size_t)j * SYNTH_BLOCK);
         }
         for (int j = 0; j < 2 && !st; j++)
             if (cnt[j]) st = cls_tm25_writer_write(w, buf + (size_t)j * SYNTH_BLOCK, cnt[j]);
@@ -45,7 +45,9 @@ cls_status cli_write_rays(cls_ctx *ctx, const char *out, const cls_tm25_write_in
 }
 
 /* Lamp blocks carry the lamp's whole flux (flux/cnt per ray): rescale to flux/n_total. */
-static void draw_lamp(const void *user, uint64_t seed, uint64_t stream, size_t cnt, uint64_t n_total, cls_ray *out) {
+static void draw_lamp(const void *user, uint64_t seed, uint64_t stream, uint64_t first, size_t cnt, uint64_t n_total,
+                      cls_ray *out) {
+    (void)first; /* measurements: independent rays, Poisson noise like a real ray file's */
     cls_lamp_sample_rays((const cls_lamp *)user, seed, stream, cnt, out);
     double scale = (double)cnt / (double)n_total;
     for (size_t i = 0; i < cnt; i++) out[i].flux *= scale;

@@ -172,10 +172,17 @@ typedef struct cls_lightfield {
 } cls_lightfield;
 
 /* Geometry of a new light field. */
+/* Default st-plane distance, in box sizes (the box's longest edge). Quadrilinear
+ * interpolation between uv nodes at fixed st is exact for light focused on the st plane, so
+ * the distant planes a far field needs want h large; 4 box sizes cut the parabolic lamp's
+ * error at 5-10 box sizes threefold at the cost of a little at 1 box size
+ * (docs/RESAMPLING.md, "The st-plane distance"). */
+#define CLS_LF_H_BOXES 4.0
+
 typedef struct cls_lf_params {
     int nu, nv, ns, nt;
     cls_box box;
-    double h;                        /* st-plane distance; <= 0: the box's largest edge */
+    double h;                        /* st-plane distance; <= 0: CLS_LF_H_BOXES x the box's largest edge */
     double st_tan[CLS_SLABS][4];     /* st window per slab as tangents of the ray angle
                                         measured from the face: s0 = u0 + h*tan[0],
                                         s1 = u1 + h*tan[1], t0 = v0 + h*tan[2],

@@ -46,7 +46,7 @@ cls_status cls_lf_create(cls_lightfield **out, cls_ctx *ctx, const cls_lf_params
             return cls_error(ctx, CLS_ERR_USAGE, NULL, 0,
                              "light-field box is empty or not finite along axis %c", "xyz"[a]);
     }
-    double h = p->h > 0 ? p->h : cls_box_size(b);
+    double h = p->h > 0 ? p->h : CLS_LF_H_BOXES * cls_box_size(b);
     if (!isfinite(h)) return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "st-plane distance h is not finite");
     cls_lightfield *lf = calloc(1, sizeof *lf);
     if (!lf) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for a light field");

@@ -58,13 +58,18 @@ cls_status cls_export_ldt(cls_ctx *ctx, const char *path, const cls_farfield *ff
 /* Importance sampling of a canned light source: rays distributed exactly as the
  * quadrilinear reconstruction's flux (node by L*G, then within the node's hat support by
  * rejection against the etendue density), each carrying flux/n, so the rays' sum equals the
- * light field's flux. Draw blocks by stream number for reproducible parallel sampling. */
+ * light field's flux. The nodes are chosen by a stratified (rank-1 lattice) sequence over
+ * the flux CDF: of n_total rays, a node whose share is n_total * L*G / flux rays receives
+ * that many rounded up or down (never the Poisson scatter of independent draws), and every
+ * prefix of the sequence is spread over the whole CDF too. Draw any range of the n_total
+ * rays, in any order or in parallel: ray `first + m` is the same whatever the blocking. */
 typedef struct cls_lf_sampler cls_lf_sampler;
 cls_status cls_lf_sampler_create(cls_lf_sampler **out, cls_ctx *ctx, cls_lightfield *lf);
 void cls_lf_sampler_free(cls_lf_sampler *s);
 double cls_lf_sampler_flux(const cls_lf_sampler *s);
-/* n rays of flux (total flux)/n_total each: the caller passes the total count it draws. */
-void cls_lf_sampler_draw(const cls_lf_sampler *s, uint64_t seed, uint64_t stream, size_t n,
+/* Rays first .. first + n - 1 of n_total (first + n <= n_total), of flux (total flux)/n_total
+ * each. */
+void cls_lf_sampler_draw(const cls_lf_sampler *s, uint64_t seed, uint64_t first, size_t n,
                          uint64_t n_total, cls_ray *out);
 
 /* pbrt-v4 goniometric light: OUT.pbrt (a scene snippet) and OUT-goniometric.exr, a res x res

@@ -62,15 +62,40 @@ static double hat_sample(int i, int n, double x0, double d, cls_rng *r) {
     return c + d * (a + b - 1);
 }
 
-void cls_lf_sampler_draw(const cls_lf_sampler *s, uint64_t seed, uint64_t stream, size_t n, uint64_t n_total,
+static uint64_t gcd_u64(uint64_t a, uint64_t b) {
+    while (b) { uint64_t t = a % b; a = b; b = t; }
+    return a;
+}
+
+/* The lattice's generator: the integer nearest n (sqrt 5 - 1) / 2 that is coprime with n, so
+ * that g -> g P mod n is a permutation of 0 .. n-1 whose prefixes are a golden-ratio (Weyl)
+ * sequence (by the three-gap theorem, evenly spread at every length). */
+static uint64_t lattice_generator(uint64_t n) {
+    if (n <= 2) return 1;
+    uint64_t p = (uint64_t)llround(0.6180339887498949 * (double)n);
+    for (uint64_t d = 0; d < n; d++) {
+        uint64_t c = d % 2 ? p - (d + 1) / 2 : p + d / 2; /* outward: p, p - 1, p + 1, ... */
+        if (c >= 1 && c < n && gcd_u64(c, n) == 1) return c;
+    }
+    return 1;
+}
+
+void cls_lf_sampler_draw(const cls_lf_sampler *s, uint64_t seed, uint64_t first, size_t n, uint64_t n_total,
                          cls_ray *out) {
     const cls_lightfield *lf = s->lf;
     size_t cells = cls_lf_slab_cells(lf);
-    cls_rng r;
-    cls_rng_stream(&r, seed, stream);
+    if (n_total == 0) return;
     double flux = s->flux / (double)n_total;
+    uint64_t P = lattice_generator(n_total);
+    cls_rng r;
+    cls_rng_stream(&r, seed, UINT64_MAX); /* one offset for the whole set */
+    double offset = cls_rng_uniform(&r);
+    double total = s->cdf[s->n - 1];
     for (size_t m = 0; m < n; m++) {
-        double x = cls_rng_uniform(&r) * s->cdf[s->n - 1];
+        uint64_t g = first + m;
+        cls_rng_stream(&r, seed, g); /* within the node: this ray's own stream */
+        uint64_t slot = (uint64_t)(((unsigned __int128)g * P) % n_total);
+        double x = ((double)slot + offset) / (double)n_total * total;
         size_t lo = 0, hi = s->n - 1;
         while (lo < hi) {
             size_t mid = lo + (hi - lo) / 2;
