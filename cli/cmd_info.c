@@ -136,6 +136,7 @@ static int info_farfield(cls_ctx *ctx, cli_source *s, int json) {
         json_object_object_add(o, "flux_lm", cli_json_num(sm.flux_lm));
         json_object_object_add(o, "lamp_flux_lm", cli_json_num(ff->absolute ? NAN : sm.lamp_flux_lm));
         json_object_object_add(o, "lor", cli_json_num(sm.lor));
+        json_object_object_add(o, "lor_integrated", cli_json_num(sm.lor_integrated));
         json_object_object_add(o, "max_cd", cli_json_num(sm.max_cd));
         json_object_object_add(o, "beam_angle_ies_deg", cli_json_num(sm.beam_angle_ies_deg));
         json_object_object_add(o, "field_angle_ies_deg", cli_json_num(sm.field_angle_ies_deg));
@@ -159,7 +160,8 @@ static int info_farfield(cls_ctx *ctx, cli_source *s, int json) {
         printf("%s file (%s), photometric type %s, %d x %d angles, symmetry %s\n", ff->format, ff->version, pt, ff->nh,
                ff->nv, syms[ff->symmetry]);
         printf("  flux (table)   %.6g lm\n", sm.flux_lm);
-        if (!ff->absolute) printf("  lamp flux      %.6g lm, LOR %.4g %%\n", sm.lamp_flux_lm, 100 * sm.lor);
+        if (!ff->absolute) printf("  lamp flux      %.6g lm, LOR %.4g %% (table: %.4g %%)\n", sm.lamp_flux_lm, 100 * sm.lor,
+                                  100 * sm.lor_integrated);
         else printf("  absolute photometry (no rated lamp flux)\n");
         printf("  max            %.6g cd\n", sm.max_cd);
         printf("  beam / field   %.4g / %.4g deg (IES, 50 %% / 10 %% of max), %.4g deg (CIE, 50 %% of centre)\n",
@@ -179,7 +181,7 @@ int cmd_info(int argc, char **argv) {
                    "format, rays, flux_lm, flux_W, header_flux_lm, header_flux_W, bbox_min, bbox_max\n"
                    "(metres), ...; cls: format, res, slabs, box_min, box_max, quantity, flux, coverage,\n"
                    "...; IES/LDT: format, version, photometric_type, flux_lm (integrated), lamp_flux_lm,\n"
-                   "lor, max_cd, beam_angle_ies_deg, field_angle_ies_deg, beam_angle_cie_deg, zonal_lm,\n"
+                   "lor (as stated: EULUMDAT LORL), lor_integrated, max_cd, beam_angle_ies_deg, field_angle_ies_deg, beam_angle_cie_deg, zonal_lm,\n"
                    "luminous_dimensions, ...\n");
             return 0;
         }

@@ -322,7 +322,10 @@ double cls_farfield_flux(const cls_farfield *ff);
 typedef struct cls_farfield_summary {
     double flux_lm;             /* luminaire lumens, cls_farfield_flux */
     double lamp_flux_lm;        /* rated lamp lumens; NaN for absolute photometry */
-    double lor;                 /* flux / lamp flux (0..1); NaN where undefined */
+    double lor;                 /* light output ratio (0..1): the file's own where it states one
+                                   (EULUMDAT LORL, line 23), else lor_integrated */
+    double lor_integrated;      /* flux_lm / lamp flux (0..1); NaN for absolute photometry or
+                                   without a positive lamp flux */
     double max_cd;
     double beam_angle_ies_deg;  /* full angle where I falls to 50 % of the maximum */
     double field_angle_ies_deg; /* full angle where I falls to 10 % of the maximum */

@@ -152,12 +152,17 @@ static void zonal(const cls_farfield *ff, double *z) {
 void cls_farfield_summarize(const cls_farfield *ff, cls_farfield_summary *out) {
     if (!out) return;
     memset(out, 0, sizeof *out);
-    out->lamp_flux_lm = out->lor = out->beam_angle_ies_deg = out->field_angle_ies_deg = NAN;
+    out->lamp_flux_lm = out->lor = out->lor_integrated = out->beam_angle_ies_deg = out->field_angle_ies_deg = NAN;
     out->beam_angle_cie_deg = out->downward_fraction = NAN;
     if (!ff || ff->nh < 1 || ff->nv < 1 || !ff->cd || !ff->v_deg || !ff->h_deg) return;
     out->flux_lm = cls_farfield_flux(ff);
     out->lamp_flux_lm = ff->absolute ? NAN : ff->lamp_flux_lm;
-    if (isfinite(out->lamp_flux_lm) && out->lamp_flux_lm > 0) out->lor = out->flux_lm / out->lamp_flux_lm;
+    if (isfinite(out->lamp_flux_lm) && out->lamp_flux_lm > 0) {
+        out->lor_integrated = out->flux_lm / out->lamp_flux_lm;
+        /* A stated LORL is the maker's figure: reported as it is; the validator warns
+           (ldt.lor_mismatch) when the table integrates to more than 1 pp away from it. */
+        out->lor = isfinite(ff->ldt_lorl) && ff->ldt_lorl > 0 ? ff->ldt_lorl / 100 : out->lor_integrated;
+    }
     size_t cells = (size_t)ff->nh * (size_t)ff->nv;
     for (size_t i = 0; i < cells; i++) if (ff->cd[i] > out->max_cd) out->max_cd = ff->cd[i];
     zonal(ff, out->zonal_lm);

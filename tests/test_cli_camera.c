@@ -90,6 +90,28 @@ static void check_lightfield(const char *set, const char *lamp, const char *exr,
     t_run_free(&r);
 }
 
+/* Issue 5: examples/floor-wall.scene (the lamp five box sizes over a floor, a tray casting a
+ * soft shadow into the beam) lit by the camera path's canned source against the same scene
+ * lit by the exact lamp, at the scene's own 160 x 120, over the pixels lit above 1 % of the
+ * maximum: within 3 %. */
+static void check_floor_wall(const char *exr, const char *tmp) {
+    t_run_result r = t_cls("render %s/floor-wall.scene --light lamp:parabolic -o %s/fw-exact.exr", CLS_EXAMPLES, tmp);
+    CHECK(r.status == 0);
+    t_run_free(&r);
+    r = t_cls("render %s/floor-wall.scene --light %s -o %s/fw-canned.exr", CLS_EXAMPLES, exr, tmp);
+    CHECK(r.status == 0);
+    t_run_free(&r);
+    r = t_cls("compare %s/fw-canned.exr %s/fw-exact.exr --lit 0.01 --json", tmp, tmp);
+    CHECK(r.status == 0);
+    json_object *o = t_json(r.out);
+    double rel = t_jnum(o, "rel_l2");
+    printf("floor-wall.scene, canned (camera path) vs exact lamp: rel L2 %.4f over %g lit pixels\n", rel,
+           t_jnum(o, "pixels"));
+    CHECK_MSG(rel <= 0.03, "floor-wall: canned vs exact %.2f %% > 3 %%", 100 * rel);
+    json_object_put(o);
+    t_run_free(&r);
+}
+
 static void copy_file(const char *from, const char *to) {
     char cmd[8192];
     snprintf(cmd, sizeof cmd, "cp -r '%s' '%s'", from, to);
@@ -115,6 +137,7 @@ int main(void) {
     snprintf(exr, sizeof exr, "%s/cam-parabolic.cls.exr", tmp);
     if (full) check_lightfield(set, "parabolic", exr, 0.02, 0.05, 0, 0, 1);
     else check_lightfield(set, "parabolic", exr, 0.05, 0.25, 0, 0, 0);
+    if (full) check_floor_wall(exr, tmp);
     /* the set's inputs are never touched (calibrate only adds calibration.json) */
     char *manifest_after = t_slurp(path);
     CHECK(*manifest_before && strcmp(manifest_before, manifest_after) == 0);

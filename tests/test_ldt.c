@@ -638,6 +638,13 @@ static void test_corpus(const char *corpus) {
                ff->ldt_lorl, codes);
         CHECK(flux > 0 && isfinite(flux));
         CHECK(cls_diags_errors(&d) == 0);
+        /* a stated LORL more than 1 pp from the table's integral is flagged (projector.ldt:
+           77.71 % stated, 79.36 % integrated); one within it is not */
+        if (!ff->absolute && isfinite(ff->ldt_lorl) && ff->ldt_lorl > 0) {
+            int flagged = strstr(codes, "ldt.lor_mismatch") != NULL;
+            CHECK_MSG(flagged == (fabs(lor - ff->ldt_lorl) > 1.0), "%s: LORL %.2f vs table %.2f, warning %s", rel,
+                      ff->ldt_lorl, lor, flagged ? "given" : "missing");
+        }
         double sp = check_stored_planes(fl.p[i], ff);
         CHECK_MSG(sp < 1e-9, "%s: stored plane mismatch %g", rel, sp);
         /* the symmetry the file declares holds for the expanded table */
@@ -694,19 +701,19 @@ static void test_corpus(const char *corpus) {
             double want = strtod(f[2], NULL), tol = parse_tol(f[3], want), got = NAN;
             if (!strcmp(f[1], "lamp_flux_lm")) got = ff->lamp_flux_lm;
             else if (!strcmp(f[1], "lamp_sets")) got = ff->nlampsets;
-            else if (!strcmp(f[1], "lor_percent")) got = 100.0 * cls_farfield_flux(ff) / ff->lamp_flux_lm;
+            else if (!strcmp(f[1], "lor_percent")) {
+                cls_farfield_summary sm;
+                cls_farfield_summarize(ff, &sm);
+                got = 100.0 * sm.lor;
+                printf("  LOR %s: stated %.4g %%, table integrates to %.4g %%\n", f[0], 100 * sm.lor,
+                       100 * sm.lor_integrated);
+                /* the summary's two figures: the stated one where the file has LORL */
+                CHECK_NEAR(sm.lor, ff->ldt_lorl / 100, 1e-12);
+                CHECK_NEAR(sm.lor_integrated, cls_farfield_flux(ff) / ff->lamp_flux_lm, 1e-12);
+            }
             else CHECK_MSG(0, "EXPECTED.tsv line %zu: quantity %s not known to this test", i + 1, f[1]);
             int ok = fabs(got - want) <= tol + 1e-9 * fabs(want);
-            /* Known disagreement, reported to the corpus maintainer: projector.ldt's LORL
-               (77.71 %) is 1.6 pp below what its own table integrates to (79.36 % by the
-               four-corner rule, 79.35 % by node-centred zones), so no integration rule meets
-               the row's 1 pp. Held here to 2 pp so a real regression still fails. */
-            int known = !ok && strstr(f[0], "eulumdat-rs/projector.ldt") && !strcmp(f[1], "lor_percent") &&
-                        fabs(got - want) <= 2.0;
-            if (known)
-                printf("KNOWN MISMATCH %s %s: got %.4g, EXPECTED.tsv says %g +- %s\n", f[0], f[1], got, want, f[3]);
-            else
-                CHECK_MSG(ok, "%s %s: got %.6g, expected %g +- %g", f[0], f[1], got, want, tol);
+            CHECK_MSG(ok, "%s %s: got %.6g, expected %g +- %g", f[0], f[1], got, want, tol);
             printf("expected %-70s %-13s %10.4g (want %g, tol %s)\n", f[0], f[1], got, want, f[3]);
             cls_farfield_free(ff);
         }

@@ -212,11 +212,12 @@ static void test_floor_wall(cls_ctx *ctx, const char *tmp) {
 
     char path[4200];
     snprintf(path, sizeof path, "%s/floor-wall.scene", g_examples);
-    /* As the issue sizes it (0.4 m, five box sizes) the error is the canned source's own:
-     * docs/RESAMPLING.md measures 10-12 % at 5 box sizes for this grid (the beam's angular
-     * resolution); the bound guards against regressions of the renderer. */
+    /* As the issue sizes it (0.4 m, five box sizes) the error is the canned source's own: this
+     * ray path's default grid (64 st cells) gives 4.3 % at 5 box sizes on a plane
+     * (docs/RESAMPLING.md); the bound guards the renderer against regressions. The issue's
+     * 3 % is checked on the camera path's canned source in test_cli_camera. */
     double far = compare(ctx, path, exr, "floor-wall (lamp 0.4 m up)", 1);
-    CHECK_MSG(far <= 0.13, "floor-wall: relative L2 %.2f %% > 13 %%", 100 * far);
+    CHECK_MSG(far <= 0.06, "floor-wall: relative L2 %.2f %% > 6 %%", 100 * far);
     /* the same scene in the near field, examples/floor-wall-near.scene: lamp 0.1 m up */
     snprintf(path, sizeof path, "%s/floor-wall-near.scene", g_examples);
     double nearv = compare(ctx, path, exr, "floor-wall near (lamp 0.1 m up)", 0);
