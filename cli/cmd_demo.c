@@ -206,7 +206,7 @@ int cmd_demo(int argc, char **argv) {
     if (st) goto done;
     printf("  %d. picture: truth | canned light source | point source -> %s (%.1f s)\n", step++, png, omp_get_wtime() - t);
     t = omp_get_wtime();
-    st = cls_farfield_from_lightfield(&ff, ctx, lf, 2.5, 1);
+    st = cls_farfield_from_lightfield(&ff, ctx, lf, 2.5, 0.5); /* as cls export */
     if (!st) st = cls_export_ies(ctx, ies, ff);
     if (!st) st = cls_export_ldt(ctx, ldt, ff);
     if (st) goto done;

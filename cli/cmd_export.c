@@ -10,7 +10,7 @@ static void export_help(FILE *f) {
                "                  [--step DC,DG] [--pbrt-res R] [--pbrt-near-res Q]\n\n"
                "INPUT: a canned light source (.cls.exr) or an IES / EULUMDAT file.\n"
                "  ies   IES LM-63-2019 of the far-field intensity (from a .cls.exr: type C, C 0..360,\n"
-               "        gamma 0..180 in steps DC, DG, default 2.5,1 deg; absolute photometry)\n"
+               "        gamma 0..180 in steps DC, DG, default 2.5,0.5 deg; absolute photometry)\n"
                "  ldt   EULUMDAT of the same table\n"
                "  tm25  a TM-25 ray file of N rays (default 1e6) sampled from the light field by\n"
                "        importance sampling of its reconstruction (each ray flux/N); from a far-field\n"
@@ -42,7 +42,7 @@ static void out_name(char *buf, size_t cap, const char *out, const char *ext, in
 int cmd_export(int argc, char **argv) {
     const char *in = NULL, *to = NULL, *out = NULL;
     long rays = 1000000, seed = 1, pres = 256, nres = 256;
-    double dc = 2.5, dg = 1;
+    double dc = 2.5, dg = 0.5;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         if (!strcmp(a, "--help") || !strcmp(a, "-h")) { export_help(stdout); return 0; }

@@ -1,6 +1,6 @@
 /* Export acceptance: .cls.exr -> IES -> cls info (flux within 0.5 %, far field within 1 % of
  * the light field's), .cls.exr -> TM-25 -> resample -> verify (within 1.5x the original
- * errors asked, 2.3x checked: docs/EXPORT.md), pbrt goniometric (4 pi x mean pixel = flux
+ * errors on a finer second grid, 1.8x on the same grid: docs/EXPORT.md), pbrt goniometric (4 pi x mean pixel = flux
  * within 0.5 %). */
 #include "cliutil.h"
 #include <openexr.h>
@@ -125,10 +125,33 @@ int main(void) {
         double e0 = t_jnum(json_object_array_get_idx(p0, i), "E_rel_l2");
         double e1 = t_jnum(json_object_array_get_idx(p1, i), "E_rel_l2");
         double b = t_jnum(json_object_array_get_idx(p0, i), "box_sizes");
-        printf("%g box sizes: original %.4f, after TM-25 round trip %.4f (ratio %.2f)\n", b, e0, e1, e1 / e0);
-        /* Issue 4 asks for 1.5x; the second deposit's blur gives 1.5-2.1x (docs/EXPORT.md),
-           so this checks what is documented and the note reports the gap. */
-        CHECK_MSG(e1 <= 2.3 * e0, "round trip error %.4f > 2.3 x %.4f at %g box sizes", e1, e0, b);
+        printf("%g box sizes: original %.4f, after TM-25 round trip (same grid) %.4f (ratio %.2f)\n", b, e0, e1, e1 / e0);
+        /* On the original's own grid the second deposit adds one more hat blur (1.26-1.67x
+           measured, docs/EXPORT.md); this bounds it against regressions. */
+        CHECK_MSG(e1 <= 1.8 * e0, "round trip error %.4f > 1.8 x %.4f at %g box sizes", e1, e0, b);
+    }
+    if (!t_asan()) {
+        /* Issue 4's 1.5x: resampled on a grid finer than the original's (uv 32, st 96 for an
+           original of uv 16, st 64), the second blur falls below the first. */
+        r = t_cls("resample %s/y.tm25ray --res 32,32,96,96 -o %s/y32.cls.exr", tmp, tmp);
+        CHECK(r.status == 0);
+        t_run_free(&r);
+        r = t_cls("verify %s/y32.cls.exr --against lamp:parabolic --json", tmp);
+        json_object *root2 = NULL, *p2 = planes_of(r.out, &root2);
+        t_run_free(&r);
+        CHECK(p0 && p2);
+        for (size_t i = 0; p0 && p2 && i < json_object_array_length(p0); i++) {
+            double e0 = t_jnum(json_object_array_get_idx(p0, i), "E_rel_l2");
+            double e2 = t_jnum(json_object_array_get_idx(p2, i), "E_rel_l2");
+            double b = t_jnum(json_object_array_get_idx(p0, i), "box_sizes");
+            printf("%g box sizes: original %.4f, after TM-25 round trip (grid 32,32,96,96) %.4f (ratio %.2f)\n", b, e0,
+                   e2, e2 / e0);
+            CHECK_MSG(e2 <= 1.5 * e0, "round trip error %.4f > 1.5 x %.4f at %g box sizes", e2, e0, b);
+        }
+        printf("round trip on 32,32,96,96: flux error %+.4f %%, far field %.4f\n", 100 * t_jnum(root2, "flux_rel_err"),
+               t_jnum(root2, "farfield_rel_l2"));
+        CHECK(fabs(t_jnum(root2, "flux_rel_err")) <= 0.01);
+        json_object_put(root2);
     }
     double f0 = t_jnum(root0, "flux_rel_err"), f1 = t_jnum(root1, "flux_rel_err");
     printf("flux error original %+.4f %%, round trip %+.4f %%; far field %.4f -> %.4f\n", 100 * f0, 100 * f1, ff0,
