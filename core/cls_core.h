@@ -171,14 +171,14 @@ typedef struct cls_lightfield {
     float *etendue_cache[CLS_SLABS]; /* lazily computed node etendues (internal) */
 } cls_lightfield;
 
-/* Geometry of a new light field. */
 /* Default st-plane distance, in box sizes (the box's longest edge). Quadrilinear
  * interpolation between uv nodes at fixed st is exact for light focused on the st plane, so
  * the distant planes a far field needs want h large; 4 box sizes cut the parabolic lamp's
  * error at 5-10 box sizes threefold at the cost of a little at 1 box size
- * (docs/RESAMPLING.md, "The st-plane distance"). */
+ * (docs/RESAMPLING.md, "The st-plane distance h"). */
 #define CLS_LF_H_BOXES 4.0
 
+/* Geometry of a new light field. */
 typedef struct cls_lf_params {
     int nu, nv, ns, nt;
     cls_box box;
