@@ -923,7 +923,7 @@ static cls_status run(job *J) {
         for (int e = 0; e < ne; e++) {
             char rel[64];
             snprintf(rel, sizeof rel, "lamp/f%04zu_e%d.png", i + 1, e);
-            char dn[16];
+            char dn[24]; /* "lamp_e" and any int */
             snprintf(dn, sizeof dn, "lamp_e%d", e);
             if (!fill_exposure(J, &m->exposures[e], rel, lamp_t[e], 1.0, dn)) {
                 st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");

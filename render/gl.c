@@ -23,6 +23,7 @@
 #include "internal_render.h"
 
 #include <float.h>
+#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -50,39 +51,57 @@ static int has_ext(const char *list, const char *name) {
 static void env_close(gl_env *e) {
     if (e->current) eglMakeCurrent(e->dpy, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
     if (e->ctx != EGL_NO_CONTEXT) eglDestroyContext(e->dpy, e->ctx);
-    if (e->initialised) eglTerminate(e->dpy);
     eglReleaseThread();
-    e->dpy = EGL_NO_DISPLAY;
+    e->dpy = EGL_NO_DISPLAY; /* the display itself stays open for the process (below) */
     e->ctx = EGL_NO_CONTEXT;
     e->initialised = e->current = 0;
 }
 
-static cls_status env_open(gl_env *e, cls_ctx *ctx) {
-    e->dpy = EGL_NO_DISPLAY;
-    e->ctx = EGL_NO_CONTEXT;
-    e->initialised = e->current = 0;
+/* The EGL display is opened once per process and never terminated, as GL libraries do:
+ * eglTerminate lets Mesa unload its driver and LLVM, whose JIT registers and deregisters EH
+ * frames under the unwinder's lock, and reloading them for every render is slow. Each
+ * render makes a context of its own on it. */
+static struct {
+    pthread_once_t once;
+    EGLDisplay dpy;
+    EGLint major, minor, err;
+} g_display = {PTHREAD_ONCE_INIT, EGL_NO_DISPLAY, 0, 0, 0};
+
+static void display_open_once(void) {
     EGLint major = 0, minor = 0;
+    EGLDisplay dpy = EGL_NO_DISPLAY;
     const char *cext = eglQueryString(EGL_NO_DISPLAY, EGL_EXTENSIONS);
     if (has_ext(cext, "EGL_MESA_platform_surfaceless") &&
         (has_ext(cext, "EGL_EXT_platform_base") || has_ext(cext, "EGL_EXT_platform_device"))) {
         PFNEGLGETPLATFORMDISPLAYEXTPROC gpd =
             (PFNEGLGETPLATFORMDISPLAYEXTPROC)eglGetProcAddress("eglGetPlatformDisplayEXT");
         if (gpd) {
-            e->dpy = gpd(EGL_PLATFORM_SURFACELESS_MESA, EGL_DEFAULT_DISPLAY, NULL);
-            if (e->dpy != EGL_NO_DISPLAY && eglInitialize(e->dpy, &major, &minor)) e->initialised = 1;
-            else e->dpy = EGL_NO_DISPLAY;
+            dpy = gpd(EGL_PLATFORM_SURFACELESS_MESA, EGL_DEFAULT_DISPLAY, NULL);
+            if (dpy != EGL_NO_DISPLAY && !eglInitialize(dpy, &major, &minor)) dpy = EGL_NO_DISPLAY;
         }
     }
-    if (!e->initialised) {
-        e->dpy = eglGetDisplay(EGL_DEFAULT_DISPLAY);
-        if (e->dpy != EGL_NO_DISPLAY && eglInitialize(e->dpy, &major, &minor)) e->initialised = 1;
+    if (dpy == EGL_NO_DISPLAY) {
+        dpy = eglGetDisplay(EGL_DEFAULT_DISPLAY);
+        if (dpy != EGL_NO_DISPLAY && !eglInitialize(dpy, &major, &minor)) dpy = EGL_NO_DISPLAY;
     }
-    if (!e->initialised) {
-        EGLint err = eglGetError();
-        env_close(e);
+    g_display.err = dpy == EGL_NO_DISPLAY ? eglGetError() : EGL_SUCCESS;
+    g_display.dpy = dpy;
+    g_display.major = major;
+    g_display.minor = minor;
+}
+
+static cls_status env_open(gl_env *e, cls_ctx *ctx) {
+    e->dpy = EGL_NO_DISPLAY;
+    e->ctx = EGL_NO_CONTEXT;
+    e->initialised = e->current = 0;
+    pthread_once(&g_display.once, display_open_once);
+    EGLint major = g_display.major, minor = g_display.minor;
+    if (g_display.dpy == EGL_NO_DISPLAY)
         return GLFAIL(ctx, "OpenGL: no EGL display could be initialised (EGL error 0x%x) — install Mesa's EGL "
-                      "(libegl-mesa0, libgl1-mesa-dri) for headless llvmpipe rendering, or use the CPU renderer", (unsigned)err);
-    }
+                      "(libegl-mesa0, libgl1-mesa-dri) for headless llvmpipe rendering, or use the CPU renderer",
+                      (unsigned)g_display.err);
+    e->dpy = g_display.dpy;
+    e->initialised = 1;
     const char *dext = eglQueryString(e->dpy, EGL_EXTENSIONS);
     if (!eglBindAPI(EGL_OPENGL_API)) {
         EGLint err = eglGetError();

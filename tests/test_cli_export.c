@@ -47,6 +47,28 @@ static json_object *planes_of(const char *out, json_object **root) {
     return p;
 }
 
+/* tmp/y.tm25ray resampled (with extra options `opt`) into tmp/NAME.cls.exr and verified
+ * against the lamp: E at every plane within `bound` x the original's (p0). Returns verify's
+ * JSON (the caller puts it). */
+static json_object *round_trip(const char *tmp, json_object *p0, const char *opt, const char *name, const char *label,
+                               double bound) {
+    t_run_result r = t_cls("resample %s/y.tm25ray %s -o %s/%s.cls.exr", tmp, opt, tmp, name);
+    CHECK(r.status == 0);
+    t_run_free(&r);
+    r = t_cls("verify %s/%s.cls.exr --against lamp:parabolic --json", tmp, name);
+    json_object *root = NULL, *p1 = planes_of(r.out, &root);
+    t_run_free(&r);
+    CHECK(p0 && p1);
+    for (size_t i = 0; p0 && p1 && i < json_object_array_length(p0); i++) {
+        double e0 = t_jnum(json_object_array_get_idx(p0, i), "E_rel_l2");
+        double e1 = t_jnum(json_object_array_get_idx(p1, i), "E_rel_l2");
+        double b = t_jnum(json_object_array_get_idx(p0, i), "box_sizes");
+        printf("%g box sizes: original %.4f, after TM-25 round trip (%s) %.4f (ratio %.2f)\n", b, e0, label, e1, e1 / e0);
+        CHECK_MSG(e1 <= bound * e0, "round trip (%s) error %.4f > %.1f x %.4f at %g box sizes", label, e1, bound, e0, b);
+    }
+    return root;
+}
+
 int main(void) {
     const char *tmp = t_tmpdir();
     long n = t_asan() ? 200000 : 1000000;
@@ -114,40 +136,13 @@ int main(void) {
     r = t_cls("export %s/x.cls.exr --to tm25 --rays %ld -o %s/y.tm25ray", tmp, n, tmp);
     CHECK(r.status == 0);
     t_run_free(&r);
-    r = t_cls("resample %s/y.tm25ray -o %s/y.cls.exr", tmp, tmp);
-    CHECK(r.status == 0);
-    t_run_free(&r);
-    r = t_cls("verify %s/y.cls.exr --against lamp:parabolic --json", tmp);
-    json_object *root1 = NULL, *p1 = planes_of(r.out, &root1);
-    t_run_free(&r);
-    CHECK(p0 && p1);
-    for (size_t i = 0; p0 && p1 && i < json_object_array_length(p0); i++) {
-        double e0 = t_jnum(json_object_array_get_idx(p0, i), "E_rel_l2");
-        double e1 = t_jnum(json_object_array_get_idx(p1, i), "E_rel_l2");
-        double b = t_jnum(json_object_array_get_idx(p0, i), "box_sizes");
-        printf("%g box sizes: original %.4f, after TM-25 round trip (same grid) %.4f (ratio %.2f)\n", b, e0, e1, e1 / e0);
-        /* On the original's own grid the second deposit adds one more hat blur (1.26-1.67x
-           measured, docs/EXPORT.md); this bounds it against regressions. */
-        CHECK_MSG(e1 <= 1.8 * e0, "round trip error %.4f > 1.8 x %.4f at %g box sizes", e1, e0, b);
-    }
+    /* On the original's own grid the second deposit adds one more hat blur (1.26-1.67x
+       measured, docs/EXPORT.md); bounded against regressions. */
+    json_object *root1 = round_trip(tmp, p0, "", "y", "same grid", 1.8);
     if (!t_asan()) {
         /* Issue 4's 1.5x: resampled on a grid finer than the original's (uv 32, st 96 for an
            original of uv 16, st 64), the second blur falls below the first. */
-        r = t_cls("resample %s/y.tm25ray --res 32,32,96,96 -o %s/y32.cls.exr", tmp, tmp);
-        CHECK(r.status == 0);
-        t_run_free(&r);
-        r = t_cls("verify %s/y32.cls.exr --against lamp:parabolic --json", tmp);
-        json_object *root2 = NULL, *p2 = planes_of(r.out, &root2);
-        t_run_free(&r);
-        CHECK(p0 && p2);
-        for (size_t i = 0; p0 && p2 && i < json_object_array_length(p0); i++) {
-            double e0 = t_jnum(json_object_array_get_idx(p0, i), "E_rel_l2");
-            double e2 = t_jnum(json_object_array_get_idx(p2, i), "E_rel_l2");
-            double b = t_jnum(json_object_array_get_idx(p0, i), "box_sizes");
-            printf("%g box sizes: original %.4f, after TM-25 round trip (grid 32,32,96,96) %.4f (ratio %.2f)\n", b, e0,
-                   e2, e2 / e0);
-            CHECK_MSG(e2 <= 1.5 * e0, "round trip error %.4f > 1.5 x %.4f at %g box sizes", e2, e0, b);
-        }
+        json_object *root2 = round_trip(tmp, p0, "--res 32,32,96,96", "y32", "grid 32,32,96,96", 1.5);
         printf("round trip on 32,32,96,96: flux error %+.4f %%, far field %.4f\n", 100 * t_jnum(root2, "flux_rel_err"),
                t_jnum(root2, "farfield_rel_l2"));
         CHECK(fabs(t_jnum(root2, "flux_rel_err")) <= 0.01);

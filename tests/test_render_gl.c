@@ -282,13 +282,6 @@ static double part_c(cls_ctx *ctx, cls_lightfield *lf, const char *tag) {
 }
 
 int main(void) {
-#if defined(__SANITIZE_ADDRESS__)
-    /* llvmpipe JIT-compiles shaders with LLVM, whose EH-frame registration takes the unwinder
-       lock that AddressSanitizer's malloc stack unwinding needs too: the process deadlocks
-       (seen here, in _Unwind_Find_FDE). The GL path is tested in the optimised build. */
-    printf("test_render_gl: skipped under AddressSanitizer (llvmpipe's LLVM JIT deadlocks with its unwinder)\n");
-    return 77;
-#endif
     cls_ctx *ctx;
     cls_ctx_create(&ctx);
 
