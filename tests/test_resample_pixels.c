@@ -383,8 +383,8 @@ int main(void) {
     bad_input(ctx);
     partial_coverage(ctx);
     if (asan) {
-        run_lamp(ctx, "disk", 1, 0.03, 0.07);
-        run_lamp(ctx, "parabolic", 1, 0.03, 0.15);
+        run_lamp(ctx, "disk", 1, 0.05, 0.07); /* sparse plan: flux +4.1 % at h = 4 (docs/RESAMPLING.md) */
+        run_lamp(ctx, "parabolic", 1, 0.05, 0.15);
     } else {
         run_lamp(ctx, "disk", 0, 0.02, 0.03);
         run_lamp(ctx, "parabolic", 0, 0.02, 0.05);
