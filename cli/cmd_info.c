@@ -181,7 +181,8 @@ int cmd_info(int argc, char **argv) {
                    "format, rays, flux_lm, flux_W, header_flux_lm, header_flux_W, bbox_min, bbox_max\n"
                    "(metres), ...; cls: format, res, slabs, box_min, box_max, quantity, flux, coverage,\n"
                    "...; IES/LDT: format, version, photometric_type, flux_lm (integrated), lamp_flux_lm,\n"
-                   "lor (as stated: EULUMDAT LORL), lor_integrated, max_cd, beam_angle_ies_deg, field_angle_ies_deg, beam_angle_cie_deg, zonal_lm,\n"
+                   "lor (as stated: EULUMDAT LORL, else integrated), lor_integrated, max_cd,\n"
+                   "beam_angle_ies_deg, field_angle_ies_deg, beam_angle_cie_deg, zonal_lm,\n"
                    "luminous_dimensions, ...\n");
             return 0;
         }

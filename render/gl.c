@@ -36,7 +36,7 @@
 typedef struct gl_env {
     EGLDisplay dpy;
     EGLContext ctx;
-    int initialised, current;
+    int current;
 } gl_env;
 
 /* Whole-token match in a space-separated extension string. */
@@ -54,7 +54,7 @@ static void env_close(gl_env *e) {
     eglReleaseThread();
     e->dpy = EGL_NO_DISPLAY; /* the display itself stays open for the process (below) */
     e->ctx = EGL_NO_CONTEXT;
-    e->initialised = e->current = 0;
+    e->current = 0;
 }
 
 /* The EGL display is opened once per process and never terminated, as GL libraries do:
@@ -93,7 +93,7 @@ static void display_open_once(void) {
 static cls_status env_open(gl_env *e, cls_ctx *ctx) {
     e->dpy = EGL_NO_DISPLAY;
     e->ctx = EGL_NO_CONTEXT;
-    e->initialised = e->current = 0;
+    e->current = 0;
     pthread_once(&g_display.once, display_open_once);
     EGLint major = g_display.major, minor = g_display.minor;
     if (g_display.dpy == EGL_NO_DISPLAY)
@@ -101,7 +101,6 @@ static cls_status env_open(gl_env *e, cls_ctx *ctx) {
                       "(libegl-mesa0, libgl1-mesa-dri) for headless llvmpipe rendering, or use the CPU renderer",
                       (unsigned)g_display.err);
     e->dpy = g_display.dpy;
-    e->initialised = 1;
     const char *dext = eglQueryString(e->dpy, EGL_EXTENSIONS);
     if (!eglBindAPI(EGL_OPENGL_API)) {
         EGLint err = eglGetError();
