@@ -96,6 +96,16 @@ static int64_t io_write(exr_const_context_t c, void *ud, const void *buf, uint64
     return (int64_t)done;
 }
 
+/* An OpenEXR write context whose bytes go to io->fd through io_write (path names the file in
+ * OpenEXR's messages only). */
+static exr_result_t start_write(exr_context_t *ex, const char *path, exr_io *io) {
+    exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
+    init.error_handler_fn = on_exr_error;
+    init.user_data = io;
+    init.write_fn = io_write;
+    return exr_start_write(ex, path, EXR_WRITE_FILE_DIRECTLY, &init);
+}
+
 static const char *units_of(cls_quantity q) { return q == CLS_RADIANCE ? UNITS_RADIANCE : UNITS_LUMINANCE; }
 
 /* World point of the slab plane at in-plane coordinates (a, b), at `off` along the normal. */
@@ -330,13 +340,9 @@ cls_status cls_lf_write_exr(cls_ctx *ctx, const cls_lightfield *lf, const char *
                          "cannot create a temporary file next to it: %s — check that the directory exists and is writable",
                          strerror(errno));
 
-    exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
-    init.error_handler_fn = on_exr_error;
-    init.user_data = &io;
-    init.write_fn = io_write;
     exr_context_t ex = NULL;
     const char *stage = "creating the OpenEXR context";
-    exr_result_t rv = exr_start_write(&ex, path, EXR_WRITE_FILE_DIRECTLY, &init);
+    exr_result_t rv = start_write(&ex, path, &io);
     int W = lf->nu * lf->ns, H = lf->nv * lf->nt;
     for (int k = 0; k < CLS_SLABS && rv == EXR_ERR_SUCCESS; k++) {
         int idx = -1;
@@ -903,13 +909,9 @@ cls_status cls_image_write_exr(cls_ctx *ctx, const char *path, const cls_image *
     }
     (void)fchmod(io.fd, 0644); /* mkstemp makes 0600; an image is no secret */
 
-    exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
-    init.error_handler_fn = on_exr_error;
-    init.user_data = &io;
-    init.write_fn = io_write;
     exr_context_t ex = NULL;
     const char *stage = "creating the OpenEXR context";
-    exr_result_t rv = exr_start_write(&ex, path, EXR_WRITE_FILE_DIRECTLY, &init);
+    exr_result_t rv = start_write(&ex, path, &io);
     int idx = -1;
     if (rv == EXR_ERR_SUCCESS) {
         stage = "defining the image";
