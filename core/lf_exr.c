@@ -106,6 +106,38 @@ static exr_result_t start_write(exr_context_t *ex, const char *path, exr_io *io)
     return exr_start_write(ex, path, EXR_WRITE_FILE_DIRECTLY, &init);
 }
 
+/* ---------------------------------------------------------------- the ZIP equal-size guard
+ *
+ * A chunk whose packed size equals the part's unpacked chunk size is raw: every OpenEXR
+ * reader decodes it so, whatever the part's compression. OpenEXR 3.1.5 (Debian 12) keeps the
+ * deflated bytes when they are exactly as long as the raw chunk (its ZIP encoder tests
+ * `deflated > raw` where `>=` is meant; OpenEXR issue 2306), so such a chunk reads back as
+ * its own deflate stream taken for pixels: NaN and 1e38 in an image that wrote without an
+ * error. The guard wraps the pipeline's compress step and, in exactly that case, puts the
+ * raw packed bytes in the compressed buffer instead. That is the file a fixed encoder
+ * writes; the raw bytes are the same length, so nothing else in the pipeline changes.
+ * The packed buffer is the encoder's input and still holds the raw bytes: ZIP reorders and
+ * predicts into a scratch buffer (as do the other compressors). */
+static exr_result_t guarded_compress(exr_encode_pipeline_t *enc) {
+    cls_exr_guard *g = enc->encoding_user_data;
+    exr_result_t rv = g->inner(enc);
+    if (rv == EXR_ERR_SUCCESS && enc->packed_bytes > 0 && enc->compressed_bytes == enc->packed_bytes &&
+        enc->compressed_buffer && enc->compressed_buffer != enc->packed_buffer) {
+        memcpy(enc->compressed_buffer, enc->packed_buffer, (size_t)enc->packed_bytes);
+        g->stored_raw++;
+    }
+    return rv;
+}
+
+void cls_exr_guard_compress(exr_encode_pipeline_t *enc, cls_exr_guard *guard) {
+    if (!enc || !guard || !enc->compress_fn) return; /* no compression: chunks are raw already */
+    if (enc->compress_fn != guarded_compress) {
+        guard->inner = enc->compress_fn;
+        enc->compress_fn = guarded_compress;
+    }
+    enc->encoding_user_data = guard;
+}
+
 static const char *units_of(cls_quantity q) { return q == CLS_RADIANCE ? UNITS_RADIANCE : UNITS_LUMINANCE; }
 
 /* World point of the slab plane at in-plane coordinates (a, b), at `off` along the normal. */
@@ -237,6 +269,7 @@ static exr_result_t write_part_attrs(exr_context_t ex, int k, const cls_lightfie
  * sample (iu,iv). Tiles go in increasing y, which is the file's line order. */
 static exr_result_t write_part_tiles(exr_context_t ex, int k, const cls_lightfield *lf) {
     exr_encode_pipeline_t enc = EXR_ENCODE_PIPELINE_INITIALIZER;
+    cls_exr_guard guard = {0};
     exr_result_t rv = EXR_ERR_SUCCESS;
     size_t tile = (size_t)lf->ns * (size_t)lf->nt;
     int first = 1;
@@ -261,7 +294,10 @@ static exr_result_t write_part_tiles(exr_context_t ex, int k, const cls_lightfie
                 ch->user_line_stride = 4 * lf->ns;
                 ch->encode_from_ptr = (const uint8_t *)(src + base);
             }
-            if (rv == EXR_ERR_SUCCESS && first) rv = exr_encoding_choose_default_routines(ex, k, &enc);
+            if (rv == EXR_ERR_SUCCESS && first) {
+                rv = exr_encoding_choose_default_routines(ex, k, &enc);
+                cls_exr_guard_compress(&enc, &guard);
+            }
             first = 0;
             if (rv == EXR_ERR_SUCCESS) rv = exr_encoding_run(ex, k, &enc);
         }
@@ -866,6 +902,7 @@ static exr_result_t write_gray_chunks(exr_context_t ex, const cls_image *im) {
     exr_result_t rv = exr_get_scanlines_per_chunk(ex, 0, &spc);
     if (rv != EXR_ERR_SUCCESS) return rv;
     exr_encode_pipeline_t enc = EXR_ENCODE_PIPELINE_INITIALIZER;
+    cls_exr_guard guard = {0};
     int first = 1;
     for (int y = 0; y < im->h && rv == EXR_ERR_SUCCESS; y += spc) {
         exr_chunk_info_t ci;
@@ -881,7 +918,10 @@ static exr_result_t write_gray_chunks(exr_context_t ex, const cls_image *im) {
             ch->user_line_stride = 4 * im->w;
             ch->encode_from_ptr = (const uint8_t *)(im->data + (size_t)(ci.start_y) * (size_t)im->w);
         }
-        if (first) rv = exr_encoding_choose_default_routines(ex, 0, &enc);
+        if (first) {
+            rv = exr_encoding_choose_default_routines(ex, 0, &enc);
+            cls_exr_guard_compress(&enc, &guard);
+        }
         first = 0;
         if (rv == EXR_ERR_SUCCESS) rv = exr_encoding_run(ex, 0, &enc);
     }

@@ -280,6 +280,7 @@ cls_status cls_export_exr_image(cls_ctx *ctx, const char *path, int w, int h, in
     if (rv == EXR_ERR_SUCCESS) rv = exr_get_scanlines_per_chunk(ex, part, &lines);
     if (rv == EXR_ERR_SUCCESS && lines < 1) lines = 1;
     exr_encode_pipeline_t enc = EXR_ENCODE_PIPELINE_INITIALIZER;
+    cls_exr_guard guard = {0}; /* outlives enc: the wrapped compress step reads it */
     int enc_live = 0;
     stage = "encode the pixels";
     for (int y = 0; rv == EXR_ERR_SUCCESS && y < h; y += lines) {
@@ -306,6 +307,7 @@ cls_status cls_export_exr_image(cls_ctx *ctx, const char *path, int w, int h, in
             enc.channels[e].user_bytes_per_element = (int16_t)sizeof(float);
         }
         rv = exr_encoding_choose_default_routines(ex, part, &enc);
+        cls_exr_guard_compress(&enc, &guard);
         if (rv == EXR_ERR_SUCCESS) rv = exr_encoding_run(ex, part, &enc);
     }
     if (enc_live) {

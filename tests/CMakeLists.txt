@@ -16,6 +16,9 @@ foreach(src ${TEST_SRC})
   add_test(NAME ${name} COMMAND ${name})
   set_tests_properties(${name} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
 endforeach()
+# The ZIP guard's test crafts its edge-case chunk with zlib (OpenEXR's own compressor).
+find_package(ZLIB REQUIRED)
+target_link_libraries(test_exr_zip_guard PRIVATE ZLIB::ZLIB)
 # Command-line tests (shell): each tests/cli_*.sh runs with the cls binary and corpus dir.
 file(GLOB CLI_TESTS CONFIGURE_DEPENDS cli_*.sh)
 foreach(sh ${CLI_TESTS})
