@@ -124,7 +124,7 @@ static int resample(const char *path, cls_resample_method m) {
     double e1 = near_error(lf, lamp, 1), e2 = near_error(lf, lamp, 2);
     printf("  %-8s  wall %7.2f s (extent %.2f, deposit %.2f, index %.2f, queries %.2f), peak RSS %6.0f MiB,"
            " flux out/in %.5f, E_rel_l2 %.4f @1 box, %.4f @2 boxes\n",
-           m == CLS_RESAMPLE_BINNED ? "binned" : "node-kNN", wall, rep.seconds_pass1, rep.seconds_bin, rep.seconds_index,
+           m == CLS_RESAMPLE_BINNED ? "binned" : m == CLS_RESAMPLE_KDE ? "kde" : "node-kNN", wall, rep.seconds_pass1, rep.seconds_bin, rep.seconds_index,
            rep.seconds_query, rss, rep.flux_out / rep.flux_in, e1, e2);
     fflush(stdout);
     cls_lamp_free(lamp);
@@ -167,6 +167,7 @@ int main(int argc, char **argv) {
         printf("%llu rays (%s)\n", (unsigned long long)ns[i], path);
         if (in_child(make_file, path, ns[i], 0) || in_child(read_rate, path, ns[i], 0)) return 1;
         if (in_child(NULL, path, ns[i], CLS_RESAMPLE_BINNED)) return 1;
+        if (in_child(NULL, path, ns[i], CLS_RESAMPLE_KDE)) return 1;
         if (ns[i] <= baseline_max && in_child(NULL, path, ns[i], CLS_RESAMPLE_NODE_KNN)) return 1;
     }
     return 0;

@@ -7,8 +7,8 @@
 
 static void resample_help(FILE *f) {
     fprintf(f, "usage: cls resample INPUT -o F.cls.exr [--res NU,NV,NS,NT] [--box X0,Y0,Z0,X1,Y1,Z1]\n"
-               "                    [--h H] [--k K] [--method binned|knn] [--deposit hat|nearest]\n"
-               "                    [--rays N] [--calibration FILE] [--json]\n\n"
+               "                    [--h H] [--k K] [--method binned|kde|knn] [--smooth UV,ST]\n"
+               "                    [--deposit hat|nearest] [--rays N] [--calibration FILE] [--json]\n\n"
                "INPUT is a TM-25 ray file, an IES / EULUMDAT file (see below) or a calibrated\n"
                "camera measurement set (a directory with manifest.json; 'cls calibrate SETDIR'\n"
                "first). For a set, every calibrated, unsaturated pixel becomes a radiance sample on\n"
@@ -28,7 +28,11 @@ static void resample_help(FILE *f) {
                "  --h       st-plane distance (default: 4 x the box's longest edge)\n"
                "  --k       rays a node must hold before it is left unsmoothed (default 8)\n"
                "  --method  binned (default: hat deposit + FLANN-adaptive smoothing of sparse\n"
-               "            nodes) or knn (textbook: one FLANN kNN query per node; slow)\n"
+               "            nodes), kde (focus-aware kernel: each ray spread with a Gaussian in\n"
+               "            its start depth's plane and its direction, bandwidths --smooth) or\n"
+               "            knn (textbook: one FLANN kNN query per node; slow)\n"
+               "  --smooth  kde bandwidths in grid cells: UV in the face's cells, ST in the\n"
+               "            st cells' angular width (default 1,1)\n"
                "  --deposit hat (default) or nearest: each ray to its cell's node — sharper beams,\n"
                "            more noise (docs/RESAMPLING.md)\n"
                "  --rays    for IES / EULUMDAT input: rays drawn from the file (default 4e6)\n"
@@ -75,6 +79,14 @@ json_object *cli_resample_report_json(const cls_resample_report *r, const cls_li
     json_object_object_add(o, "nodes_nonzero", json_object_new_int64((int64_t)r->nodes_nonzero));
     json_object_object_add(o, "nodes_smoothed", json_object_new_int64((int64_t)r->nodes_smoothed));
     json_object_object_add(o, "k", json_object_new_int(r->k));
+    if (r->smooth_uv > 0) {
+        json_object *sm = json_object_new_array(), *fd = json_object_new_array();
+        json_object_array_add(sm, cli_json_num(r->smooth_uv));
+        json_object_array_add(sm, cli_json_num(r->smooth_st));
+        for (int k = 0; k < CLS_SLABS; k++) json_object_array_add(fd, cli_json_num(r->focus_depth[k]));
+        json_object_object_add(o, "smooth_cells", sm);
+        json_object_object_add(o, "focus_depth_m", fd);
+    }
     json_object_object_add(o, "seconds", cli_json_num(r->seconds_total));
     json_object_object_add(o, "seconds_frames", cli_json_num(r->seconds_pass1)); /* rays: the extent pass */
     return o;
@@ -159,7 +171,20 @@ int cmd_resample(int argc, char **argv) {
             i++;
             if (!strcmp(argv[i], "binned")) o.method = CLS_RESAMPLE_BINNED;
             else if (!strcmp(argv[i], "knn")) o.method = CLS_RESAMPLE_NODE_KNN;
-            else return cli_usage_error("resample", "--method is binned or knn, not '%s'", argv[i]);
+            else if (!strcmp(argv[i], "kde")) o.method = CLS_RESAMPLE_KDE;
+            else return cli_usage_error("resample", "--method is binned, kde or knn, not '%s'", argv[i]);
+        } else if (!strcmp(a, "--smooth") && i + 1 < argc) {
+            double v[2];
+            char *end = NULL;
+            const char *txt = argv[++i];
+            v[0] = strtod(txt, &end);
+            if (end == txt || *end != ',') return cli_usage_error("resample", "--smooth wants UV,ST (bandwidths in grid cells), not '%s'", txt);
+            const char *b = end + 1;
+            v[1] = strtod(b, &end);
+            if (end == b || *end || !(v[0] > 0 && v[0] <= 16 && v[1] > 0 && v[1] <= 16))
+                return cli_usage_error("resample", "--smooth wants UV,ST, each in (0, 16] grid cells, not '%s'", txt);
+            o.smooth_uv = v[0];
+            o.smooth_st = v[1];
         } else if (a[0] == '-') return cli_usage_error("resample", "unknown option '%s'", a);
         else if (!in) in = a;
         else return cli_usage_error("resample", "one input only ('%s' is extra)", a);

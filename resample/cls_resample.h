@@ -23,8 +23,11 @@ typedef struct cls_ray_source {
 typedef enum cls_resample_method {
     CLS_RESAMPLE_BINNED = 0,   /* default: tent-deposit histogram, FLANN kNN over occupied
                                   cells for adaptive smoothing of sparse nodes */
-    CLS_RESAMPLE_NODE_KNN = 1  /* textbook baseline: one FLANN kNN query per grid node over
+    CLS_RESAMPLE_NODE_KNN = 1, /* textbook baseline: one FLANN kNN query per grid node over
                                   all rays (kept for comparison, see bench/) */
+    CLS_RESAMPLE_KDE = 2       /* focus-aware kernel estimate: each ray scattered with a
+                                  Gaussian in (focus-plane point, tangent), bandwidths
+                                  smooth_uv and smooth_st (docs/RESAMPLING.md) */
 } cls_resample_method;
 
 typedef enum cls_resample_deposit {
@@ -40,6 +43,8 @@ typedef struct cls_resample_opts {
     cls_resample_method method;
     cls_resample_deposit deposit; /* binned method only */
     int k;                     /* neighbours (<= 0: default) */
+    double smooth_uv, smooth_st; /* KDE bandwidths in grid cells: sigma_x in uv cells of the
+                                  face, sigma_tau in st cells' tangent width; <= 0: default */
     double window_quantile;    /* fraction of the total flux allowed outside the st window
                                   on each side of each slab; <= 0: default */
     double max_tan;            /* st windows never reach beyond this tangent; <= 0: default */
@@ -60,6 +65,8 @@ typedef struct cls_resample_report {
     double seconds_pass1, seconds_bin, seconds_index, seconds_query, seconds_total;
     int nu, nv, ns, nt;
     int k;
+    double smooth_uv, smooth_st;   /* KDE bandwidths used (cells) */
+    double focus_depth[CLS_SLABS]; /* KDE focus depth below each face (m) */
 } cls_resample_report;
 
 void cls_resample_opts_default(cls_resample_opts *o);

@@ -58,4 +58,26 @@ static inline void rs_unindex(const cls_lightfield *lf, size_t idx, int q[4]) {
     q[1] = (int)idx;
 }
 
+/* ---------------------------------------------------------------- focus-aware kernel (kde.c) */
+
+/* Per-slab kernel: bandwidths sigma_x (m, in the focus plane) and sigma_tau (tangent), and
+ * the focus depth below the face (m). */
+typedef struct rs_kde_params {
+    double sigma_x[CLS_SLABS], sigma_tau[CLS_SLABS], depth[CLS_SLABS];
+} rs_kde_params;
+
+/* Per-thread lists of one ray's kernel factors and their products. */
+typedef struct kde_scratch { struct kde_node *a, *b; double *w; } kde_scratch;
+kde_scratch *rs_kde_scratch_new(void);
+void rs_kde_scratch_free(kde_scratch *s);
+
+/* Scatters one ray (slab k, coordinates c, flux) onto phi / phi2 / cnt of that slab. */
+void rs_kde_scatter(const cls_lightfield *lf, int k, const rs_kde_params *kp, const double c[4], double flux,
+                    double *phi, double *phi2, float *cnt, kde_scratch *scr);
+
+/* Flux-weighted depth of the rays' start points below a face, for the focus depth. */
+typedef struct rs_focus_moments { double w, depth; } rs_focus_moments;
+void rs_focus_add(rs_focus_moments *m, const cls_slab *sl, cls_vec3 start, double f);
+double rs_focus_depth(const rs_focus_moments *m, double dmax);
+
 #endif

@@ -27,6 +27,8 @@
 #define RS_DEF_QUANTILE 2.5e-4
 #define RS_DEF_MAXTAN 8.0
 #define RS_DEF_THICK 1.0
+#define RS_DEF_SMOOTH_UV 1.0
+#define RS_DEF_SMOOTH_ST 1.0
 
 void cls_resample_opts_default(cls_resample_opts *o) {
     memset(o, 0, sizeof *o);
@@ -37,6 +39,8 @@ void cls_resample_opts_default(cls_resample_opts *o) {
     o->window_quantile = RS_DEF_QUANTILE;
     o->max_tan = RS_DEF_MAXTAN;
     o->min_thickness = RS_DEF_THICK;
+    o->smooth_uv = RS_DEF_SMOOTH_UV;
+    o->smooth_st = RS_DEF_SMOOTH_ST;
 }
 
 typedef cls_status (*block_fn)(void *user, const cls_ray *r, size_t n);
@@ -93,6 +97,7 @@ typedef struct {
     double hist[CLS_SLABS][4][RS_HIST + 2]; /* [0] below -max_tan, [RS_HIST+1] above */
     double face_flux[CLS_SLABS];
     double missed_box;
+    rs_focus_moments focus[CLS_SLABS];
 } window_state;
 
 static cls_status window_fn(void *user, const cls_ray *r, size_t n) {
@@ -104,6 +109,7 @@ static cls_status window_fn(void *user, const cls_ray *r, size_t n) {
         const cls_slab *sl = &w->geo->slab[k];
         double f = r[i].flux;
         w->face_flux[k] += f;
+        rs_focus_add(&w->focus[k], sl, r[i].p, f);
         w->hist[k][0][rs_hist_bin((c[2] - sl->u0) / sl->h, w->max_tan)] += f;
         w->hist[k][1][rs_hist_bin((c[2] - sl->u1) / sl->h, w->max_tan)] += f;
         w->hist[k][2][rs_hist_bin((c[3] - sl->v0) / sl->h, w->max_tan)] += f;
@@ -118,6 +124,8 @@ typedef struct {
     double *phi[CLS_SLABS], *phi2[CLS_SLABS];
     float *cnt[CLS_SLABS];
     double inside, missed_window, missed_box;
+    const rs_kde_params *kde; /* CLS_RESAMPLE_KDE */
+    kde_scratch *scratch;
 } deposit_state;
 
 static inline void hat1(double x, double x0, double x1, int n, int *i, double *w0, double *w1) {
@@ -153,6 +161,18 @@ static cls_status deposit_nearest_fn(void *user, const cls_ray *r, size_t n) {
         d->phi[k][idx] += f;
         d->phi2[k][idx] += f * f;
         d->cnt[k][idx] += 1.0f;
+    }
+    return CLS_OK;
+}
+
+/* Focus-aware kernel deposit (kde.c). */
+static cls_status deposit_kde_fn(void *user, const cls_ray *r, size_t n) {
+    deposit_state *d = user;
+    for (size_t i = 0; i < n; i++) {
+        double c[4];
+        int k = deposit_slab(d, &r[i], c);
+        if (k < 0) continue;
+        rs_kde_scatter(d->lf, k, d->kde, c, r[i].flux, d->phi[k], d->phi2[k], d->cnt[k], d->scratch);
     }
     return CLS_OK;
 }
@@ -419,6 +439,8 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
         if (opts_in->window_quantile > 0) o.window_quantile = opts_in->window_quantile;
         if (opts_in->max_tan > 0) o.max_tan = opts_in->max_tan;
         if (opts_in->min_thickness >= 0) o.min_thickness = opts_in->min_thickness;
+        if (opts_in->smooth_uv > 0) o.smooth_uv = opts_in->smooth_uv;
+        if (opts_in->smooth_st > 0) o.smooth_st = opts_in->smooth_st;
         o.progress_fn = opts_in->progress_fn;
         o.progress_user = opts_in->progress_user;
     }
@@ -527,8 +549,26 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
                 goto done;
             }
         }
+        rs_kde_params kp;
+        if (o.method == CLS_RESAMPLE_KDE) {
+            double big = cls_box_size(box);
+            for (int k = 0; k < CLS_SLABS; k++) {
+                const cls_slab *sl = &lf->slab[k];
+                kp.depth[k] = rs_focus_depth(&ws->focus[k], big);
+                kp.sigma_x[k] = o.smooth_uv * 0.5 * ((sl->u1 - sl->u0) / lf->nu + (sl->v1 - sl->v0) / lf->nv);
+                kp.sigma_tau[k] = o.smooth_st * 0.5 * ((sl->s1 - sl->s0) / lf->ns + (sl->t1 - sl->t0) / lf->nt) / sl->h;
+                rep.focus_depth[k] = kp.depth[k];
+            }
+            rep.smooth_uv = o.smooth_uv;
+            rep.smooth_st = o.smooth_st;
+            dep.kde = &kp;
+            dep.scratch = rs_kde_scratch_new();
+            if (!dep.scratch) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
+        }
         /* rays of a face that saw no flux in pass B cannot appear in pass C */
-        st = stream_rays(ctx, src, buf, o.deposit == CLS_DEPOSIT_NEAREST ? deposit_nearest_fn : deposit_fn, &dep);
+        st = stream_rays(ctx, src, buf,
+                         o.method == CLS_RESAMPLE_KDE ? deposit_kde_fn
+                         : o.deposit == CLS_DEPOSIT_NEAREST ? deposit_nearest_fn : deposit_fn, &dep);
         if (st) goto done;
         rep.seconds_bin = omp_get_wtime() - t_bin0;
         if (o.progress_fn) o.progress_fn(o.progress_user, 0.7);
@@ -537,9 +577,11 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
             const float *G = cls_lf_etendue(lf, k);
             if (!G) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the etendue table"); goto done; }
             size_t spread = 0;
-            st = smooth_sparse(ctx, lf, o.k, G, dep.phi[k], dep.phi2[k], dep.cnt[k], &spread,
-                               &rep.seconds_index, &rep.seconds_query);
-            if (st) goto done;
+            if (o.method != CLS_RESAMPLE_KDE) {
+                st = smooth_sparse(ctx, lf, o.k, G, dep.phi[k], dep.phi2[k], dep.cnt[k], &spread,
+                                   &rep.seconds_index, &rep.seconds_query);
+                if (st) goto done;
+            }
             rep.nodes_smoothed += spread;
             for (size_t i = 0; i < cells; i++) {
                 double g = G[i];
@@ -567,6 +609,7 @@ done:
         free(dep.phi[k]); free(dep.phi2[k]); free(dep.cnt[k]);
         free(col.pts[k]); free(col.flux[k]);
     }
+    rs_kde_scratch_free(dep.scratch);
     free(ws);
     free(buf);
     cls_lf_free(geo);
