@@ -122,10 +122,11 @@ static int resample(const char *path, cls_resample_method m) {
     cls_lamp *lamp;
     cls_lamp_create(&lamp, ctx, "parabolic");
     double e1 = near_error(lf, lamp, 1), e2 = near_error(lf, lamp, 2);
-    printf("  %-8s  wall %7.2f s (extent %.2f, deposit %.2f, index %.2f, queries %.2f), peak RSS %6.0f MiB,"
-           " flux out/in %.5f, E_rel_l2 %.4f @1 box, %.4f @2 boxes\n",
-           m == CLS_RESAMPLE_BINNED ? "binned" : m == CLS_RESAMPLE_KDE ? "kde" : "node-kNN", wall, rep.seconds_pass1, rep.seconds_bin, rep.seconds_index,
-           rep.seconds_query, rss, rep.flux_out / rep.flux_in, e1, e2);
+    printf("  %-8s  wall %7.2f s (validation %.2f; final build: extent %.2f, deposit %.2f, index %.2f, queries %.2f),"
+           " peak RSS %6.0f MiB, box thickness %g, flux out/in %.5f, E_rel_l2 %.4f @1 box, %.4f @2 boxes\n",
+           m == CLS_RESAMPLE_BINNED ? "binned" : m == CLS_RESAMPLE_KDE ? "kde" : "node-kNN", wall, rep.seconds_validation,
+           rep.seconds_pass1, rep.seconds_bin, rep.seconds_index, rep.seconds_query, rss, rep.min_thickness,
+           rep.flux_out / rep.flux_in, e1, e2);
     fflush(stdout);
     cls_lamp_free(lamp);
     cls_lf_free(lf);

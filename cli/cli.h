@@ -49,6 +49,9 @@ int cli_parse_double(const char *s, double *out);
 void cli_print_json(json_object *o);
 json_object *cli_json_vec3(cls_vec3 v);
 json_object *cli_json_num(double x); /* null for NaN/Inf */
+/* A light field's held-out checks: as a JSON array of planes, and as text lines (stdout). */
+json_object *cli_checks_json(const cls_lf_check *c, int n);
+void cli_print_checks(const cls_lf_check *c, int n);
 /* SHA-256 of a file as 64 hex characters into hex[65]; 0 on failure. */
 int cli_sha256_file(const char *path, char hex[65]);
 /* Resamples a TM-25 file (or a far-field file's luminous opening, ff_rays rays) into *lf. */

@@ -104,6 +104,12 @@ static int info_cls(cls_ctx *ctx, cli_source *s, int json) {
         json_object_object_add(o, "source_sha256", str_or_null(lf->source_sha256));
         json_object_object_add(o, "tool_version", str_or_null(lf->tool_version));
         json_object_object_add(o, "command_line", str_or_null(lf->command_line));
+        if (lf->n_checks > 0) {
+            json_object *va = json_object_new_object();
+            json_object_object_add(va, "method", str_or_null(lf->validation));
+            json_object_object_add(va, "planes", cli_checks_json(lf->checks, lf->n_checks));
+            json_object_object_add(o, "validation", va);
+        }
         cli_print_json(o);
     } else {
         printf("canned light source (%s), grid %d,%d,%d,%d on six slabs\n", cls_quantity_name(lf->quantity), lf->nu,
@@ -114,6 +120,7 @@ static int info_cls(cls_ctx *ctx, cli_source *s, int json) {
                cls_quantity_flux_unit(lf->quantity), flux, 100 * lf->coverage);
         if (lf->source_name) printf("  source    %s (sha256 %s)\n", lf->source_name, lf->source_sha256 ? lf->source_sha256 : "?");
         if (lf->command_line) printf("  made by   %s\n", lf->command_line);
+        cli_print_checks(lf->checks, lf->n_checks);
     }
     return 0;
 }

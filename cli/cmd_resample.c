@@ -8,7 +8,8 @@
 static void resample_help(FILE *f) {
     fprintf(f, "usage: cls resample INPUT -o F.cls.exr [--res NU,NV,NS,NT] [--box X0,Y0,Z0,X1,Y1,Z1]\n"
                "                    [--h H] [--k K] [--method binned|kde|knn] [--smooth UV,ST]\n"
-               "                    [--deposit hat|nearest] [--rays N] [--calibration FILE] [--json]\n\n"
+               "                    [--deposit hat|nearest] [--thickness F] [--no-validate] [--rays N]\n"
+               "                    [--calibration FILE] [--json]\n\n"
                "INPUT is a TM-25 ray file, an IES / EULUMDAT file (see below) or a calibrated\n"
                "camera measurement set (a directory with manifest.json; 'cls calibrate SETDIR'\n"
                "first). For a set, every calibrated, unsaturated pixel becomes a radiance sample on\n"
@@ -19,12 +20,22 @@ static void resample_help(FILE *f) {
                "  --calibration FILE  the set's calibration (default SETDIR/calibration.json)\n\n"
                "For rays:\n"
                "Resamples the rays of a TM-25 file into a canned light source: six two-plane slabs\n"
-               "on a box (default: the cube about the rays' start points whose edge is their\n"
-               "longest extent, plus 1 %%), st windows holding all but 0.025 %% of the flux per\n"
-               "side. Reports coverage (flux inside the windows) and flux conservation (the light\n"
-               "field's flux over the flux it was given).\n"
+               "on a box (default: the rays' start-point extent or the cube about it whose edge\n"
+               "is their longest extent, plus 1 %%, whichever validates better), st windows\n"
+               "holding all but 0.025 %% of the flux per side. Reports coverage (flux inside the\n"
+               "windows) and flux conservation (the light field's flux over the flux it was\n"
+               "given).\n"
+               "Held-out validation (default): candidates are built from the even rays and scored\n"
+               "against the odd rays binned on receiver planes at 1, 2 and 5 box sizes (32 x 32\n"
+               "cells, the odd rays' noise subtracted); the better box shape (the rays' extent or\n"
+               "the cube about it) is then built from all rays, and its per-plane errors are\n"
+               "printed and stored in the file ('cls info' shows them). A file whose error stays\n"
+               "above 10 %% gets a warning.\n"
                "  --res     grid resolution (default 16,16,64,64; see docs/RESAMPLING.md)\n"
-               "  --box     the box in metres (units accepted: 5mm)\n"
+               "  --box     the box in metres (units accepted: 5mm); no box shape is chosen\n"
+               "  --thickness F  the box's shortest edge at least F x its longest (0: the rays'\n"
+               "            extent, 1: the cube; default: chosen by validation)\n"
+               "  --no-validate  one build, no held-out errors (the cube unless --thickness)\n"
                "  --h       st-plane distance (default: 4 x the box's longest edge)\n"
                "  --k       rays a node must hold before it is left unsmoothed (default 8)\n"
                "  --method  binned (default: hat deposit + FLANN-adaptive smoothing of sparse\n"
@@ -86,6 +97,22 @@ json_object *cli_resample_report_json(const cls_resample_report *r, const cls_li
         for (int k = 0; k < CLS_SLABS; k++) json_object_array_add(fd, cli_json_num(r->focus_depth[k]));
         json_object_object_add(o, "smooth_cells", sm);
         json_object_object_add(o, "focus_depth_m", fd);
+    }
+    json_object_object_add(o, "box_thickness", cli_json_num(r->min_thickness));
+    if (r->n_candidates > 0) {
+        json_object *va = json_object_new_object(), *cands = json_object_new_array(), *planes = json_object_new_array();
+        for (int c = 0; c < r->n_candidates; c++) {
+            json_object *co = json_object_new_object();
+            json_object_object_add(co, "box_thickness", cli_json_num(r->candidate_thickness[c]));
+            json_object_object_add(co, "rms_error", cli_json_num(r->candidate_score[c]));
+            json_object_array_add(cands, co);
+        }
+        json_object_put(planes);
+        planes = cli_checks_json(r->checks, r->n_checks);
+        json_object_object_add(va, "candidates", cands);
+        json_object_object_add(va, "planes", planes);
+        json_object_object_add(va, "seconds", cli_json_num(r->seconds_validation));
+        json_object_object_add(o, "validation", va);
     }
     json_object_object_add(o, "seconds", cli_json_num(r->seconds_total));
     json_object_object_add(o, "seconds_frames", cli_json_num(r->seconds_pass1)); /* rays: the extent pass */
@@ -173,6 +200,13 @@ int cmd_resample(int argc, char **argv) {
             else if (!strcmp(argv[i], "knn")) o.method = CLS_RESAMPLE_NODE_KNN;
             else if (!strcmp(argv[i], "kde")) o.method = CLS_RESAMPLE_KDE;
             else return cli_usage_error("resample", "--method is binned, kde or knn, not '%s'", argv[i]);
+        } else if (!strcmp(a, "--no-validate")) {
+            o.validation = CLS_VALIDATE_OFF;
+        } else if (!strcmp(a, "--thickness") && i + 1 < argc) {
+            double v;
+            if (!cli_parse_double(argv[++i], &v) || !(v >= 0 && v <= 1))
+                return cli_usage_error("resample", "--thickness wants a fraction in [0, 1], not '%s'", argv[i]);
+            o.min_thickness = v;
         } else if (!strcmp(a, "--smooth") && i + 1 < argc) {
             double v[2];
             char *end = NULL;
@@ -214,9 +248,17 @@ int cmd_resample(int argc, char **argv) {
                        (unsigned long long)rep.rays, out, rep.nu, rep.nv, rep.ns, rep.nt, rep.nodes_total - rep.nodes_smoothed,
                        rep.nodes_total, rep.nodes_smoothed, rep.flux_out, cls_quantity_flux_unit(lf->quantity), rep.seconds_total);
             else
+            {
             printf("%llu rays, %.6g %s in -> %s: grid %d,%d,%d,%d, coverage %.4f %%, flux conservation %.6f, %.2f s\n",
                    (unsigned long long)rep.rays, rep.flux_in, cls_quantity_flux_unit(lf->quantity), out, rep.nu, rep.nv,
                    rep.ns, rep.nt, 100 * rep.coverage, rep.flux_out / (rep.flux_in * rep.coverage), rep.seconds_total);
+            if (rep.n_candidates == 2)
+                printf("  box       %s chosen by held-out validation (RMS error %.2f %%; %s: %.2f %%), %.2f s of validation\n",
+                       rep.min_thickness == 0 ? "the rays' extent" : "the cube", 100 * (rep.min_thickness == 0 ? rep.candidate_score[0] : rep.candidate_score[1]),
+                       rep.min_thickness == 0 ? "the cube" : "the rays' extent", 100 * (rep.min_thickness == 0 ? rep.candidate_score[1] : rep.candidate_score[0]),
+                       rep.seconds_validation);
+            cli_print_checks(lf->checks, lf->n_checks);
+            }
         }
     }
     cls_lf_free(lf);

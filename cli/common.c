@@ -144,3 +144,25 @@ void cli_progress(void *label, double fraction) {
     if (fraction >= 1) fputc('\n', stderr);
     fflush(stderr);
 }
+
+json_object *cli_checks_json(const cls_lf_check *c, int n) {
+    json_object *a = json_object_new_array();
+    for (int i = 0; i < n; i++) {
+        json_object *po = json_object_new_object();
+        json_object_object_add(po, "direction", json_object_new_string(cls_face_name(c[i].face)));
+        json_object_object_add(po, "distance_m", cli_json_num(c[i].distance_m));
+        json_object_object_add(po, "side_m", cli_json_num(c[i].side_m));
+        json_object_object_add(po, "error", cli_json_num(c[i].error));
+        json_object_object_add(po, "noise", cli_json_num(c[i].noise));
+        json_object_array_add(a, po);
+    }
+    return a;
+}
+
+void cli_print_checks(const cls_lf_check *c, int n) {
+    if (n <= 0) return;
+    printf("  accuracy  held-out near-field error (split-half, noise subtracted; 32 x 32 cells):\n");
+    for (int i = 0; i < n; i++)
+        printf("            %s, %7.4g m beyond the rays' start points, %.4g m square: %5.2f %% (held-out noise %.2f %%)\n", cls_face_name(c[i].face),
+               c[i].distance_m, c[i].side_m, 100 * c[i].error, 100 * c[i].noise);
+}

@@ -151,6 +151,17 @@ typedef struct cls_slab {
     double s0, s1, t0, t1; /* st window */
 } cls_slab;
 
+/* A held-out check of a light field made from rays (docs/RESAMPLING.md, "Held-out
+ * validation"): the near-field error on one receiver plane perpendicular to direction `face`
+ * at `distance_m` in front of the rays' extent, a square of `side_m`, 32 x 32 cells of flux
+ * compared with held-out rays, their noise subtracted. */
+#define CLS_LF_MAX_CHECKS 18
+typedef struct cls_lf_check {
+    int face;                 /* CLS_FACE_*: the plane's normal direction */
+    double distance_m, side_m;
+    double error, noise;      /* relative L2: error with the noise subtracted, the noise */
+} cls_lf_check;
+
 /* Layout of the radiance arrays: slab k holds nu*nv tiles of ns*nt values, tile (iu,iv)
  * is the st image of uv sample (iu,iv); index = ((iv*nu + iu)*nt + it)*ns + is, which is
  * the EXR part's pixel (x = iu*ns + is, y = iv*nt + it) in tile order. */
@@ -169,6 +180,9 @@ typedef struct cls_lightfield {
     char *tool_version;
     char *command_line;
     float *etendue_cache[CLS_SLABS]; /* lazily computed node etendues (internal) */
+    int n_checks;                    /* held-out checks (0: none) */
+    cls_lf_check checks[CLS_LF_MAX_CHECKS];
+    char *validation;                /* how the checks were made (owned; NULL with none) */
 } cls_lightfield;
 
 /* Default st-plane distance, in box sizes (the box's longest edge). Quadrilinear
@@ -199,7 +213,7 @@ static inline size_t cls_lf_index(const cls_lightfield *lf, int iu, int iv, int 
     return (((size_t)iv * (size_t)lf->nu + (size_t)iu) * (size_t)lf->nt + (size_t)it) * (size_t)lf->ns + (size_t)is;
 }
 /* Sets a provenance string (copied). which: "source_name", "source_sha256",
- * "tool_version", "command_line". */
+ * "tool_version", "command_line", "validation". */
 cls_status cls_lf_set_text(cls_lightfield *lf, cls_ctx *ctx, const char *which, const char *value);
 
 /* The slab a line leaves the box through, and its (u,v,s,t): the line through p with

@@ -261,6 +261,21 @@ static exr_result_t write_part_attrs(exr_context_t ex, int k, const cls_lightfie
     TRY(set_string_opt(ex, k, "clsSourceSHA256", lf->source_sha256));
     TRY(set_string_opt(ex, k, "clsToolVersion", lf->tool_version));
     TRY(set_string_opt(ex, k, "clsCommandLine", lf->command_line));
+    if (lf->n_checks > 0) {
+        /* held-out checks: 5 floats each (face, distance, side, error, noise) */
+        float v[5 * CLS_LF_MAX_CHECKS];
+        int n = lf->n_checks > CLS_LF_MAX_CHECKS ? CLS_LF_MAX_CHECKS : lf->n_checks;
+        for (int i = 0; i < n; i++) {
+            const cls_lf_check *c = &lf->checks[i];
+            v[5 * i + 0] = (float)c->face;
+            v[5 * i + 1] = (float)c->distance_m;
+            v[5 * i + 2] = (float)c->side_m;
+            v[5 * i + 3] = (float)c->error;
+            v[5 * i + 4] = (float)c->noise;
+        }
+        TRY(exr_attr_set_float_vector(ex, k, "clsValidationChecks", 5 * n, v));
+        TRY(set_string_opt(ex, k, "clsValidation", lf->validation));
+    }
 #undef TRY
     return rv;
 }
@@ -479,6 +494,8 @@ static const attr_spec SPECS[] = {
     {"clsSourceSHA256", EXR_ATTR_STRING, 0, 1},
     {"clsToolVersion", EXR_ATTR_STRING, 0, 1},
     {"clsCommandLine", EXR_ATTR_STRING, 0, 1},
+    {"clsValidation", EXR_ATTR_STRING, 0, 1},
+    {"clsValidationChecks", EXR_ATTR_FLOAT_VECTOR, 0, 1},
 };
 #define NSPECS (sizeof SPECS / sizeof SPECS[0])
 
@@ -488,6 +505,7 @@ static const char *type_name(exr_attribute_type_t t) {
     case EXR_ATTR_DOUBLE: return "double";
     case EXR_ATTR_FLOAT: return "float";
     case EXR_ATTR_STRING: return "string";
+    case EXR_ATTR_FLOAT_VECTOR: return "floatvector";
     case EXR_ATTR_V2I: return "v2i";
     case EXR_ATTR_V2F: return "v2f";
     case EXR_ATTR_V2D: return "v2d";
@@ -507,6 +525,10 @@ static int attr_equal(const exr_attribute_t *a, const exr_attribute_t *b) {
     case EXR_ATTR_V2I: return memcmp(a->v2i, b->v2i, sizeof *a->v2i) == 0;
     case EXR_ATTR_V2D: return memcmp(a->v2d, b->v2d, sizeof *a->v2d) == 0;
     case EXR_ATTR_V3D: return memcmp(a->v3d, b->v3d, sizeof *a->v3d) == 0;
+    case EXR_ATTR_FLOAT_VECTOR:
+        return a->floatvector->length == b->floatvector->length &&
+               (a->floatvector->length == 0 ||
+                memcmp(a->floatvector->arr, b->floatvector->arr, (size_t)a->floatvector->length * sizeof(float)) == 0);
     case EXR_ATTR_STRING:
         return a->string->length == b->string->length &&
                (a->string->length == 0 || memcmp(a->string->str, b->string->str, (size_t)a->string->length) == 0);
@@ -750,6 +772,32 @@ static cls_status read_part_tiles(reader *r, int k, cls_lightfield *lf) {
     return CLS_OK;
 }
 
+/* clsValidationChecks: 5 floats per check, at most CLS_LF_MAX_CHECKS, each finite, the face
+ * an integer 0..5, distance and side positive, error and noise non-negative. */
+static cls_status read_checks(reader *r, cls_lightfield *lf, const exr_attribute_t *a) {
+    lf->n_checks = 0;
+    if (!a) return CLS_OK;
+    const exr_attr_float_vector_t *fv = a->floatvector;
+    if (!fv || fv->length < 0 || fv->length % 5 != 0 || fv->length / 5 > CLS_LF_MAX_CHECKS || (fv->length > 0 && !fv->arr))
+        return BAD(r, "clsValidationChecks holds %d floats; expected 5 per check (face, distance, side, error, noise), at most %d checks",
+                   fv ? fv->length : -1, CLS_LF_MAX_CHECKS);
+    for (int i = 0; i < fv->length / 5; i++) {
+        const float *v = fv->arr + 5 * i;
+        int face = (int)v[0];
+        if (!(isfinite(v[0]) && v[0] == (float)face && face >= 0 && face < CLS_SLABS && v[1] > 0 && isfinite(v[1]) &&
+              v[2] > 0 && isfinite(v[2]) && v[3] >= 0 && isfinite(v[3]) && v[4] >= 0 && isfinite(v[4])))
+            return BAD(r, "clsValidationChecks: check %d (%g, %g, %g, %g, %g) is not a face 0..5, two positive lengths and two non-negative errors",
+                       i, (double)v[0], (double)v[1], (double)v[2], (double)v[3], (double)v[4]);
+        cls_lf_check *c = &lf->checks[lf->n_checks++];
+        c->face = face;
+        c->distance_m = v[1];
+        c->side_m = v[2];
+        c->error = v[3];
+        c->noise = v[4];
+    }
+    return CLS_OK;
+}
+
 static cls_status read_all(reader *r, cls_lightfield **out) {
     int count = 0;
     exr_result_t rv = exr_get_count(r->ex, &count);
@@ -842,6 +890,8 @@ static cls_status read_all(reader *r, cls_lightfield **out) {
     if (st == CLS_OK) st = copy_text(r, lf, get(p0, "clsSourceSHA256"), "source_sha256");
     if (st == CLS_OK) st = copy_text(r, lf, get(p0, "clsToolVersion"), "tool_version");
     if (st == CLS_OK) st = copy_text(r, lf, get(p0, "clsCommandLine"), "command_line");
+    if (st == CLS_OK) st = copy_text(r, lf, get(p0, "clsValidation"), "validation");
+    if (st == CLS_OK) st = read_checks(r, lf, get(p0, "clsValidationChecks"));
     for (int k = 0; k < CLS_SLABS && st == CLS_OK; k++) st = read_part_tiles(r, k, lf);
     if (st != CLS_OK) {
         cls_lf_free(lf);

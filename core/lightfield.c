@@ -90,6 +90,7 @@ void cls_lf_free(cls_lightfield *lf) {
     free(lf->source_sha256);
     free(lf->tool_version);
     free(lf->command_line);
+    free(lf->validation);
     free(lf);
 }
 
@@ -100,6 +101,7 @@ cls_status cls_lf_set_text(cls_lightfield *lf, cls_ctx *ctx, const char *which, 
     else if (strcmp(which, "source_sha256") == 0) slot = &lf->source_sha256;
     else if (strcmp(which, "tool_version") == 0) slot = &lf->tool_version;
     else if (strcmp(which, "command_line") == 0) slot = &lf->command_line;
+    else if (strcmp(which, "validation") == 0) slot = &lf->validation;
     else return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "cls_lf_set_text: unknown field '%s'", which);
     char *copy = NULL;
     if (value) {

@@ -35,6 +35,14 @@ typedef enum cls_resample_deposit {
     CLS_DEPOSIT_NEAREST = 1   /* each ray to the node of its grid cell: sharper, noisier */
 } cls_resample_deposit;
 
+/* Held-out validation (docs/RESAMPLING.md, "Held-out validation"): candidates are built from
+ * the even rays and scored on receiver planes against the odd rays, the best is built from
+ * all rays, and the light field carries the chosen candidate's per-plane errors. */
+typedef enum cls_resample_validation {
+    CLS_VALIDATE_ON = 0,  /* default */
+    CLS_VALIDATE_OFF = 1  /* one build, no checks (half the passes) */
+} cls_resample_validation;
+
 typedef struct cls_resample_opts {
     int nu, nv, ns, nt;        /* 0: the defaults (docs/RESAMPLING.md) */
     int have_box;
@@ -49,7 +57,10 @@ typedef struct cls_resample_opts {
                                   on each side of each slab; <= 0: default */
     double max_tan;            /* st windows never reach beyond this tangent; <= 0: default */
     double min_thickness;      /* a box from the rays' extent is grown so that every edge
-                                  is at least this fraction of the longest; < 0: default */
+                                  is at least this fraction of the longest (1: the cube);
+                                  < 0 (the default): chosen by held-out validation between
+                                  the extent (0) and the cube (1), the cube without it */
+    cls_resample_validation validation;
     void (*progress_fn)(void *user, double fraction); /* optional; the library never prints */
     void *progress_user;
 } cls_resample_opts;
@@ -66,6 +77,12 @@ typedef struct cls_resample_report {
     int nu, nv, ns, nt;
     int k;
     double smooth_uv, smooth_st;   /* KDE bandwidths used (cells) */
+    double min_thickness;          /* the box shape used (see the options) */
+    int n_candidates;              /* validation: box shapes tried (0: not validated) */
+    double candidate_thickness[2], candidate_score[2]; /* their min_thickness and RMS error */
+    int n_checks;                  /* the chosen candidate's checks, as in the light field */
+    cls_lf_check checks[CLS_LF_MAX_CHECKS];
+    double seconds_validation;     /* the validation's share of seconds_total */
     double focus_depth[CLS_SLABS]; /* KDE focus depth below each face (m) */
 } cls_resample_report;
 

@@ -7,6 +7,7 @@
 
 #include <math.h>
 #include <stddef.h>
+#include <stdint.h>
 
 /* st-window histograms: RS_HIST bins in tan(theta) over [-max_tan, max_tan] per side, plus
  * an underflow bin [0] and an overflow bin [RS_HIST + 1]. */
@@ -79,5 +80,33 @@ void rs_kde_scatter(const cls_lightfield *lf, int k, const rs_kde_params *kp, co
 typedef struct rs_focus_moments { double w, depth; } rs_focus_moments;
 void rs_focus_add(rs_focus_moments *m, const cls_slab *sl, cls_vec3 start, double f);
 double rs_focus_depth(const rs_focus_moments *m, double dmax);
+
+/* ---------------------------------------------------------------- held-out validation (validate.c) */
+
+#define RS_VAL_N 32                         /* cells per side of a receiver plane */
+#define RS_VAL_CELLS (RS_VAL_N * RS_VAL_N)
+#define RS_VAL_MAX CLS_LF_MAX_CHECKS        /* planes: 3 per direction, 6 directions */
+#define RS_VAL_MIN_RAYS 1000                /* held-out rays a plane needs to be scored */
+
+typedef struct rs_val_plane {
+    int face, axis, sign;     /* the direction (a face index), its axis and sign */
+    double dist, coord, side; /* distance in front of the extent, plane coordinate, square side */
+    double c1, c2;            /* the square's centre on the other two axes */
+    double held[RS_VAL_CELLS], held2[RS_VAL_CELLS]; /* held-out flux and flux^2 per cell */
+    uint64_t held_n;
+} rs_val_plane;
+
+typedef struct rs_val { int n; rs_val_plane p[RS_VAL_MAX]; } rs_val;
+
+/* The planes for the rays' start-point extent and their flux per direction (+x -x +y -y +z -z
+ * by each ray's largest direction component); returns their number. */
+int rs_val_planes(rs_val *v, cls_box extent, const double dir_flux[6]);
+void rs_val_add_ray(rs_val *v, const cls_ray *r);
+/* The light field's flux per cell of every plane (n x RS_VAL_CELLS) from `lines` lines of
+ * equal flux drawn from it, and the lines' sum of squared flux per cell; 0 when out of memory. */
+int rs_val_predict(rs_val *v, cls_lightfield *lf, uint64_t lines, double *pred, double *pred2);
+/* Per-plane error and noise (NaN where a plane has too few held-out rays); returns the RMS
+ * error over the scored planes (NaN when none). */
+double rs_val_score(rs_val *v, const double *pred, const double *pred2, double *err, double *noise);
 
 #endif

@@ -17,6 +17,7 @@
 
 #include <flann/flann.h>
 #include <omp.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -27,6 +28,7 @@
 #define RS_DEF_QUANTILE 2.5e-4
 #define RS_DEF_MAXTAN 8.0
 #define RS_DEF_THICK 1.0
+#define RS_VAL_WARN 0.10 /* held-out RMS error above which resample warns */
 #define RS_DEF_SMOOTH_UV 1.0
 #define RS_DEF_SMOOTH_ST 1.0
 
@@ -38,7 +40,7 @@ void cls_resample_opts_default(cls_resample_opts *o) {
     o->k = RS_DEF_K;
     o->window_quantile = RS_DEF_QUANTILE;
     o->max_tan = RS_DEF_MAXTAN;
-    o->min_thickness = RS_DEF_THICK;
+    o->min_thickness = -1.0; /* chosen by validation */
     o->smooth_uv = RS_DEF_SMOOTH_UV;
     o->smooth_st = RS_DEF_SMOOTH_ST;
 }
@@ -418,11 +420,8 @@ static cls_status node_knn(cls_ctx *ctx, cls_lightfield *lf, collect_state *c, i
 
 /* ---------------------------------------------------------------- driver */
 
-cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source *src,
-                             const cls_resample_opts *opts_in, cls_resample_report *rep_out) {
-    if (!out || !src || !src->read || !src->rewind)
-        return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "cls_resample_rays: missing argument");
-    *out = NULL;
+/* The options with every unset field at its default. */
+static void resolve_opts(cls_resample_opts *out, const cls_resample_opts *opts_in) {
     cls_resample_opts o;
     cls_resample_opts_default(&o);
     if (opts_in) {
@@ -438,16 +437,26 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
         if (opts_in->k > 0) o.k = opts_in->k;
         if (opts_in->window_quantile > 0) o.window_quantile = opts_in->window_quantile;
         if (opts_in->max_tan > 0) o.max_tan = opts_in->max_tan;
-        if (opts_in->min_thickness >= 0) o.min_thickness = opts_in->min_thickness;
         if (opts_in->smooth_uv > 0) o.smooth_uv = opts_in->smooth_uv;
         if (opts_in->smooth_st > 0) o.smooth_st = opts_in->smooth_st;
+        o.validation = opts_in->validation;
+        o.min_thickness = opts_in->min_thickness; /* < 0: chosen by validation */
         o.progress_fn = opts_in->progress_fn;
         o.progress_user = opts_in->progress_user;
     }
     if (o.method == CLS_RESAMPLE_NODE_KNN && o.k < 2) o.k = 16;
+    *out = o;
+}
+
+/* One build from the rays of src with resolved options (min_thickness >= 0). */
+static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_source *src,
+                                const cls_resample_opts *oo, cls_resample_report *rep_out) {
+    *out = NULL;
+    cls_resample_opts o = *oo;
     cls_resample_report rep;
     memset(&rep, 0, sizeof rep);
     rep.nu = o.nu; rep.nv = o.nv; rep.ns = o.ns; rep.nt = o.nt; rep.k = o.k;
+    rep.min_thickness = o.min_thickness;
     double t_start = omp_get_wtime();
     cls_ray *buf = malloc(RS_BLOCK * sizeof(cls_ray));
     if (!buf) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
@@ -615,5 +624,182 @@ done:
     cls_lf_free(geo);
     cls_lf_free(lf);
     if (rep_out) *rep_out = rep;
+    return st;
+}
+
+/* ---------------------------------------------------------------- validation driver */
+
+/* Every other ray of a source: those whose index has the given parity. */
+typedef struct {
+    cls_ray_source *in;
+    int parity;
+    uint64_t index;
+    cls_ray *tmp;
+} parity_src;
+
+static cls_status parity_read(void *user, cls_ray *buf, size_t max, size_t *n) {
+    parity_src *p = user;
+    *n = 0;
+    if (max > RS_BLOCK) max = RS_BLOCK;
+    for (;;) {
+        size_t m = 0;
+        cls_status st = p->in->read(p->in->user, p->tmp, max, &m);
+        if (st) return st;
+        if (m == 0) return CLS_OK;
+        for (size_t i = 0; i < m; i++)
+            if ((int)((p->index + i) & 1u) == p->parity) buf[(*n)++] = p->tmp[i];
+        p->index += m;
+        if (*n > 0) return CLS_OK;
+    }
+}
+
+static cls_status parity_rewind(void *user) {
+    parity_src *p = user;
+    p->index = 0;
+    return p->in->rewind(p->in->user);
+}
+
+/* Extent of the start points and flux per direction (largest component) of all rays. */
+typedef struct { cls_box b; double dir[6]; uint64_t n; } dir_state;
+
+static cls_status dir_fn(void *user, const cls_ray *r, size_t n) {
+    dir_state *e = user;
+    for (size_t i = 0; i < n; i++) {
+        const cls_vec3 p = r[i].p, d = r[i].d;
+        if (p.x < e->b.min.x) e->b.min.x = p.x;
+        if (p.y < e->b.min.y) e->b.min.y = p.y;
+        if (p.z < e->b.min.z) e->b.min.z = p.z;
+        if (p.x > e->b.max.x) e->b.max.x = p.x;
+        if (p.y > e->b.max.y) e->b.max.y = p.y;
+        if (p.z > e->b.max.z) e->b.max.z = p.z;
+        double ax = fabs(d.x), ay = fabs(d.y), az = fabs(d.z);
+        int a = ax >= ay && ax >= az ? 0 : ay >= az ? 1 : 2;
+        e->dir[2 * a + (cls_v3_get(d, a) < 0)] += r[i].flux;
+    }
+    e->n += n;
+    return CLS_OK;
+}
+
+typedef struct { rs_val *v; uint64_t index; } held_state;
+
+static cls_status held_fn(void *user, const cls_ray *r, size_t n) {
+    held_state *h = user;
+    for (size_t i = 0; i < n; i++)
+        if ((h->index + i) & 1u) rs_val_add_ray(h->v, &r[i]);
+    h->index += n;
+    return CLS_OK;
+}
+
+cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source *src,
+                             const cls_resample_opts *opts_in, cls_resample_report *rep_out) {
+    if (!out || !src || !src->read || !src->rewind)
+        return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "cls_resample_rays: missing argument");
+    *out = NULL;
+    cls_resample_opts o;
+    resolve_opts(&o, opts_in);
+    int auto_box = o.min_thickness < 0 && !o.have_box;
+    if (o.min_thickness < 0) o.min_thickness = RS_DEF_THICK;
+    if (o.validation == CLS_VALIDATE_OFF) return resample_once(out, ctx, src, &o, rep_out);
+
+    double t0 = omp_get_wtime();
+    cls_status st = CLS_OK;
+    rs_val *v = calloc(1, sizeof *v);
+    double *pred = NULL;
+    cls_ray *buf = malloc(RS_BLOCK * sizeof(cls_ray));
+    parity_src ps = {src, 0, 0, malloc(RS_BLOCK * sizeof(cls_ray))};
+    if (!v || !buf || !ps.tmp) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the validation"); goto done; }
+
+    /* the planes, then the odd rays binned on them */
+    dir_state ds = {{{INFINITY, INFINITY, INFINITY}, {-INFINITY, -INFINITY, -INFINITY}}, {0}, 0};
+    st = stream_rays(ctx, src, buf, dir_fn, &ds);
+    if (st) goto done;
+    if (ds.n < 2) { st = resample_once(out, ctx, src, &o, rep_out); goto done; }
+    cls_box ext = ds.b;
+    if (o.have_box) ext = o.box;
+    if (rs_val_planes(v, ext, ds.dir) == 0) { st = resample_once(out, ctx, src, &o, rep_out); goto done; }
+    held_state hs = {v, 0};
+    st = stream_rays(ctx, src, buf, held_fn, &hs);
+    if (st) goto done;
+    pred = malloc(2 * (size_t)v->n * RS_VAL_CELLS * sizeof(double));
+    if (!pred) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the validation"); goto done; }
+
+    /* the candidates, built from the even rays */
+    double cand[2] = {0.0, RS_DEF_THICK};
+    int ncand = auto_box ? 2 : 1;
+    if (!auto_box) cand[0] = o.min_thickness;
+    double score[2] = {NAN, NAN}, err[2][RS_VAL_MAX], noise[2][RS_VAL_MAX];
+    cls_ray_source half = {parity_read, parity_rewind, &ps, src->quantity, src->name};
+    for (int c = 0; c < ncand; c++) {
+        cls_resample_opts oc = o;
+        oc.min_thickness = cand[c];
+        oc.progress_fn = NULL;
+        cls_lightfield *lf = NULL;
+        cls_resample_report rc;
+        ps.index = 0;
+        st = resample_once(&lf, ctx, &half, &oc, &rc);
+        if (st) goto done;
+        /* 20 lines per held-out ray, at least 10^6, at most 8 10^6: their noise is subtracted */
+        uint64_t lines = hs.index * 10;
+        if (lines < 1000000) lines = 1000000;
+        if (lines > 8000000) lines = 8000000;
+        if (!rs_val_predict(v, lf, lines, pred, pred + (size_t)v->n * RS_VAL_CELLS)) {
+            cls_lf_free(lf);
+            st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the validation");
+            goto done;
+        }
+        cls_lf_free(lf);
+        score[c] = rs_val_score(v, pred, pred + (size_t)v->n * RS_VAL_CELLS, err[c], noise[c]);
+        if (o.progress_fn) o.progress_fn(o.progress_user, 0.25 * (c + 1) / ncand);
+    }
+    int best = 0;
+    if (ncand == 2 && (!(score[0] <= score[1])) && isfinite(score[1])) best = 1;
+    if (ncand == 2 && !isfinite(score[0]) && !isfinite(score[1])) best = 1; /* nothing scored: the cube */
+    double t_val = omp_get_wtime() - t0;
+
+    /* the chosen one from all rays */
+    o.min_thickness = cand[best];
+    cls_resample_report rep;
+    st = resample_once(out, ctx, src, &o, &rep);
+    if (st) { if (rep_out) *rep_out = rep; goto done; }
+    cls_lightfield *lf = *out;
+    rep.n_candidates = ncand;
+    for (int c = 0; c < ncand; c++) {
+        rep.candidate_thickness[c] = cand[c];
+        rep.candidate_score[c] = score[c];
+    }
+    lf->n_checks = 0;
+    for (int p = 0; p < v->n; p++) {
+        if (!isfinite(err[best][p])) continue;
+        cls_lf_check *ck = &lf->checks[lf->n_checks++];
+        ck->face = v->p[p].face;
+        ck->distance_m = v->p[p].dist;
+        ck->side_m = v->p[p].side;
+        ck->error = err[best][p];
+        ck->noise = noise[best][p];
+    }
+    rep.n_checks = lf->n_checks;
+    if (!isfinite(score[best]))
+        cls_warn(ctx, src->name, 0,
+                 "too few rays to validate the near field (%llu rays; every receiver plane needs %d held-out rays): "
+                 "its accuracy is unknown", (unsigned long long)ds.n, RS_VAL_MIN_RAYS);
+    else if (score[best] > RS_VAL_WARN)
+        cls_warn(ctx, src->name, 0,
+                 "the held-out near-field error is %.1f %% (RMS over %d planes at 1, 2 and 5 box sizes) with %llu rays: "
+                 "too few rays for an accurate near field", 100 * score[best], lf->n_checks, (unsigned long long)ds.n);
+    memcpy(rep.checks, lf->checks, sizeof rep.checks);
+    char how[256];
+    snprintf(how, sizeof how,
+             "split-half: built from the even rays, odd rays binned on %dx%d cells; error = sqrt(rel_l2^2 - noise^2 - lines^2)",
+             RS_VAL_N, RS_VAL_N);
+    st = cls_lf_set_text(lf, ctx, "validation", how);
+    if (st) { cls_lf_free(lf); *out = NULL; goto done; }
+    rep.seconds_validation = t_val;
+    rep.seconds_total = omp_get_wtime() - t0;
+    if (rep_out) *rep_out = rep;
+done:
+    free(v);
+    free(pred);
+    free(buf);
+    free(ps.tmp);
     return st;
 }

@@ -14,7 +14,7 @@ foreach(src ${TEST_SRC})
     CLS_TEST_TMP="${CMAKE_CURRENT_BINARY_DIR}/tmp"
     CLS_EXAMPLES="${CMAKE_SOURCE_DIR}/examples")
   add_test(NAME ${name} COMMAND ${name})
-  set_tests_properties(${name} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+  set_tests_properties(${name} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 1500)
 endforeach()
 # The ZIP guard's test crafts its edge-case chunk with zlib (OpenEXR's own compressor).
 find_package(ZLIB REQUIRED)

@@ -1,0 +1,185 @@
+/* validate.c — held-out validation of a ray-built light field (docs/RESAMPLING.md,
+ * "Held-out validation").
+ *
+ * The receiver planes: for every axis direction that at least 15 % of the flux travels along
+ * (the direction's largest component), planes perpendicular to it at 1, 2 and 5 box sizes in
+ * front of the rays' start-point extent (B = its longest edge), squares of side 4 D + 1.2 B
+ * about the extent's centre, 32 x 32 cells. The same planes serve every candidate, since they
+ * come from the rays, not from a candidate's box.
+ *
+ * The held-out rays are binned on them (flux and flux squared per cell). A light field's
+ * cell fluxes come from its own reconstruction: lines of equal flux are drawn from the nodes,
+ * as many from a node as its share of the flux L G (rounded at random), each from the node's
+ * quadrilinear hat (a triangular distribution per axis about the node, folded into the
+ * window). The comparison is the one of the split-half test of issue 10:
+ * rel = |P - O| / |O| over the cells, noise = sqrt(sum O2) / |O| (compound Poisson), and the
+ * lines' own sampling noise likewise; error = sqrt(max(rel^2 - noise^2 - lines^2, 0)). */
+#include "internal_resample.h"
+
+#include <omp.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define RS_VAL_MIN_FRAC 0.15
+static const double RS_VAL_DIST[3] = {1.0, 2.0, 5.0};
+
+int rs_val_planes(rs_val *v, cls_box extent, const double dir_flux[6]) {
+    memset(v, 0, sizeof *v);
+    double tot = 0;
+    for (int e = 0; e < 6; e++) tot += dir_flux[e];
+    if (!(tot > 0)) return 0;
+    double big = cls_box_size(extent);
+    if (!(big > 0)) return 0;
+    cls_vec3 c = cls_v3(0.5 * (extent.min.x + extent.max.x), 0.5 * (extent.min.y + extent.max.y),
+                        0.5 * (extent.min.z + extent.max.z));
+    for (int e = 0; e < 6; e++) {
+        if (dir_flux[e] < RS_VAL_MIN_FRAC * tot) continue;
+        int axis = e / 2, sign = (e % 2) ? -1 : 1;
+        double face = sign > 0 ? cls_v3_get(extent.max, axis) : cls_v3_get(extent.min, axis);
+        for (int m = 0; m < 3 && v->n < RS_VAL_MAX; m++) {
+            rs_val_plane *p = &v->p[v->n++];
+            p->face = e;
+            p->axis = axis;
+            p->sign = sign;
+            p->dist = RS_VAL_DIST[m] * big;
+            p->coord = face + sign * p->dist;
+            p->side = 4 * p->dist + 1.2 * big;
+            p->c1 = cls_v3_get(c, (axis + 1) % 3);
+            p->c2 = cls_v3_get(c, (axis + 2) % 3);
+        }
+    }
+    return v->n;
+}
+
+/* The cell of plane p that the line x + t d (t > 0) crosses, or -1. */
+static inline int plane_cell(const rs_val_plane *p, cls_vec3 x, cls_vec3 d) {
+    double da = cls_v3_get(d, p->axis);
+    if (!(p->sign * da > 0)) return -1;
+    double t = (p->coord - cls_v3_get(x, p->axis)) / da;
+    if (!(t > 0)) return -1;
+    int a1 = (p->axis + 1) % 3, a2 = (p->axis + 2) % 3;
+    double y1 = cls_v3_get(x, a1) + t * cls_v3_get(d, a1) - p->c1, y2 = cls_v3_get(x, a2) + t * cls_v3_get(d, a2) - p->c2;
+    double h = 0.5 * p->side;
+    if (!(y1 >= -h && y1 < h && y2 >= -h && y2 < h)) return -1;
+    int i = (int)((y1 + h) / p->side * RS_VAL_N), j = (int)((y2 + h) / p->side * RS_VAL_N);
+    if (i >= RS_VAL_N) i = RS_VAL_N - 1;
+    if (j >= RS_VAL_N) j = RS_VAL_N - 1;
+    return j * RS_VAL_N + i;
+}
+
+void rs_val_add_ray(rs_val *v, const cls_ray *r) {
+    for (int q = 0; q < v->n; q++) {
+        int c = plane_cell(&v->p[q], r->p, r->d);
+        if (c < 0) continue;
+        v->p[q].held[c] += r->flux;
+        v->p[q].held2[c] += r->flux * r->flux;
+        v->p[q].held_n++;
+    }
+}
+
+/* Symmetric triangular on [-1, 1]. */
+static inline double tri(cls_rng *g) { return cls_rng_uniform(g) + cls_rng_uniform(g) - 1.0; }
+
+/* x + dx folded back into [lo, hi]. */
+static inline double fold(double x, double lo, double hi) {
+    if (x < lo) x = 2 * lo - x;
+    if (x > hi) x = 2 * hi - x;
+    return x < lo ? lo : x > hi ? hi : x;
+}
+
+int rs_val_predict(rs_val *v, cls_lightfield *lf, uint64_t lines, double *pred, double *pred2) {
+    memset(pred, 0, (size_t)v->n * RS_VAL_CELLS * sizeof(double));
+    memset(pred2, 0, (size_t)v->n * RS_VAL_CELLS * sizeof(double));
+    if (v->n == 0) return 1;
+    for (int k = 0; k < CLS_SLABS; k++)
+        if (!cls_lf_etendue(lf, k)) return 0;
+    double total = 0;
+    for (int k = 0; k < CLS_SLABS; k++) {
+        const float *L = lf->L[k], *G = cls_lf_etendue(lf, k);
+        size_t cells = cls_lf_slab_cells(lf);
+        for (size_t i = 0; i < cells; i++)
+            if (L[i] > 0) total += (double)L[i] * G[i];
+    }
+    if (!(total > 0) || lines == 0) return 1;
+    /* lines of equal flux, as many per node as its flux share (rounded at random, so the
+     * expected flux of every node is kept) */
+    double per_line = total / (double)lines;
+    size_t cells = cls_lf_slab_cells(lf);
+    int nthreads = omp_get_max_threads();
+    size_t nv = (size_t)v->n * RS_VAL_CELLS;
+    double *acc = calloc((size_t)nthreads * nv, sizeof(double));
+    if (!acc) return 0;
+#pragma omp parallel
+    {
+        double *mine = acc + (size_t)omp_get_thread_num() * nv;
+        for (int k = 0; k < CLS_SLABS; k++) {
+            const cls_slab *sl = &lf->slab[k];
+            const float *L = lf->L[k], *G = cls_lf_etendue(lf, k);
+            double du = (sl->u1 - sl->u0) / lf->nu, dv = (sl->v1 - sl->v0) / lf->nv;
+            double ds = (sl->s1 - sl->s0) / lf->ns, dt = (sl->t1 - sl->t0) / lf->nt;
+            int a1 = (sl->axis + 1) % 3, a2 = (sl->axis + 2) % 3;
+#pragma omp for schedule(dynamic, 4096)
+            for (size_t idx = 0; idx < cells; idx++) {
+                if (!(L[idx] > 0)) continue;
+                cls_rng g;
+                cls_rng_stream(&g, 0x5EEDull + (uint64_t)k, idx);
+                double e = (double)L[idx] * G[idx] / per_line;
+                uint64_t m = (uint64_t)e;
+                if (cls_rng_uniform(&g) < e - (double)m) m++;
+                if (m == 0) continue;
+                int q[4];
+                rs_unindex(lf, idx, q);
+                for (uint64_t l = 0; l < m; l++) {
+                    double u = fold(sl->u0 + (q[0] + 0.5 + tri(&g)) * du, sl->u0, sl->u1);
+                    double vv = fold(sl->v0 + (q[1] + 0.5 + tri(&g)) * dv, sl->v0, sl->v1);
+                    double s = fold(sl->s0 + (q[2] + 0.5 + tri(&g)) * ds, sl->s0, sl->s1);
+                    double t = fold(sl->t0 + (q[3] + 0.5 + tri(&g)) * dt, sl->t0, sl->t1);
+                    cls_vec3 x = cls_v3(0, 0, 0), d = cls_v3(0, 0, 0);
+                    cls_v3_set(&x, sl->axis, sl->w);
+                    cls_v3_set(&x, a1, u);
+                    cls_v3_set(&x, a2, vv);
+                    cls_v3_set(&d, sl->axis, sl->sign * sl->h);
+                    cls_v3_set(&d, a1, s - u);
+                    cls_v3_set(&d, a2, t - vv);
+                    for (int p = 0; p < v->n; p++) {
+                        int c = plane_cell(&v->p[p], x, d);
+                        if (c >= 0) mine[(size_t)p * RS_VAL_CELLS + c] += 1.0;
+                    }
+                }
+            }
+        }
+    }
+    for (int t = 0; t < nthreads; t++)
+        for (size_t i = 0; i < nv; i++) pred[i] += acc[(size_t)t * nv + i];
+    for (size_t i = 0; i < nv; i++) {
+        pred2[i] = pred[i] * per_line * per_line; /* equal weights: sum of squares */
+        pred[i] *= per_line;
+    }
+    free(acc);
+    return 1;
+}
+
+double rs_val_score(rs_val *v, const double *pred, const double *pred2, double *err, double *noise) {
+    double sum = 0;
+    int used = 0;
+    for (int p = 0; p < v->n; p++) {
+        const rs_val_plane *pl = &v->p[p];
+        const double *P = pred + (size_t)p * RS_VAL_CELLS, *P2 = pred2 + (size_t)p * RS_VAL_CELLS;
+        double d2 = 0, o2 = 0, n2 = 0, m2 = 0;
+        for (int c = 0; c < RS_VAL_CELLS; c++) {
+            d2 += (P[c] - pl->held[c]) * (P[c] - pl->held[c]);
+            o2 += pl->held[c] * pl->held[c];
+            n2 += pl->held2[c];
+            m2 += P2[c];
+        }
+        if (!(o2 > 0) || pl->held_n < RS_VAL_MIN_RAYS) { err[p] = noise[p] = NAN; continue; }
+        /* both noises are independent of the light field's error: the held-out rays' and the
+         * sampled lines' */
+        double rel2 = d2 / o2, nz2 = n2 / o2, mc2 = m2 / o2;
+        err[p] = sqrt(rel2 > nz2 + mc2 ? rel2 - nz2 - mc2 : 0.0);
+        noise[p] = sqrt(nz2);
+        sum += err[p] * err[p];
+        used++;
+    }
+    return used ? sqrt(sum / used) : NAN;
+}
