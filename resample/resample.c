@@ -76,16 +76,19 @@ static cls_status stream_rays(cls_ctx *ctx, cls_ray_source *src, cls_ray *buf, b
 /* ---------------------------------------------------------------- pass A: extent */
 typedef struct { cls_box b; double flux; uint64_t n; } extent_state;
 
+static inline void box_grow(cls_box *b, cls_vec3 p) {
+    if (p.x < b->min.x) b->min.x = p.x;
+    if (p.y < b->min.y) b->min.y = p.y;
+    if (p.z < b->min.z) b->min.z = p.z;
+    if (p.x > b->max.x) b->max.x = p.x;
+    if (p.y > b->max.y) b->max.y = p.y;
+    if (p.z > b->max.z) b->max.z = p.z;
+}
+
 static cls_status extent_fn(void *user, const cls_ray *r, size_t n) {
     extent_state *e = user;
     for (size_t i = 0; i < n; i++) {
-        const cls_vec3 p = r[i].p;
-        if (p.x < e->b.min.x) e->b.min.x = p.x;
-        if (p.y < e->b.min.y) e->b.min.y = p.y;
-        if (p.z < e->b.min.z) e->b.min.z = p.z;
-        if (p.x > e->b.max.x) e->b.max.x = p.x;
-        if (p.y > e->b.max.y) e->b.max.y = p.y;
-        if (p.z > e->b.max.z) e->b.max.z = p.z;
+        box_grow(&e->b, r[i].p);
         e->flux += r[i].flux;
     }
     e->n += n;
@@ -665,13 +668,8 @@ typedef struct { cls_box b; double dir[6]; uint64_t n; } dir_state;
 static cls_status dir_fn(void *user, const cls_ray *r, size_t n) {
     dir_state *e = user;
     for (size_t i = 0; i < n; i++) {
-        const cls_vec3 p = r[i].p, d = r[i].d;
-        if (p.x < e->b.min.x) e->b.min.x = p.x;
-        if (p.y < e->b.min.y) e->b.min.y = p.y;
-        if (p.z < e->b.min.z) e->b.min.z = p.z;
-        if (p.x > e->b.max.x) e->b.max.x = p.x;
-        if (p.y > e->b.max.y) e->b.max.y = p.y;
-        if (p.z > e->b.max.z) e->b.max.z = p.z;
+        const cls_vec3 d = r[i].d;
+        box_grow(&e->b, r[i].p);
         double ax = fabs(d.x), ay = fabs(d.y), az = fabs(d.z);
         int a = ax >= ay && ax >= az ? 0 : ay >= az ? 1 : 2;
         e->dir[2 * a + (cls_v3_get(d, a) < 0)] += r[i].flux;
@@ -681,6 +679,13 @@ static cls_status dir_fn(void *user, const cls_ray *r, size_t n) {
 }
 
 typedef struct { rs_val *v; uint64_t index; } held_state;
+
+/* The final build's progress in the upper half of the caller's [0, 1]. */
+typedef struct { void (*fn)(void *, double); void *user; } progress_half;
+static void progress_upper(void *user, double f) {
+    progress_half *p = user;
+    p->fn(p->user, 0.5 + 0.5 * f);
+}
 
 static cls_status held_fn(void *user, const cls_ray *r, size_t n) {
     held_state *h = user;
@@ -749,7 +754,7 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
         }
         cls_lf_free(lf);
         score[c] = rs_val_score(v, pred, pred + (size_t)v->n * RS_VAL_CELLS, err[c], noise[c]);
-        if (o.progress_fn) o.progress_fn(o.progress_user, 0.25 * (c + 1) / ncand);
+        if (o.progress_fn) o.progress_fn(o.progress_user, 0.5 * (c + 1) / ncand);
     }
     int best = 0;
     if (ncand == 2 && (!(score[0] <= score[1])) && isfinite(score[1])) best = 1;
@@ -758,6 +763,11 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
 
     /* the chosen one from all rays */
     o.min_thickness = cand[best];
+    progress_half ph = {o.progress_fn, o.progress_user};
+    if (o.progress_fn) {
+        o.progress_fn = progress_upper;
+        o.progress_user = &ph;
+    }
     cls_resample_report rep;
     st = resample_once(out, ctx, src, &o, &rep);
     if (st) { if (rep_out) *rep_out = rep; goto done; }

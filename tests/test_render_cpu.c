@@ -5,6 +5,7 @@
  * (d) energy: the illuminance under a lamp equals cls_lf_illuminance / cls_lamp_illuminance.
  * Prints its numbers (docs/RENDER.md quotes them). */
 #include "testutil.h"
+#include "lamprays.h"
 #include "internal_render.h"
 #include "cls_resample.h"
 
@@ -114,31 +115,6 @@ static void test_parse(cls_ctx *ctx, const char *tmp) {
     cls_scene_free(s);
 }
 
-/* ---------------------------------------------------------------- canned source */
-
-typedef struct lamp_rays { const cls_lamp *lamp; size_t n, done; uint64_t blk; } lamp_rays;
-#define BLOCK 65536
-/* Blocks of stream `blk`; each block carries the whole flux, so scale by its share. */
-static cls_status rays_read(void *u, cls_ray *b, size_t max, size_t *n) {
-    lamp_rays *r = u;
-    size_t k = r->n - r->done;
-    if (k > max) k = max;
-    if (k > BLOCK) k = BLOCK;
-    *n = k;
-    if (!k) return CLS_OK;
-    cls_lamp_sample_rays(r->lamp, 20240611, r->blk, k, b);
-    for (size_t i = 0; i < k; i++) b[i].flux *= (double)k / (double)r->n;
-    r->blk++;
-    r->done += k;
-    return CLS_OK;
-}
-static cls_status rays_rewind(void *u) {
-    lamp_rays *r = u;
-    r->done = 0;
-    r->blk = 0;
-    return CLS_OK;
-}
-
 /* ---------------------------------------------------------------- helpers */
 
 /* The pixel whose camera ray hits quad `quad` nearest to world point `target`. */
@@ -194,8 +170,8 @@ static void test_floor_wall(cls_ctx *ctx, const char *tmp) {
     if (cls_lamp_create(&lamp, ctx, "parabolic")) { CHECK_MSG(0, "%s", cls_ctx_message(ctx)); return; }
     /* the canned source: 10^6 rays of the lamp, resampled with the default options */
     double t0 = omp_get_wtime();
-    lamp_rays lr = {lamp, 1000000, 0, 0};
-    cls_ray_source src = {rays_read, rays_rewind, &lr, cls_lamp_quantity(lamp), "parabolic rays"};
+    lamp_rays lr = {lamp, 1000000, 0, 0, 20240611};
+    cls_ray_source src = {lamp_rays_read, lamp_rays_rewind, &lr, cls_lamp_quantity(lamp), "parabolic rays"};
     cls_resample_opts ro;
     cls_resample_opts_default(&ro);
     cls_lightfield *lf = NULL;
@@ -309,8 +285,8 @@ static void test_energy(cls_ctx *ctx, const char *tmp, const char *lamp_name) {
     if (cls_scene_load(&s, ctx, path, spec)) { CHECK_MSG(0, "%s", cls_ctx_message(ctx)); return; }
     /* the canned source of the same lamp, from 2e5 rays (the comparison is with its own
      * cls_lf_illuminance, so noise does not matter) */
-    lamp_rays lr = {s->lights[0].lamp, 200000, 0, 0};
-    cls_ray_source src = {rays_read, rays_rewind, &lr, CLS_LUMINANCE, "rays"};
+    lamp_rays lr = {s->lights[0].lamp, 200000, 0, 0, 20240611};
+    cls_ray_source src = {lamp_rays_read, lamp_rays_rewind, &lr, CLS_LUMINANCE, "rays"};
     cls_resample_opts ro;
     cls_resample_opts_default(&ro);
     cls_lightfield *lf = NULL;

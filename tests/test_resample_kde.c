@@ -1,32 +1,11 @@
 /* The focus-aware kernel estimate of the ray resampler (CLS_RESAMPLE_KDE, resample/kde.c):
- * its focus depth comes from the rays' own moments, every ray gives the grid its own flux,
+ * its focus depth is the rays' own start depth, every ray gives the grid its own flux,
  * and on the Lambertian disk its near field matches the exact lamp (figures printed).
  * CLS_TEST_SCALE=asan uses a quarter of the rays. */
 #include "cls_core.h"
 #include "cls_resample.h"
 #include "testutil.h"
-
-typedef struct lamp_rays { const cls_lamp *lamp; size_t n, done; uint64_t blk; } lamp_rays;
-#define BLOCK 65536
-static cls_status rays_read(void *u, cls_ray *b, size_t max, size_t *n) {
-    lamp_rays *r = u;
-    size_t k = r->n - r->done;
-    if (k > max) k = max;
-    if (k > BLOCK) k = BLOCK;
-    *n = k;
-    if (!k) return CLS_OK;
-    cls_lamp_sample_rays(r->lamp, 77, r->blk, k, b);
-    for (size_t i = 0; i < k; i++) b[i].flux *= (double)k / (double)r->n; /* each block carries the whole flux */
-    r->blk++;
-    r->done += k;
-    return CLS_OK;
-}
-static cls_status rays_rewind(void *u) {
-    lamp_rays *r = u;
-    r->done = 0;
-    r->blk = 0;
-    return CLS_OK;
-}
+#include "lamprays.h"
 
 /* Relative L2 of the light field's illuminance against the lamp's on an n x n grid of points
  * of the plane z = zp over [-a, a]^2. */
@@ -51,8 +30,8 @@ int main(void) {
     cls_lamp *lamp = NULL;
     CHECK(cls_lamp_create(&lamp, ctx, "disk") == CLS_OK);
     if (!lamp) return t_report("test_resample_kde");
-    lamp_rays lr = {lamp, nrays, 0, 0};
-    cls_ray_source src = {rays_read, rays_rewind, &lr, cls_lamp_quantity(lamp), "disk rays"};
+    lamp_rays lr = {lamp, nrays, 0, 0, 77};
+    cls_ray_source src = {lamp_rays_read, lamp_rays_rewind, &lr, cls_lamp_quantity(lamp), "disk rays"};
 
     cls_resample_opts o;
     cls_resample_opts_default(&o);
