@@ -105,6 +105,7 @@ json_object *cli_resample_report_json(const cls_resample_report *r, const cls_li
             json_object *co = json_object_new_object();
             json_object_object_add(co, "box_thickness", cli_json_num(r->candidate_thickness[c]));
             json_object_object_add(co, "rms_error", cli_json_num(r->candidate_score[c]));
+            json_object_object_add(co, "coverage", cli_json_num(r->candidate_coverage[c]));
             json_object_array_add(cands, co);
         }
         json_object_put(planes);

@@ -80,6 +80,7 @@ typedef struct cls_resample_report {
     double min_thickness;          /* the box shape used (see the options) */
     int n_candidates;              /* validation: box shapes tried (0: not validated) */
     double candidate_thickness[2], candidate_score[2]; /* their min_thickness and RMS error */
+    double candidate_coverage[2];  /* and the flux fraction their windows kept */
     int n_checks;                  /* the chosen candidate's checks, as in the light field */
     cls_lf_check checks[CLS_LF_MAX_CHECKS];
     double seconds_validation;     /* the validation's share of seconds_total */

@@ -29,6 +29,7 @@
 #define RS_DEF_MAXTAN 8.0
 #define RS_DEF_THICK 1.0
 #define RS_VAL_WARN 0.10 /* held-out RMS error above which resample warns */
+#define RS_VAL_MAX_LOSS 0.005 /* coverage a candidate may lose against the other */
 #define RS_DEF_SMOOTH_UV 1.0
 #define RS_DEF_SMOOTH_ST 1.0
 
@@ -732,7 +733,7 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
     double cand[2] = {0.0, RS_DEF_THICK};
     int ncand = auto_box ? 2 : 1;
     if (!auto_box) cand[0] = o.min_thickness;
-    double score[2] = {NAN, NAN}, err[2][RS_VAL_MAX], noise[2][RS_VAL_MAX];
+    double score[2] = {NAN, NAN}, coverage[2] = {0, 0}, err[2][RS_VAL_MAX], noise[2][RS_VAL_MAX];
     cls_ray_source half = {parity_read, parity_rewind, &ps, src->quantity, src->name};
     for (int c = 0; c < ncand; c++) {
         cls_resample_opts oc = o;
@@ -754,11 +755,17 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
         }
         cls_lf_free(lf);
         score[c] = rs_val_score(v, pred, pred + (size_t)v->n * RS_VAL_CELLS, err[c], noise[c]);
+        coverage[c] = rc.coverage;
         if (o.progress_fn) o.progress_fn(o.progress_user, 0.5 * (c + 1) / ncand);
     }
     int best = 0;
     if (ncand == 2 && (!(score[0] <= score[1])) && isfinite(score[1])) best = 1;
     if (ncand == 2 && !isfinite(score[0]) && !isfinite(score[1])) best = 1; /* nothing scored: the cube */
+    /* The planes see the light within about 63 deg of their normals only; light beyond the
+     * windows (a flat emitter's grazing flux in the extent box: 1.3 % of the disk's) is lost
+     * flux no plane shows. A candidate that keeps RS_VAL_MAX_LOSS less of the flux is not
+     * chosen. */
+    if (ncand == 2 && coverage[best] < coverage[1 - best] - RS_VAL_MAX_LOSS) best = 1 - best;
     double t_val = omp_get_wtime() - t0;
 
     /* the chosen one from all rays */
@@ -776,6 +783,7 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
     for (int c = 0; c < ncand; c++) {
         rep.candidate_thickness[c] = cand[c];
         rep.candidate_score[c] = score[c];
+        rep.candidate_coverage[c] = coverage[c];
     }
     lf->n_checks = 0;
     for (int p = 0; p < v->n; p++) {
