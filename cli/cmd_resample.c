@@ -137,6 +137,11 @@ cls_status cli_resample_file(cls_ctx *ctx, const char *in, const cls_resample_op
     cls_resample_opts oo = *o;
     oo.progress_fn = cli_progress;
     oo.progress_user = (void *)"resample";
+    /* A far-field file's opening keeps the cube: the validation planes (within about 63 deg,
+     * 1-5 box sizes) prefer the flat opening's extent box, whose wide top window then costs
+     * the far field — the one thing such a file states (test_cli_farfield: 11.4 % against
+     * 10 %). Validation still reports the opening's errors. */
+    if (src.kind == SRC_FARFIELD && oo.min_thickness < 0 && !oo.have_box) oo.min_thickness = 1.0;
     st = cls_resample_rays(lf, ctx, &rs, &oo, rep);
     if (src.kind == SRC_FARFIELD) cli_ff_ray_source_free(&rs);
     cli_source_close(&src);
