@@ -54,8 +54,9 @@ json_object *cli_checks_json(const cls_lf_check *c, int n);
 void cli_print_checks(const cls_lf_check *c, int n);
 /* SHA-256 of a file as 64 hex characters into hex[65]; 0 on failure. */
 int cli_sha256_file(const char *path, char hex[65]);
-/* Resamples a TM-25 file (or a far-field file's luminous opening, ff_rays rays) into *lf. */
-cls_status cli_resample_file(cls_ctx *ctx, const char *in, const cls_resample_opts *o, uint64_t ff_rays,
+/* Resamples a TM-25 file (or a far-field file's luminous opening, ff_rays rays) into *lf;
+ * half 0 / 1 takes only the TM-25 file's even / odd rays, -1 all. */
+cls_status cli_resample_file(cls_ctx *ctx, const char *in, const cls_resample_opts *o, uint64_t ff_rays, int half,
                              cls_lightfield **lf, cls_resample_report *rep);
 int cli_has_suffix(const char *s, const char *suffix);
 /* Whether two paths name the same existing file (outputs must never replace inputs). */
@@ -94,6 +95,11 @@ typedef struct cli_source {
     cls_farfield *ff;       /* SRC_FARFIELD (IES or EULUMDAT file) */
     cls_quantity quantity;
     cls_box box;            /* the source's box (for TM-25 the rays' extent) */
+    cls_ray_source rays;    /* SRC_TM25: the rays binned on planes and in the far field: the
+                               file's, or one half of them (cli_source_half) */
+    cls_ray_source whole;   /* SRC_TM25: the file's rays (rays borrows it: do not copy a
+                               cli_source after cli_source_half) */
+    int half;               /* 0: all rays; 1 + parity after cli_source_half */
 } cli_source;
 
 /* Opens `spec`: "lamp:NAME", a .cls.exr file, a TM-25 file (by content), or an IES / EULUMDAT
@@ -108,18 +114,34 @@ cls_status cli_ff_ray_source(cls_ray_source *rs, cls_ctx *ctx, const cls_farfiel
 void cli_ff_ray_source_free(cls_ray_source *rs);
 cls_farfield *cli_source_farfield_table(cli_source *s); /* the source's table, or NULL */
 void cli_source_close(cli_source *s);
+/* Restricts a TM-25 source to every other ray, those whose index has the parity (0 even,
+ * 1 odd), for a split-half measurement; *flux receives the half's flux. */
+cls_status cli_source_half(cli_source *s, cls_ctx *ctx, int parity, double *flux);
 /* A ray stream over an open TM-25 reader. */
 void cli_tm25_ray_source(cls_ray_source *rs, cls_tm25_reader *r, const char *name);
 
-/* A receiver plane z = z_m, square of side size_m, n x n cells (row j = y index). */
-typedef struct cli_plane { double z_m, size_m; int n; } cli_plane;
+/* A receiver plane z = z_m, square of side size_m, n x n cells (row j = y index). sub says
+ * what a cell's value is for the sources evaluated at points (canned sources, exact lamps,
+ * far fields): 0 = the value at the cell centre (a point value), K >= 1 = the cell mean from
+ * K x K points per cell (for canned sources with their uv quadrature points spread over the
+ * K x K, so receiver area and emitter are integrated together). Rays are binned: cell means. */
+typedef struct cli_plane { double z_m, size_m; int n, sub; } cli_plane;
+/* The points per cell edge for cell means on an n-cell grid: at least 2, so that n K >= 256,
+ * at most 8 (so 32 cells take 8 x 8 points, as the split-half measurement of docs/RESAMPLING.md). */
+int cli_plane_default_sub(int n);
 static inline cls_vec3 cli_plane_point(const cli_plane *p, int i, int j) {
     return cls_v3(-0.5 * p->size_m + (i + 0.5) * p->size_m / p->n,
                   -0.5 * p->size_m + (j + 0.5) * p->size_m / p->n, p->z_m);
 }
-/* Illuminance on the plane (normal -z) into E[n*n]; for TM-25 the rays are propagated and
- * binned, and noise2[n*n] (if not NULL) receives the variance of each binned cell. */
-cls_status cli_source_plane(cli_source *s, cls_ctx *ctx, const cli_plane *pl, double *E, double *noise2);
+/* Illuminance on the plane (normal -z) into E[n*n], point values or cell means as pl->sub
+ * says; for TM-25 the rays are propagated and binned, and noise2[n*n] (if not NULL) receives
+ * the variance of each binned cell. quad (if not NULL) receives the estimated relative L2
+ * error of the cell means' quadrature ((centre values - means) / (K^2 - 1), the midpoint
+ * rule's h^2 law), 0 for binned rays, NaN for point values. */
+cls_status cli_source_plane(cli_source *s, cls_ctx *ctx, const cli_plane *pl, double *E, double *noise2, double *quad);
+/* A phrase for what the cells hold: "cell means (binned rays)", "cell means (K x K points)"
+ * or "point values at cell centres". */
+const char *cli_plane_values(const cli_source *s, const cli_plane *pl, char *buf, size_t size);
 
 /* Far-field intensity on the 5 deg x 5 deg verification grid (C 0..355, gamma 0..180):
  * NC x NG values, index g*NC + c. For TM-25: rays binned by direction into cells centred
@@ -133,20 +155,38 @@ double cli_farfield_lookup(const double *I, cls_vec3 w);
 
 double cli_rel_l2(const double *a, const double *ref, size_t n);
 
-/* The verification of DESIGN.md §8 (used by `verify` and `demo`). */
+/* The verification of docs/VALIDATE.md (used by `verify` and `demo`). Every plane's values
+ * are cell means on both sides (rays binned; canned sources, exact lamps and point sources
+ * integrated over the cell, quad_rel estimating that quadrature's error) unless sub is 0. */
 typedef struct cli_verify_plane {
-    double boxes, z_m, size_m;
+    double boxes, z_m, size_m; /* boxes: NaN for a plane given by z */
     double E_rel_l2, E_rel_l2_ps, noise_rel_l2; /* noise: NaN unless the reference is rays */
+    double E_true, E_true_ps;  /* sqrt(rel_l2^2 - noise^2) (rays only), NaN otherwise */
+    double E_true_hi;          /* one-sided 95 % upper bound of E_true (rays only) */
+    double raw_rel_l2, raw_true; /* split half: the building half's rays binned; NaN otherwise */
+    double quad_rel;           /* estimated quadrature error of the canned source's cell means */
 } cli_verify_plane;
 typedef struct cli_verify_result {
     double flux, flux_ref, flux_rel_err, farfield_rel_l2;
     double ref_error; /* stated relative error of the reference (lamps) or NaN */
-    int nplanes;
+    int nplanes, sub;
     cli_verify_plane planes[8];
 } cli_verify_result;
+#define CLI_VERIFY_MAX_PLANES 8
+typedef struct cli_verify_opts {
+    int res;    /* cells per plane edge */
+    int sub;    /* points per cell edge for cell means, 0 = point values, -1 = cli_plane_default_sub */
+    int nplanes;
+    double boxes[CLI_VERIFY_MAX_PLANES]; /* planes at box top + boxes[i] box sizes, unless z[i] > 0 */
+    double z[CLI_VERIFY_MAX_PLANES], size[CLI_VERIFY_MAX_PLANES]; /* size <= 0: the rule */
+    cli_source *raw; /* split half: the rays the canned source was built from, or NULL */
+    double flux_in;  /* split half: their flux (the flux error is against it) */
+} cli_verify_opts;
+/* The default: planes at 1, 2, 5, 10 box sizes, CLI_VERIFY_RES cells, default cell means. */
+void cli_verify_opts_default(cli_verify_opts *o);
 #define CLI_VERIFY_RES 64
-cls_status cli_verify_run(cls_ctx *ctx, cls_lightfield *lf, cli_source *ref, const double *boxes,
-                          int nboxes, int res, cli_verify_result *out);
+cls_status cli_verify_run(cls_ctx *ctx, cls_lightfield *lf, cli_source *ref, const cli_verify_opts *o,
+                          cli_verify_result *out);
 json_object *cli_verify_json(const cli_verify_result *r);
 void cli_verify_plane_geometry(const cls_lightfield *lf, double boxes, cli_plane *pl, int res);
 

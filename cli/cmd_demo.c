@@ -118,7 +118,7 @@ int cmd_demo(int argc, char **argv) {
         if (st) goto done;
         printf("  %d. %d rays sampled -> %s (%.1f s)\n", step++, DEMO_RAYS, rays, omp_get_wtime() - t);
         t = omp_get_wtime();
-        st = cli_resample_file(ctx, rays, &o, 0, &lf, &rep);
+        st = cli_resample_file(ctx, rays, &o, 0, -1, &lf, &rep);
         if (st) goto done;
     } else {
         t = omp_get_wtime();
@@ -164,8 +164,9 @@ int cmd_demo(int argc, char **argv) {
     t = omp_get_wtime();
     st = cli_source_open(&ref, ctx, "lamp:" DEMO_LAMP);
     if (st) goto done;
-    double boxes[4] = {1, 2, 5, 10};
-    st = cli_verify_run(ctx, lf, &ref, boxes, 4, CLI_VERIFY_RES, &vr);
+    cli_verify_opts vo;
+    cli_verify_opts_default(&vo);
+    st = cli_verify_run(ctx, lf, &ref, &vo, &vr);
     if (st) goto done;
     printf("  %d. verified against the exact lamp (%.1f s):\n", step++, omp_get_wtime() - t);
     printf("     flux error %+.3f %%, far-field I(C,gamma) error %.2f %%\n", 100 * vr.flux_rel_err, 100 * vr.farfield_rel_l2);
@@ -182,8 +183,9 @@ int cmd_demo(int argc, char **argv) {
     for (int i = 0; i < 3; i++)
         if (!(E[i] = malloc(cells * sizeof(double)))) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
     cli_source self = {.kind = SRC_CLS, .lf = lf, .quantity = lf->quantity, .box = lf->box, .spec = exr};
-    st = cli_source_plane(&ref, ctx, &pl, E[0], NULL);
-    if (!st) st = cli_source_plane(&self, ctx, &pl, E[1], NULL);
+    pl.sub = 0; /* a picture: point values */
+    st = cli_source_plane(&ref, ctx, &pl, E[0], NULL, NULL);
+    if (!st) st = cli_source_plane(&self, ctx, &pl, E[1], NULL, NULL);
     if (st) goto done;
     for (size_t c = 0; c < cells; c++) {
         cls_vec3 p = cli_plane_point(&pl, (int)(c % pl.n), (int)(c / pl.n));

@@ -10,14 +10,18 @@
 #include <string.h>
 
 static void render_help(FILE *f) {
-    fprintf(f, "usage: cls render SOURCE --plane z=D [--size S] [--res N] -o OUT.{csv,png,exr} [--json]\n"
+    fprintf(f, "usage: cls render SOURCE --plane z=D [--size S] [--res N] [--point | --cell-points K]\n"
+               "                  -o OUT.{csv,png,exr} [--json]\n"
                "       cls render SCENE.scene -o IMG.{exr,png} [--gl] [--light F] [--size WxH] [--sub K]\n"
                "                  [--false-colour] [--json]\n\n"
                "Illuminance on the receiver plane z = D (normal facing the lamp, -z) over the square\n"
                "x, y in [-S/2, S/2] with N x N cells (default N = 128; default S = the box's larger\n"
                "xy edge + 2 (D - box top) tan 60 deg). SOURCE: F.cls.exr (quadrilinear\n"
                "reconstruction), a TM-25 file (rays propagated to the plane and binned), or lamp:NAME\n"
-               "(exact). CSV: header x_m,y_m,E, one row per cell centre; E in lx (W/m^2 for\n"
+               "(exact). Each cell holds its mean illuminance: rays binned, other sources integrated\n"
+               "with K x K points per cell (default K = 256 / N within 2..8; the estimated quadrature\n"
+               "error is printed); --point gives the values at the cell centres instead.\n"
+               "CSV: header x_m,y_m,E, one row per cell (x, y its centre); E in lx (W/m^2 for\n"
                "radiometric sources). PNG: false colour with a labelled scale bar.\n"
                "\n"
                "With a scene file (docs/SCENE.md): an image of its diffuse surfaces lit by its canned\n"
@@ -102,7 +106,7 @@ int cmd_render(int argc, char **argv) {
     for (int i = 1; i < argc; i++) {
         if (argv[i][0] == '-') {
             if (!strcmp(argv[i], "-o") || !strcmp(argv[i], "--plane") || !strcmp(argv[i], "--size") || !strcmp(argv[i], "--res") ||
-                !strcmp(argv[i], "--light") || !strcmp(argv[i], "--sub"))
+                !strcmp(argv[i], "--light") || !strcmp(argv[i], "--sub") || !strcmp(argv[i], "--cell-points"))
                 i++;
             continue;
         }
@@ -111,13 +115,16 @@ int cmd_render(int argc, char **argv) {
     }
     const char *in = NULL, *out = NULL;
     double z = NAN, size = NAN;
-    long res = 128;
+    long res = 128, sub = -1;
     int json = 0;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         if (!strcmp(a, "--help") || !strcmp(a, "-h")) { render_help(stdout); return 0; }
         else if (!strcmp(a, "--json")) json = 1;
-        else if (!strcmp(a, "-o") && i + 1 < argc) out = argv[++i];
+        else if (!strcmp(a, "--point")) sub = 0;
+        else if (!strcmp(a, "--cell-points") && i + 1 < argc) {
+            if (!cli_parse_int(argv[++i], 1, 16, &sub)) return cli_usage_error("render", "--cell-points wants 1..16, not '%s'", argv[i]);
+        } else if (!strcmp(a, "-o") && i + 1 < argc) out = argv[++i];
         else if (!strcmp(a, "--plane") && i + 1 < argc) {
             const char *p = argv[++i];
             if (strncmp(p, "z=", 2) || !cli_parse_length(p + 2, &z) || !(z > 0))
@@ -139,7 +146,9 @@ int cmd_render(int argc, char **argv) {
     cli_source s;
     cls_status st = cli_source_open(&s, ctx, in);
     double *E = NULL;
-    cli_plane pl = {z, size, (int)res};
+    cli_plane pl = {z, size, (int)res, sub < 0 ? cli_plane_default_sub((int)res) : (int)sub};
+    double quad = NAN;
+    char values[64];
     if (!st) {
         if (!isfinite(size)) {
             double ex = s.box.max.x - s.box.min.x, ey = s.box.max.y - s.box.min.y;
@@ -152,7 +161,7 @@ int cmd_render(int argc, char **argv) {
         E = malloc((size_t)res * res * sizeof(double));
         if (!E) st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for a %ld x %ld grid", res, res);
     }
-    if (!st) st = cli_source_plane(&s, ctx, &pl, E, NULL);
+    if (!st) st = cli_source_plane(&s, ctx, &pl, E, NULL, &quad);
     cls_plane_grid g = {pl.n, pl.size_m, pl.z_m, E, s.quantity == CLS_RADIANCE ? "W/m^2" : "lx"};
     if (!st) st = cls_export_plane(ctx, out, &g);
     int rc = 0;
@@ -170,14 +179,21 @@ int cmd_render(int argc, char **argv) {
             json_object_object_add(o, "size_m", cli_json_num(pl.size_m));
             json_object_object_add(o, "res", json_object_new_int(pl.n));
             json_object_object_add(o, "unit", json_object_new_string(g.unit));
+            json_object_object_add(o, "values", json_object_new_string(s.kind == SRC_TM25 || pl.sub >= 1 ? "cell means" : "point values"));
+            if (s.kind != SRC_TM25) json_object_object_add(o, "points_per_cell", json_object_new_int(pl.sub >= 1 ? pl.sub * pl.sub : 1));
+            if (isfinite(quad)) json_object_object_add(o, "quadrature_rel_l2", cli_json_num(quad));
             json_object_object_add(o, "E_max", cli_json_num(mx));
             json_object_object_add(o, "E_mean", cli_json_num(sum / cells));
             json_object_object_add(o, "flux_on_plane", cli_json_num(sum * cell * cell));
             json_object_object_add(o, "output", json_object_new_string(out));
             cli_print_json(o);
-        } else
+        } else {
             printf("%s: plane z = %g m, %g m square, %d x %d cells; E max %.6g %s, flux on the plane %.6g -> %s\n", in,
                    pl.z_m, pl.size_m, pl.n, pl.n, mx, g.unit, sum * cell * cell, out);
+            printf("  values: %s", cli_plane_values(&s, &pl, values, sizeof values));
+            if (isfinite(quad) && s.kind != SRC_TM25) printf(", estimated quadrature error %.3g %%", 100 * quad);
+            printf("\n");
+        }
     }
     free(E);
     cli_source_close(&s);

@@ -8,8 +8,8 @@
 static void resample_help(FILE *f) {
     fprintf(f, "usage: cls resample INPUT -o F.cls.exr [--res NU,NV,NS,NT] [--box X0,Y0,Z0,X1,Y1,Z1]\n"
                "                    [--h H] [--k K] [--method binned|kde|knn] [--smooth UV,ST]\n"
-               "                    [--deposit hat|nearest] [--thickness F] [--no-validate] [--rays N]\n"
-               "                    [--calibration FILE] [--json]\n\n"
+               "                    [--deposit hat|nearest] [--thickness F] [--no-validate] [--half even|odd]\n"
+               "                    [--rays N] [--calibration FILE] [--json]\n\n"
                "INPUT is a TM-25 ray file, an IES / EULUMDAT file (see below) or a calibrated\n"
                "camera measurement set (a directory with manifest.json; 'cls calibrate SETDIR'\n"
                "first). For a set, every calibrated, unsaturated pixel becomes a radiance sample on\n"
@@ -46,6 +46,8 @@ static void resample_help(FILE *f) {
                "            st cells' angular width (default 1,1)\n"
                "  --deposit hat (default) or nearest: each ray to its cell's node — sharper beams,\n"
                "            more noise (docs/RESAMPLING.md)\n"
+               "  --half even|odd  only the rays of even (odd) index: `cls verify --split-half`\n"
+               "            then judges the result against the other half (docs/VALIDATE.md)\n"
                "  --rays    for IES / EULUMDAT input: rays drawn from the file (default 4e6)\n"
                "  --json    one JSON object with the resampling report\n"
                "\n"
@@ -122,7 +124,7 @@ json_object *cli_resample_report_json(const cls_resample_report *r, const cls_li
 
 /* Resamples a TM-25 file (or a far-field file's luminous opening, ff_rays rays) into lf;
  * shared with the demo. */
-cls_status cli_resample_file(cls_ctx *ctx, const char *in, const cls_resample_opts *o, uint64_t ff_rays,
+cls_status cli_resample_file(cls_ctx *ctx, const char *in, const cls_resample_opts *o, uint64_t ff_rays, int half,
                              cls_lightfield **lf, cls_resample_report *rep) {
     cli_source src;
     cls_status st = cli_source_open(&src, ctx, in);
@@ -131,9 +133,17 @@ cls_status cli_resample_file(cls_ctx *ctx, const char *in, const cls_resample_op
         cli_source_close(&src);
         return cls_error(ctx, CLS_ERR_INPUT, in, 0, "resample takes a TM-25 ray file or an IES / EULUMDAT file");
     }
+    if (half >= 0 && src.kind != SRC_TM25) {
+        cli_source_close(&src);
+        return cls_error(ctx, CLS_ERR_USAGE, in, 0, "--half takes a TM-25 ray file's rays, not a far-field file's");
+    }
     cls_ray_source rs;
-    if (src.kind == SRC_TM25) cli_tm25_ray_source(&rs, src.tm25, in);
-    else if ((st = cli_ff_ray_source(&rs, ctx, src.ff, ff_rays, 1))) { cli_source_close(&src); return st; }
+    if (src.kind == SRC_TM25) {
+        if (half >= 0) st = cli_source_half(&src, ctx, half, NULL);
+        rs = src.rays; /* borrows src */
+    } else
+        st = cli_ff_ray_source(&rs, ctx, src.ff, ff_rays, 1);
+    if (st) { cli_source_close(&src); return st; }
     cls_resample_opts oo = *o;
     oo.progress_fn = cli_progress;
     oo.progress_user = (void *)"resample";
@@ -161,6 +171,7 @@ int cmd_resample(int argc, char **argv) {
     const char *in = NULL, *out = NULL, *calib = NULL;
     int json = 0, res_given = 0;
     uint64_t ff_rays = 4000000;
+    int half = -1;
     cls_resample_opts o;
     cls_resample_opts_default(&o);
     for (int i = 1; i < argc; i++) {
@@ -208,6 +219,11 @@ int cmd_resample(int argc, char **argv) {
             else return cli_usage_error("resample", "--method is binned, kde or knn, not '%s'", argv[i]);
         } else if (!strcmp(a, "--no-validate")) {
             o.validation = CLS_VALIDATE_OFF;
+        } else if (!strcmp(a, "--half") && i + 1 < argc) {
+            i++;
+            if (!strcmp(argv[i], "even")) half = 0;
+            else if (!strcmp(argv[i], "odd")) half = 1;
+            else return cli_usage_error("resample", "--half is even or odd, not '%s'", argv[i]);
         } else if (!strcmp(a, "--thickness") && i + 1 < argc) {
             double v;
             if (!cli_parse_double(argv[++i], &v) || !(v >= 0 && v <= 1))
@@ -237,8 +253,9 @@ int cmd_resample(int argc, char **argv) {
     cls_resample_report rep;
     int is_set = cli_is_measurement_set(in);
     if (is_set && !res_given) o.nu = o.nv = o.ns = o.nt = 0; /* the pixel path's own defaults */
+    if (half >= 0 && is_set) { cls_ctx_free(ctx); return cli_usage_error("resample", "--half is for a TM-25 ray file's rays"); }
     if (calib && !is_set) { cls_ctx_free(ctx); return cli_usage_error("resample", "--calibration is for a measurement set (a directory with manifest.json)"); }
-    cls_status st = is_set ? cli_resample_set(ctx, in, calib, &o, &lf, &rep) : cli_resample_file(ctx, in, &o, ff_rays, &lf, &rep);
+    cls_status st = is_set ? cli_resample_set(ctx, in, calib, &o, &lf, &rep) : cli_resample_file(ctx, in, &o, ff_rays, half, &lf, &rep);
     if (!st) st = cls_lf_write_exr(ctx, lf, out);
     int rc = 0;
     if (st) rc = cli_fail(ctx, st);

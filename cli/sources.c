@@ -71,6 +71,8 @@ cls_status cli_source_open_diags(cli_source *s, cls_ctx *ctx, const char *spec, 
         st = cls_tm25_scan(s->tm25, &sum);
         if (st) return st;
         s->box = sum.bbox;
+        cli_tm25_ray_source(&s->whole, s->tm25, spec);
+        s->rays = s->whole;
         return CLS_OK;
     }
     return cls_error(ctx, CLS_ERR_INPUT, spec, 0,
@@ -78,12 +80,15 @@ cls_status cli_source_open_diags(cli_source *s, cls_ctx *ctx, const char *spec, 
 }
 
 void cli_source_close(cli_source *s) {
+    if (s->half) cls_ray_source_half_free(&s->rays);
     cls_lf_free(s->lf);
     cls_lamp_free(s->lamp);
     cls_tm25_close(s->tm25);
     cls_farfield_free(s->ff);
     memset(s, 0, sizeof *s);
 }
+
+#define CLI_BLOCK 65536
 
 static cls_status tm25_read_cb(void *user, cls_ray *buf, size_t max, size_t *n) {
     return cls_tm25_read((cls_tm25_reader *)user, buf, max, n);
@@ -98,44 +103,100 @@ void cli_tm25_ray_source(cls_ray_source *rs, cls_tm25_reader *r, const char *nam
     rs->name = name;
 }
 
-#define CLI_BLOCK 65536
+cls_status cli_source_half(cli_source *s, cls_ctx *ctx, int parity, double *flux) {
+    if (s->kind != SRC_TM25) return cls_error(ctx, CLS_ERR_USAGE, s->spec, 0, "a split half needs a TM-25 ray file");
+    if (s->half) cls_ray_source_half_free(&s->rays);
+    s->half = 0;
+    cls_status st = cls_ray_source_half(&s->rays, ctx, &s->whole, parity);
+    if (st) { s->rays = s->whole; return st; }
+    s->half = 1 + (parity & 1);
+    cls_ray *buf = malloc(CLI_BLOCK * sizeof(cls_ray));
+    if (!buf) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
+    double sum = 0;
+    st = s->rays.rewind(s->rays.user);
+    while (!st) {
+        size_t got = 0;
+        st = s->rays.read(s->rays.user, buf, CLI_BLOCK, &got);
+        if (st || got == 0) break;
+        for (size_t i = 0; i < got; i++) sum += buf[i].flux;
+    }
+    free(buf);
+    if (flux) *flux = sum;
+    return st;
+}
 
-cls_status cli_source_plane(cli_source *s, cls_ctx *ctx, const cli_plane *pl, double *E, double *noise2) {
+
+int cli_plane_default_sub(int n) {
+    int k = n > 0 ? (256 + n - 1) / n : 8;
+    return k < 2 ? 2 : k > 8 ? 8 : k;
+}
+
+const char *cli_plane_values(const cli_source *s, const cli_plane *pl, char *buf, size_t size) {
+    if (s->kind == SRC_TM25) snprintf(buf, size, "cell means (binned rays)");
+    else if (pl->sub >= 1) snprintf(buf, size, "cell means (%d x %d points per cell)", pl->sub, pl->sub);
+    else snprintf(buf, size, "point values at cell centres");
+    return buf;
+}
+
+/* The source's illuminance at p (normal -z); ou, ov place a canned source's uv quadrature
+ * points in their cells (0.5: the centres, with 2 x 2 points a cell for a single point). */
+static double point_value(const cli_source *s, cls_vec3 p, int spread, double ou, double ov) {
+    cls_vec3 normal = cls_v3(0, 0, -1);
+    if (s->kind == SRC_CLS) return spread ? cls_lf_illuminance_offset(s->lf, p, normal, 1, ou, ov) : cls_lf_illuminance(s->lf, p, normal, 2);
+    if (s->kind == SRC_LAMP) return cls_lamp_illuminance(s->lamp, p, normal);
+    /* the far field as a point source at the origin: E = I cos / d^2 */
+    double d = cls_v3_len(p);
+    return d > 0 ? cls_farfield_intensity(s->ff, cls_v3_scale(p, 1 / d)) * (p.z / d) / (d * d) : 0;
+}
+
+/* Cell (i, j): its centre value (k = 0) or the mean of k x k points, point m = b k + a at
+ * ((a + 1/2) / k, (b + 1/2) / k) of the cell with uv offsets from the R2 sequence (Roberts
+ * 2018), which spreads the k^2 offset pairs evenly over the unit square. */
+static double cell_value(const cli_source *s, const cli_plane *pl, int i, int j, int k) {
+    if (k < 1) return point_value(s, cli_plane_point(pl, i, j), 0, 0.5, 0.5);
+    double cell = pl->size_m / pl->n, x0 = -0.5 * pl->size_m + i * cell, y0 = -0.5 * pl->size_m + j * cell;
+    double sum = 0;
+    for (int b = 0; b < k; b++)
+        for (int a = 0; a < k; a++) {
+            int m = b * k + a;
+            double ou = fmod(0.5 + m * 0.7548776662466927, 1.0), ov = fmod(0.5 + m * 0.5698402909980532, 1.0);
+            cls_vec3 p = cls_v3(x0 + (a + 0.5) * cell / k, y0 + (b + 0.5) * cell / k, pl->z_m);
+            sum += point_value(s, p, k > 1, ou, ov);
+        }
+    return sum / (k * k);
+}
+
+cls_status cli_source_plane(cli_source *s, cls_ctx *ctx, const cli_plane *pl, double *E, double *noise2, double *quad) {
     int n = pl->n;
     size_t cells = (size_t)n * (size_t)n;
-    cls_vec3 normal = cls_v3(0, 0, -1);
     if (noise2) memset(noise2, 0, cells * sizeof(double));
-    if (s->kind == SRC_CLS) {
+    if (quad) *quad = s->kind == SRC_TM25 ? 0 : NAN;
+    if (s->kind != SRC_TM25) {
+        int k = pl->sub;
 #pragma omp parallel for schedule(dynamic, 4)
-        for (long c = 0; c < (long)cells; c++)
-            E[c] = cls_lf_illuminance(s->lf, cli_plane_point(pl, (int)(c % n), (int)(c / n)), normal, 2);
-        return CLS_OK;
-    }
-    if (s->kind == SRC_LAMP) {
-#pragma omp parallel for schedule(dynamic, 4)
-        for (long c = 0; c < (long)cells; c++)
-            E[c] = cls_lamp_illuminance(s->lamp, cli_plane_point(pl, (int)(c % n), (int)(c / n)), normal);
-        return CLS_OK;
-    }
-    if (s->kind == SRC_FARFIELD) {
-        /* the far field as a point source at the origin: E = I cos / d^2 */
-#pragma omp parallel for schedule(dynamic, 16)
-        for (long c = 0; c < (long)cells; c++) {
-            cls_vec3 p = cli_plane_point(pl, (int)(c % n), (int)(c / n));
-            double d = cls_v3_len(p);
-            E[c] = cls_farfield_intensity(s->ff, cls_v3_scale(p, 1 / d)) * (p.z / d) / (d * d);
-        }
+        for (long c = 0; c < (long)cells; c++) E[c] = cell_value(s, pl, (int)(c % n), (int)(c / n), k);
+        if (quad && k > 1) {
+            double d2 = 0, r2 = 0;
+#pragma omp parallel for schedule(dynamic, 4) reduction(+ : d2, r2)
+            for (long c = 0; c < (long)cells; c++) {
+                double e = cell_value(s, pl, (int)(c % n), (int)(c / n), 0) - E[c];
+                d2 += e * e;
+                r2 += E[c] * E[c];
+            }
+            *quad = r2 > 0 ? sqrt(d2 / r2) / (k * k - 1) : 0;
+        } else if (quad && k == 1)
+            *quad = NAN;
         return CLS_OK;
     }
     /* TM-25: propagate each ray to the plane and bin its flux */
     memset(E, 0, cells * sizeof(double));
     cls_ray *buf = malloc(CLI_BLOCK * sizeof(cls_ray));
     if (!buf) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
-    cls_status st = cls_tm25_rewind(s->tm25);
+    cls_status st = s->rays.rewind(s->rays.user);
     double cell = pl->size_m / n, area = cell * cell, half = 0.5 * pl->size_m;
     while (!st) {
         size_t got = 0;
-        st = cls_tm25_read(s->tm25, buf, CLI_BLOCK, &got);
+        st = s->rays.read(s->rays.user, buf, CLI_BLOCK, &got);
         if (st || got == 0) break;
         for (size_t i = 0; i < got; i++) {
             const cls_ray *r = &buf[i];
@@ -202,10 +263,10 @@ cls_status cli_source_farfield(cli_source *s, cls_ctx *ctx, int cell_avg, double
     memset(I, 0, cells * sizeof(double));
     cls_ray *buf = malloc(CLI_BLOCK * sizeof(cls_ray));
     if (!buf) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
-    cls_status st = cls_tm25_rewind(s->tm25);
+    cls_status st = s->rays.rewind(s->rays.user);
     while (!st) {
         size_t got = 0;
-        st = cls_tm25_read(s->tm25, buf, CLI_BLOCK, &got);
+        st = s->rays.read(s->rays.user, buf, CLI_BLOCK, &got);
         if (st || got == 0) break;
         for (size_t i = 0; i < got; i++) {
             double C, G;

@@ -229,6 +229,10 @@ double cls_lf_radiance(const cls_lightfield *lf, cls_vec3 x, cls_vec3 w);
 /* Illuminance at point p on a surface with unit normal n (facing the lamp), by quadrature
  * over every box face p sees; `sub` = quadrature points per uv cell and axis (>= 1). */
 double cls_lf_illuminance(const cls_lightfield *lf, cls_vec3 p, cls_vec3 n, int sub);
+/* The same with the quadrature points at (i + ou, j + ov) / sub of each uv cell, ou, ov in
+ * [0, 1) (cls_lf_illuminance uses 0.5, 0.5): averaging over several receiver points with
+ * offsets spread over the square integrates over uv and receiver area together (cell means). */
+double cls_lf_illuminance_offset(const cls_lightfield *lf, cls_vec3 p, cls_vec3 n, int sub, double ou, double ov);
 /* Far-field intensity (cd or W/sr) in unit direction w: the integral of L over the
  * projected area of the faces that w leaves through. `sub` as above. */
 double cls_lf_intensity(const cls_lightfield *lf, cls_vec3 w, int sub);

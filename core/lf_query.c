@@ -85,7 +85,13 @@ double cls_lf_radiance(const cls_lightfield *lf, cls_vec3 x, cls_vec3 w) {
 }
 
 double cls_lf_illuminance(const cls_lightfield *lf, cls_vec3 p, cls_vec3 n, int sub) {
+    return cls_lf_illuminance_offset(lf, p, n, sub, 0.5, 0.5);
+}
+
+double cls_lf_illuminance_offset(const cls_lightfield *lf, cls_vec3 p, cls_vec3 n, int sub, double ou, double ov) {
     if (sub < 1) sub = 1;
+    if (!(ou >= 0 && ou < 1)) ou = 0.5;
+    if (!(ov >= 0 && ov < 1)) ov = 0.5;
     double E = 0;
     for (int k = 0; k < CLS_SLABS; k++) {
         const cls_slab *sl = &lf->slab[k];
@@ -99,10 +105,10 @@ double cls_lf_illuminance(const cls_lightfield *lf, cls_vec3 p, cls_vec3 n, int 
         double du = (sl->u1 - sl->u0) / mu, dv = (sl->v1 - sl->v0) / mv;
         double sum = 0;
         for (int j = 0; j < mv; j++) {
-            double v = sl->v0 + (j + 0.5) * dv;
+            double v = sl->v0 + (j + ov) * dv;
             double r2c = p2 - v;
             for (int i = 0; i < mu; i++) {
-                double u = sl->u0 + (i + 0.5) * du;
+                double u = sl->u0 + (i + ou) * du;
                 double r1c = p1 - u;
                 double d2 = dn * dn + r1c * r1c + r2c * r2c;
                 double dist = sqrt(d2);

@@ -20,6 +20,13 @@ typedef struct cls_ray_source {
     const char *name; /* for messages */
 } cls_ray_source;
 
+/* Every other ray of `in`: those whose index (0, 1, 2, ... in the stream's order) has the
+ * given parity (0: even, 1: odd) — the halves of a split-half measurement (the validation
+ * builds from the even rays and scores on the odd ones). *out borrows `in`, which must
+ * outlive it; cls_ray_source_half_free releases what the call allocated. */
+cls_status cls_ray_source_half(cls_ray_source *out, cls_ctx *ctx, cls_ray_source *in, int parity);
+void cls_ray_source_half_free(cls_ray_source *out);
+
 typedef enum cls_resample_method {
     CLS_RESAMPLE_BINNED = 0,   /* default: tent-deposit histogram, FLANN kNN over occupied
                                   cells for adaptive smoothing of sparse nodes */

@@ -663,6 +663,27 @@ static cls_status parity_rewind(void *user) {
     return p->in->rewind(p->in->user);
 }
 
+cls_status cls_ray_source_half(cls_ray_source *out, cls_ctx *ctx, cls_ray_source *in, int parity) {
+    memset(out, 0, sizeof *out);
+    parity_src *p = calloc(1, sizeof *p);
+    if (p) p->tmp = malloc(RS_BLOCK * sizeof(cls_ray));
+    if (!p || !p->tmp) {
+        free(p);
+        return cls_error(ctx, CLS_ERR_NOMEM, in->name, 0, "out of memory for a half of the rays");
+    }
+    p->in = in;
+    p->parity = parity & 1;
+    *out = (cls_ray_source){parity_read, parity_rewind, p, in->quantity, in->name};
+    return CLS_OK;
+}
+
+void cls_ray_source_half_free(cls_ray_source *out) {
+    parity_src *p = out->user;
+    if (p) free(p->tmp);
+    free(p);
+    memset(out, 0, sizeof *out);
+}
+
 /* Extent of the start points and flux per direction (largest component) of all rays. */
 typedef struct { cls_box b; double dir[6]; uint64_t n; } dir_state;
 

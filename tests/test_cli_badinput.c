@@ -97,6 +97,15 @@ int main(void) {
     r = t_cls("resample %s -o %s/x.cls.exr --res 0,1,2,2", good, tmp);
     CHECK(r.status == 2);
     t_run_free(&r);
+    r = t_cls("resample %s -o %s/x.cls.exr --half middle", good, tmp);
+    CHECK(r.status == 2 && strstr(r.err, "even or odd"));
+    t_run_free(&r);
+    r = t_cls("verify %s --against lamp:disk --plane z=13mm:-1", good);
+    CHECK(r.status == 2 && strstr(r.err, "z=D:S"));
+    t_run_free(&r);
+    r = t_cls("render lamp:disk --plane z=1 --cell-points 0 -o %s/x.csv", tmp);
+    CHECK(r.status == 2 && strstr(r.err, "cell-points"));
+    t_run_free(&r);
     r = t_cls("verify %s --against lamp:disk", good);
     CHECK(r.status == 1 && strstr(r.err, "cls.exr"));
     t_run_free(&r);

@@ -12,7 +12,7 @@ int main(void) {
     if (!t_exists(f)) { printf("%s absent: skipped\n", f); return 77; }
     const char *tmp = t_tmpdir();
     /* point source: the centre cell of an odd grid lies on the axis */
-    t_run_result r = t_cls("render '%s' --plane z=3 --size 1 --res 3 -o %s/bega.csv --json", f, tmp);
+    t_run_result r = t_cls("render '%s' --plane z=3 --size 1 --res 3 --point -o %s/bega.csv --json", f, tmp);
     CHECK(r.status == 0);
     t_run_free(&r);
     char csv[1024];
@@ -34,6 +34,25 @@ int main(void) {
     CHECK_NEAR(x, 0, 1e-12);
     CHECK_NEAR(y, 0, 1e-12);
     CHECK_REL(E, 1985.8 / 9.0, 1e-6);
+    free(text);
+    /* the default: cell means (8 x 8 points a cell at 3 cells); the centre cell's mean is below
+     * the peak at its centre (I falls off gamma 0, and so does cos^3) */
+    r = t_cls("render '%s' --plane z=3 --size 1 --res 3 -o %s/bega_mean.csv --json", f, tmp);
+    CHECK(r.status == 0);
+    o = t_json(r.out);
+    const char *vals = o ? json_object_get_string(json_object_object_get(o, "values")) : NULL;
+    CHECK(vals && !strcmp(vals, "cell means") && t_jnum(o, "points_per_cell") == 64);
+    json_object_put(o);
+    t_run_free(&r);
+    snprintf(csv, sizeof csv, "%s/bega_mean.csv", tmp);
+    text = t_slurp(csv);
+    line = text;
+    for (int i = 0; i < 5 && line; i++) { line = strchr(line, '\n'); if (line) line++; }
+    double Em = NAN;
+    CHECK(line && sscanf(line, "%lf,%lf,%lf", &x, &y, &Em) == 3);
+    printf("centre cell: mean %.6g lx, centre value %.6g lx\n", Em, E);
+    CHECK_NEAR(x, 0, 1e-12);
+    CHECK(Em < E && Em > 0.9 * E);
     free(text);
 
     long n = t_asan() ? 100000 : 400000;
