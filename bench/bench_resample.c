@@ -4,6 +4,8 @@
  * (E_rel_l2 against the exact lamp at 1 and 2 box sizes) so the gain is measured at known
  * accuracy. Each measurement runs in its own process so its peak RSS is its own.
  *
+ * The default options: the box shape and the st grid (16,16,64,64 or 16,16,128,128) are
+ * chosen by the held-out validation, whose time is printed apart.
  * usage: bench_resample [--dir DIR] [--baseline-max N] [N ...]   (default 1e5 1e6 1e7;
  *        the baseline runs up to 1e6 rays unless --baseline-max says otherwise) */
 #include "cls_acquire.h"
@@ -123,10 +125,10 @@ static int resample(const char *path, cls_resample_method m) {
     cls_lamp_create(&lamp, ctx, "parabolic");
     double e1 = near_error(lf, lamp, 1), e2 = near_error(lf, lamp, 2);
     printf("  %-8s  wall %7.2f s (validation %.2f; final build: extent %.2f, deposit %.2f, index %.2f, queries %.2f),"
-           " peak RSS %6.0f MiB, box thickness %g, flux out/in %.5f, E_rel_l2 %.4f @1 box, %.4f @2 boxes\n",
+           " peak RSS %6.0f MiB, grid %d,%d,%d,%d, box thickness %g, flux out/in %.5f, E_rel_l2 %.4f @1 box, %.4f @2 boxes\n",
            m == CLS_RESAMPLE_BINNED ? "binned" : m == CLS_RESAMPLE_KDE ? "kde" : "node-kNN", wall, rep.seconds_validation,
-           rep.seconds_pass1, rep.seconds_bin, rep.seconds_index, rep.seconds_query, rss, rep.min_thickness,
-           rep.flux_out / rep.flux_in, e1, e2);
+           rep.seconds_pass1, rep.seconds_bin, rep.seconds_index, rep.seconds_query, rss, rep.nu, rep.nv, rep.ns, rep.nt,
+           rep.min_thickness, rep.flux_out / rep.flux_in, e1, e2);
     fflush(stdout);
     cls_lamp_free(lamp);
     cls_lf_free(lf);
@@ -161,7 +163,8 @@ int main(int argc, char **argv) {
     if (!nn) { ns[0] = 100000; ns[1] = 1000000; ns[2] = 10000000; nn = 3; }
     char host[256] = "?";
     gethostname(host, sizeof host);
-    printf("bench_resample: parabolic lamp, default grid 16,16,64,64, %d threads, host %s\n", omp_get_max_threads(), host);
+    printf("bench_resample: parabolic lamp, default options (box and grid chosen by validation), %d threads, host %s\n",
+           omp_get_max_threads(), host);
     for (int i = 0; i < nn; i++) {
         char path[1024];
         snprintf(path, sizeof path, "%s/cls-bench-%llu.tm25ray", dir, (unsigned long long)ns[i]);

@@ -28,10 +28,13 @@ static void resample_help(FILE *f) {
                "Held-out validation (default): candidates are built from the even rays and scored\n"
                "against the odd rays binned on receiver planes at 1, 2 and 5 box sizes (32 x 32\n"
                "cells, the odd rays' noise subtracted); the better box shape (the rays' extent or\n"
-               "the cube about it) is then built from all rays, and its per-plane errors are\n"
-               "printed and stored in the file ('cls info' shows them). A file whose error stays\n"
-               "above 10 %% gets a warning.\n"
-               "  --res     grid resolution (default 16,16,64,64; see docs/RESAMPLING.md)\n"
+               "the cube about it), then that shape on the st grid refined to 128 x 128, chosen\n"
+               "only if it predicts the odd rays significantly better (2 standard deviations);\n"
+               "the choice is then built from all rays, and its per-plane errors are printed\n"
+               "and stored in the file ('cls info' shows them). A file whose error stays above\n"
+               "10 %% gets a warning.\n"
+               "  --res     grid resolution (default 16,16,64,64, or 16,16,128,128 where the\n"
+               "            validation shows it pays; see docs/RESAMPLING.md)\n"
                "  --box     the box in metres (units accepted: 5mm); no box shape is chosen\n"
                "  --thickness F  the box's shortest edge at least F x its longest (0: the rays'\n"
                "            extent, 1: the cube; default: chosen by validation)\n"
@@ -106,6 +109,14 @@ json_object *cli_resample_report_json(const cls_resample_report *r, const cls_li
         for (int c = 0; c < r->n_candidates; c++) {
             json_object *co = json_object_new_object();
             json_object_object_add(co, "box_thickness", cli_json_num(r->candidate_thickness[c]));
+            json_object *gr = json_object_new_array();
+            for (int a = 0; a < 4; a++) json_object_array_add(gr, json_object_new_int(r->candidate_res[c][a]));
+            json_object_object_add(co, "res", gr);
+            json_object_object_add(co, "chosen", json_object_new_boolean(c == r->chosen));
+            if (isfinite(r->candidate_gain[c])) {
+                json_object_object_add(co, "gain", cli_json_num(r->candidate_gain[c]));
+                json_object_object_add(co, "gain_sd", cli_json_num(r->candidate_gain_sd[c]));
+            }
             json_object_object_add(co, "rms_error", cli_json_num(r->candidate_score[c]));
             json_object_object_add(co, "coverage", cli_json_num(r->candidate_coverage[c]));
             json_object_array_add(cands, co);
@@ -275,11 +286,21 @@ int cmd_resample(int argc, char **argv) {
             printf("%llu rays, %.6g %s in -> %s: grid %d,%d,%d,%d, coverage %.4f %%, flux conservation %.6f, %.2f s\n",
                    (unsigned long long)rep.rays, rep.flux_in, cls_quantity_flux_unit(lf->quantity), out, rep.nu, rep.nv,
                    rep.ns, rep.nt, 100 * rep.coverage, rep.flux_out / (rep.flux_in * rep.coverage), rep.seconds_total);
-            if (rep.n_candidates == 2)
-                printf("  box       %s chosen by held-out validation (RMS error %.2f %%; %s: %.2f %%), %.2f s of validation\n",
-                       rep.min_thickness == 0 ? "the rays' extent" : "the cube", 100 * (rep.min_thickness == 0 ? rep.candidate_score[0] : rep.candidate_score[1]),
-                       rep.min_thickness == 0 ? "the cube" : "the rays' extent", 100 * (rep.min_thickness == 0 ? rep.candidate_score[1] : rep.candidate_score[0]),
-                       rep.seconds_validation);
+            if (rep.n_candidates > 0) {
+                printf("  validation  built from the even rays, scored on the odd (held-out RMS error), %.2f s:\n", rep.seconds_validation);
+                for (int c = 0; c < rep.n_candidates; c++) {
+                    char g[64];
+                    snprintf(g, sizeof g, "%d,%d,%d,%d", rep.candidate_res[c][0], rep.candidate_res[c][1], rep.candidate_res[c][2],
+                             rep.candidate_res[c][3]);
+                    printf("    %s %-16s, grid %-15s %6.2f %%", c == rep.chosen ? "*" : " ",
+                           rep.candidate_thickness[c] == 0 ? "the rays' extent" : rep.candidate_thickness[c] == 1 ? "the cube" : "the box",
+                           g, 100 * rep.candidate_score[c]);
+                    if (isfinite(rep.candidate_gain[c]))
+                        printf("  (gain %.3g +- %.2g in squared error: %s)", rep.candidate_gain[c], rep.candidate_gain_sd[c],
+                               c == rep.chosen ? "significant" : "not significant");
+                    printf("\n");
+                }
+            }
             cli_print_checks(lf->checks, lf->n_checks);
             }
         }

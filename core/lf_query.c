@@ -227,11 +227,13 @@ static void slab_etendue(const cls_lightfield *lf, int k, int m, float *out) {
     (void)mp;
 }
 
-const float *cls_lf_etendue(cls_lightfield *lf, int k) {
+const float *cls_lf_etendue(cls_lightfield *lf, int k) { return cls_lf_etendue_coarse(lf, k, 0); }
+
+const float *cls_lf_etendue_coarse(cls_lightfield *lf, int k, int coarse) {
     if (!lf->etendue_cache[k]) {
         float *g = malloc(cls_lf_slab_cells(lf) * sizeof(float));
         if (!g) return NULL;
-        slab_etendue(lf, k, CLS_ETENDUE_SPLIT, g);
+        slab_etendue(lf, k, coarse ? 1 : CLS_ETENDUE_SPLIT, g);
         lf->etendue_cache[k] = g;
     }
     return lf->etendue_cache[k];

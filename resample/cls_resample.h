@@ -51,7 +51,9 @@ typedef enum cls_resample_validation {
 } cls_resample_validation;
 
 typedef struct cls_resample_opts {
-    int nu, nv, ns, nt;        /* 0: the defaults (docs/RESAMPLING.md) */
+    int nu, nv, ns, nt;        /* 0 (all four): the defaults (docs/RESAMPLING.md): for rays
+                                  16,16,64,64, or 16,16,128,128 where the held-out validation
+                                  shows that the finer st grid predicts better */
     int have_box;
     cls_box box;               /* used when have_box */
     double h;                  /* st-plane distance; <= 0: default */
@@ -72,6 +74,7 @@ typedef struct cls_resample_opts {
     void *progress_user;
 } cls_resample_opts;
 
+#define CLS_RESAMPLE_MAX_CAND 3
 typedef struct cls_resample_report {
     uint64_t rays;
     double flux_in;            /* sum over input rays */
@@ -85,9 +88,17 @@ typedef struct cls_resample_report {
     int k;
     double smooth_uv, smooth_st;   /* KDE bandwidths used (cells) */
     double min_thickness;          /* the box shape used (see the options) */
-    int n_candidates;              /* validation: box shapes tried (0: not validated) */
-    double candidate_thickness[2], candidate_score[2]; /* their min_thickness and RMS error */
-    double candidate_coverage[2];  /* and the flux fraction their windows kept */
+    int n_candidates;              /* validation: candidates tried (0: not validated): the
+                                      box shapes at the default grid, then the chosen shape
+                                      with the st grid refined (unless the grid was given) */
+    int chosen;                    /* the index of the one built */
+    double candidate_thickness[CLS_RESAMPLE_MAX_CAND], candidate_score[CLS_RESAMPLE_MAX_CAND];
+                                   /* their min_thickness and held-out RMS error */
+    int candidate_res[CLS_RESAMPLE_MAX_CAND][4]; /* their grid */
+    double candidate_coverage[CLS_RESAMPLE_MAX_CAND]; /* the flux fraction their windows kept */
+    double candidate_gain[CLS_RESAMPLE_MAX_CAND], candidate_gain_sd[CLS_RESAMPLE_MAX_CAND];
+                                   /* refined grid: mean squared error gained over the default
+                                      grid and its standard deviation (NaN for the others) */
     int n_checks;                  /* the chosen candidate's checks, as in the light field */
     cls_lf_check checks[CLS_LF_MAX_CHECKS];
     double seconds_validation;     /* the validation's share of seconds_total */

@@ -108,5 +108,9 @@ int rs_val_predict(rs_val *v, cls_lightfield *lf, uint64_t lines, double *pred, 
 /* Per-plane error and noise (NaN where a plane has too few held-out rays); returns the RMS
  * error over the scored planes (NaN when none). */
 double rs_val_score(rs_val *v, const double *pred, const double *pred2, double *err, double *noise);
+/* How much better B predicts the held-out rays than A: *gain = the mean over the scored
+ * planes of (err_A^2 - err_B^2) (unclamped), *sd its standard deviation from the held-out
+ * rays' and both line sets' noise. 0 if no plane is scored. */
+int rs_val_compare(rs_val *v, const double *pa, const double *pa2, const double *pb, const double *pb2, double *gain, double *sd);
 
 #endif

@@ -30,13 +30,15 @@
 #define RS_DEF_THICK 1.0
 #define RS_VAL_WARN 0.10 /* held-out RMS error above which resample warns */
 #define RS_VAL_MAX_LOSS 0.005 /* coverage a candidate may lose against the other */
+#define RS_MAX_CAND CLS_RESAMPLE_MAX_CAND
+#define RS_FINE_NS 128        /* the refined st grid the validation tries */
+#define RS_VAL_SIGNIF 2.0     /* standard deviations by which the refined grid must win */
 #define RS_DEF_SMOOTH_UV 1.0
 #define RS_DEF_SMOOTH_ST 1.0
 
 void cls_resample_opts_default(cls_resample_opts *o) {
     memset(o, 0, sizeof *o);
-    o->nu = o->nv = RS_DEF_NU;
-    o->ns = o->nt = RS_DEF_NS;
+    /* nu..nt 0: the default grid, its st refined where the validation shows it pays */
     o->method = CLS_RESAMPLE_BINNED;
     o->k = RS_DEF_K;
     o->window_quantile = RS_DEF_QUANTILE;
@@ -449,12 +451,17 @@ static void resolve_opts(cls_resample_opts *out, const cls_resample_opts *opts_i
         o.progress_user = opts_in->progress_user;
     }
     if (o.method == CLS_RESAMPLE_NODE_KNN && o.k < 2) o.k = 16;
+    if (o.nu <= 0) o.nu = RS_DEF_NU;
+    if (o.nv <= 0) o.nv = RS_DEF_NU;
+    if (o.ns <= 0) o.ns = RS_DEF_NS;
+    if (o.nt <= 0) o.nt = RS_DEF_NS;
     *out = o;
 }
 
 /* One build from the rays of src with resolved options (min_thickness >= 0). */
+/* scoring: a validation candidate, only scored and freed (its etendue table may be coarse) */
 static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_source *src,
-                                const cls_resample_opts *oo, cls_resample_report *rep_out) {
+                                const cls_resample_opts *oo, cls_resample_report *rep_out, int scoring) {
     *out = NULL;
     cls_resample_opts o = *oo;
     cls_resample_report rep;
@@ -587,7 +594,7 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
         if (o.progress_fn) o.progress_fn(o.progress_user, 0.7);
         for (int k = 0; k < CLS_SLABS; k++) {
             if (!dep.phi[k]) continue;
-            const float *G = cls_lf_etendue(lf, k);
+            const float *G = cls_lf_etendue_coarse(lf, k, scoring);
             if (!G) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the etendue table"); goto done; }
             size_t spread = 0;
             if (o.method != CLS_RESAMPLE_KDE) {
@@ -717,6 +724,45 @@ static cls_status held_fn(void *user, const cls_ray *r, size_t n) {
     return CLS_OK;
 }
 
+/* A validation candidate: a box shape and an st grid, built from the even rays. */
+typedef struct {
+    double thickness;
+    int ns, nt;
+    double score, coverage, gain, gain_sd; /* gain: over the default grid (fine grid only) */
+    double err[RS_VAL_MAX], noise[RS_VAL_MAX];
+    double *pred; /* 2 x planes x RS_VAL_CELLS: flux and line noise per cell */
+} rs_cand;
+
+/* Builds candidate c from the even rays, predicts the planes from it and scores it. */
+static cls_status score_candidate(cls_ctx *ctx, cls_ray_source *half, parity_src *ps, rs_val *v, uint64_t held,
+                                  const cls_resample_opts *o, rs_cand *c) {
+    size_t nv = (size_t)v->n * RS_VAL_CELLS;
+    c->pred = malloc(2 * nv * sizeof(double));
+    if (!c->pred) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the validation");
+    cls_resample_opts oc = *o;
+    oc.min_thickness = c->thickness;
+    oc.ns = c->ns;
+    oc.nt = c->nt;
+    oc.progress_fn = NULL;
+    cls_lightfield *lf = NULL;
+    cls_resample_report rc;
+    ps->index = 0;
+    cls_status st = resample_once(&lf, ctx, half, &oc, &rc, 1);
+    if (st) return st;
+    /* 20 lines per held-out ray (held counts both halves), at least 10^6, at most 8 10^6:
+     * their noise is subtracted */
+    uint64_t lines = held * 10;
+    if (lines < 1000000) lines = 1000000;
+    if (lines > 8000000) lines = 8000000;
+    int ok = rs_val_predict(v, lf, lines, c->pred, c->pred + nv);
+    cls_lf_free(lf);
+    if (!ok) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the validation");
+    c->score = rs_val_score(v, c->pred, c->pred + nv, c->err, c->noise);
+    c->coverage = rc.coverage;
+    c->gain = c->gain_sd = NAN;
+    return CLS_OK;
+}
+
 cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source *src,
                              const cls_resample_opts *opts_in, cls_resample_report *rep_out) {
     if (!out || !src || !src->read || !src->rewind)
@@ -725,13 +771,16 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
     cls_resample_opts o;
     resolve_opts(&o, opts_in);
     int auto_box = o.min_thickness < 0 && !o.have_box;
+    int auto_grid = o.method == CLS_RESAMPLE_BINNED &&
+                    !(opts_in && (opts_in->nu > 0 || opts_in->nv > 0 || opts_in->ns > 0 || opts_in->nt > 0));
     if (o.min_thickness < 0) o.min_thickness = RS_DEF_THICK;
-    if (o.validation == CLS_VALIDATE_OFF) return resample_once(out, ctx, src, &o, rep_out);
+    if (o.validation == CLS_VALIDATE_OFF) return resample_once(out, ctx, src, &o, rep_out, 0);
 
     double t0 = omp_get_wtime();
     cls_status st = CLS_OK;
+    rs_cand cand[RS_MAX_CAND];
+    memset(cand, 0, sizeof cand);
     rs_val *v = calloc(1, sizeof *v);
-    double *pred = NULL;
     cls_ray *buf = malloc(RS_BLOCK * sizeof(cls_ray));
     parity_src ps = {src, 0, 0, malloc(RS_BLOCK * sizeof(cls_ray))};
     if (!v || !buf || !ps.tmp) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the validation"); goto done; }
@@ -740,91 +789,103 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
     dir_state ds = {{{INFINITY, INFINITY, INFINITY}, {-INFINITY, -INFINITY, -INFINITY}}, {0}, 0};
     st = stream_rays(ctx, src, buf, dir_fn, &ds);
     if (st) goto done;
-    if (ds.n < 2) { st = resample_once(out, ctx, src, &o, rep_out); goto done; }
+    if (ds.n < 2) { st = resample_once(out, ctx, src, &o, rep_out, 0); goto done; }
     cls_box ext = ds.b;
     if (o.have_box) ext = o.box;
-    if (rs_val_planes(v, ext, ds.dir) == 0) { st = resample_once(out, ctx, src, &o, rep_out); goto done; }
+    if (rs_val_planes(v, ext, ds.dir) == 0) { st = resample_once(out, ctx, src, &o, rep_out, 0); goto done; }
     held_state hs = {v, 0};
     st = stream_rays(ctx, src, buf, held_fn, &hs);
     if (st) goto done;
-    pred = malloc(2 * (size_t)v->n * RS_VAL_CELLS * sizeof(double));
-    if (!pred) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the validation"); goto done; }
 
-    /* the candidates, built from the even rays */
-    double cand[2] = {0.0, RS_DEF_THICK};
-    int ncand = auto_box ? 2 : 1;
-    if (!auto_box) cand[0] = o.min_thickness;
-    double score[2] = {NAN, NAN}, coverage[2] = {0, 0}, err[2][RS_VAL_MAX], noise[2][RS_VAL_MAX];
+    /* the candidates, built from the even rays: the box shapes at the default grid, then
+     * (unless the grid was given) the chosen shape with the st grid refined */
+    int ncand = 0;
+    for (int c = 0; c < (auto_box ? 2 : 1); c++) {
+        cand[c].thickness = auto_box ? (c == 0 ? 0.0 : RS_DEF_THICK) : o.min_thickness;
+        cand[c].ns = o.ns;
+        cand[c].nt = o.nt;
+        ncand++;
+    }
+    int nsteps = ncand + (auto_grid ? 1 : 0);
     cls_ray_source half = {parity_read, parity_rewind, &ps, src->quantity, src->name};
     for (int c = 0; c < ncand; c++) {
-        cls_resample_opts oc = o;
-        oc.min_thickness = cand[c];
-        oc.progress_fn = NULL;
-        cls_lightfield *lf = NULL;
-        cls_resample_report rc;
-        ps.index = 0;
-        st = resample_once(&lf, ctx, &half, &oc, &rc);
+        st = score_candidate(ctx, &half, &ps, v, hs.index, &o, &cand[c]);
         if (st) goto done;
-        /* 20 lines per held-out ray, at least 10^6, at most 8 10^6: their noise is subtracted */
-        uint64_t lines = hs.index * 10;
-        if (lines < 1000000) lines = 1000000;
-        if (lines > 8000000) lines = 8000000;
-        if (!rs_val_predict(v, lf, lines, pred, pred + (size_t)v->n * RS_VAL_CELLS)) {
-            cls_lf_free(lf);
-            st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the validation");
-            goto done;
-        }
-        cls_lf_free(lf);
-        score[c] = rs_val_score(v, pred, pred + (size_t)v->n * RS_VAL_CELLS, err[c], noise[c]);
-        coverage[c] = rc.coverage;
-        if (o.progress_fn) o.progress_fn(o.progress_user, 0.5 * (c + 1) / ncand);
+        if (o.progress_fn) o.progress_fn(o.progress_user, 0.5 * (c + 1) / nsteps);
     }
     int best = 0;
-    if (ncand == 2 && (!(score[0] <= score[1])) && isfinite(score[1])) best = 1;
-    if (ncand == 2 && !isfinite(score[0]) && !isfinite(score[1])) best = 1; /* nothing scored: the cube */
+    if (ncand == 2 && (!(cand[0].score <= cand[1].score)) && isfinite(cand[1].score)) best = 1;
+    if (ncand == 2 && !isfinite(cand[0].score) && !isfinite(cand[1].score)) best = 1; /* nothing scored: the cube */
     /* The planes see the light within about 63 deg of their normals only; light beyond the
      * windows (a flat emitter's grazing flux in the extent box: 1.3 % of the disk's) is lost
      * flux no plane shows. A candidate that keeps RS_VAL_MAX_LOSS less of the flux is not
      * chosen. */
-    if (ncand == 2 && coverage[best] < coverage[1 - best] - RS_VAL_MAX_LOSS) best = 1 - best;
+    if (ncand == 2 && cand[best].coverage < cand[1 - best].coverage - RS_VAL_MAX_LOSS) best = 1 - best;
+    /* The finer st grid must beat the default by RS_VAL_SIGNIF standard deviations of the
+     * difference: more nodes cost time and memory, and a file with few rays cannot tell. */
+    if (auto_grid && isfinite(cand[best].score)) {
+        rs_cand *f = &cand[ncand];
+        f->thickness = cand[best].thickness;
+        f->ns = RS_FINE_NS;
+        f->nt = RS_FINE_NS;
+        st = score_candidate(ctx, &half, &ps, v, hs.index, &o, f);
+        if (st) goto done;
+        double gain = 0, sd = 0;
+        size_t nv = (size_t)v->n * RS_VAL_CELLS;
+        if (isfinite(f->score) && rs_val_compare(v, cand[best].pred, cand[best].pred + nv, f->pred, f->pred + nv, &gain, &sd)) {
+            f->gain = gain;
+            f->gain_sd = sd;
+            if (gain > RS_VAL_SIGNIF * sd && f->coverage >= cand[best].coverage - RS_VAL_MAX_LOSS) best = ncand;
+        }
+        ncand++;
+    }
     double t_val = omp_get_wtime() - t0;
 
     /* the chosen one from all rays */
-    o.min_thickness = cand[best];
+    o.min_thickness = cand[best].thickness;
+    o.ns = cand[best].ns;
+    o.nt = cand[best].nt;
     progress_half ph = {o.progress_fn, o.progress_user};
     if (o.progress_fn) {
         o.progress_fn = progress_upper;
         o.progress_user = &ph;
     }
     cls_resample_report rep;
-    st = resample_once(out, ctx, src, &o, &rep);
+    st = resample_once(out, ctx, src, &o, &rep, 0);
     if (st) { if (rep_out) *rep_out = rep; goto done; }
     cls_lightfield *lf = *out;
     rep.n_candidates = ncand;
     for (int c = 0; c < ncand; c++) {
-        rep.candidate_thickness[c] = cand[c];
-        rep.candidate_score[c] = score[c];
-        rep.candidate_coverage[c] = coverage[c];
+        rep.candidate_thickness[c] = cand[c].thickness;
+        rep.candidate_res[c][0] = o.nu;
+        rep.candidate_res[c][1] = o.nv;
+        rep.candidate_res[c][2] = cand[c].ns;
+        rep.candidate_res[c][3] = cand[c].nt;
+        rep.candidate_score[c] = cand[c].score;
+        rep.candidate_coverage[c] = cand[c].coverage;
+        rep.candidate_gain[c] = cand[c].gain;
+        rep.candidate_gain_sd[c] = cand[c].gain_sd;
     }
+    rep.chosen = best;
     lf->n_checks = 0;
     for (int p = 0; p < v->n; p++) {
-        if (!isfinite(err[best][p])) continue;
+        if (!isfinite(cand[best].err[p])) continue;
         cls_lf_check *ck = &lf->checks[lf->n_checks++];
         ck->face = v->p[p].face;
         ck->distance_m = v->p[p].dist;
         ck->side_m = v->p[p].side;
-        ck->error = err[best][p];
-        ck->noise = noise[best][p];
+        ck->error = cand[best].err[p];
+        ck->noise = cand[best].noise[p];
     }
     rep.n_checks = lf->n_checks;
-    if (!isfinite(score[best]))
+    if (!isfinite(cand[best].score))
         cls_warn(ctx, src->name, 0,
                  "too few rays to validate the near field (%llu rays; every receiver plane needs %d held-out rays): "
                  "its accuracy is unknown", (unsigned long long)ds.n, RS_VAL_MIN_RAYS);
-    else if (score[best] > RS_VAL_WARN)
+    else if (cand[best].score > RS_VAL_WARN)
         cls_warn(ctx, src->name, 0,
                  "the held-out near-field error is %.1f %% (RMS over %d planes at 1, 2 and 5 box sizes) with %llu rays: "
-                 "too few rays for an accurate near field", 100 * score[best], lf->n_checks, (unsigned long long)ds.n);
+                 "too few rays for an accurate near field", 100 * cand[best].score, lf->n_checks, (unsigned long long)ds.n);
     memcpy(rep.checks, lf->checks, sizeof rep.checks);
     char how[256];
     snprintf(how, sizeof how,
@@ -836,8 +897,8 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
     rep.seconds_total = omp_get_wtime() - t0;
     if (rep_out) *rep_out = rep;
 done:
+    for (int c = 0; c < RS_MAX_CAND; c++) free(cand[c].pred);
     free(v);
-    free(pred);
     free(buf);
     free(ps.tmp);
     return st;

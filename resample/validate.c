@@ -183,3 +183,32 @@ double rs_val_score(rs_val *v, const double *pred, const double *pred2, double *
     }
     return used ? sqrt(sum / used) : NAN;
 }
+
+int rs_val_compare(rs_val *v, const double *pa, const double *pa2, const double *pb, const double *pb2, double *gain, double *sd) {
+    /* Per plane, D = sum (P - O)^2 - sum P2 estimates sum (P - T)^2 (T the held-out rays'
+     * noise-free mean; the held-out noise is the same for both and cancels in the
+     * difference). Linearised in the three independent noises (held-out O, lines of A, lines
+     * of B): var(D_A - D_B) = 4 sum [(A - B)^2 var O + (A - O)^2 var A + (B - O)^2 var B]. */
+    double g = 0, var = 0;
+    int used = 0;
+    for (int p = 0; p < v->n; p++) {
+        const rs_val_plane *pl = &v->p[p];
+        const double *A = pa + (size_t)p * RS_VAL_CELLS, *A2 = pa2 + (size_t)p * RS_VAL_CELLS;
+        const double *B = pb + (size_t)p * RS_VAL_CELLS, *B2 = pb2 + (size_t)p * RS_VAL_CELLS;
+        double o2 = 0, dd = 0, vv = 0;
+        for (int c = 0; c < RS_VAL_CELLS; c++) {
+            double O = pl->held[c], ea = A[c] - O, eb = B[c] - O, ab = A[c] - B[c];
+            o2 += O * O;
+            dd += ea * ea - A2[c] - (eb * eb - B2[c]);
+            vv += 4 * (ab * ab * pl->held2[c] + ea * ea * A2[c] + eb * eb * B2[c]);
+        }
+        if (!(o2 > 0) || pl->held_n < RS_VAL_MIN_RAYS) continue;
+        g += dd / o2;
+        var += vv / (o2 * o2);
+        used++;
+    }
+    if (!used) return 0;
+    *gain = g / used;
+    *sd = sqrt(var) / used;
+    return 1;
+}

@@ -109,7 +109,12 @@ int main(void) {
     printf("defaults: box thickness %g chosen (held-out RMS: extent %.2f %%, cube %.2f %%), %.2f s of %.2f s validating\n",
            rep[0].min_thickness, 100 * rep[0].candidate_score[0], 100 * rep[0].candidate_score[1],
            rep[0].seconds_validation, rep[0].seconds_total);
-    CHECK(rep[0].n_candidates == 2 && lf[0]->n_checks == 3 && lf[1]->n_checks == 0);
+    /* the two box shapes, then the chosen one on the refined st grid, which 5 10^4 rays do
+     * not show to be better (it is not chosen) */
+    CHECK(rep[0].n_candidates == 3 && lf[0]->n_checks == 3 && lf[1]->n_checks == 0);
+    CHECK(rep[0].chosen < 2 && rep[0].candidate_res[2][2] == 128 && lf[0]->ns == 64);
+    CHECK(isfinite(rep[0].candidate_gain[2]) && rep[0].candidate_gain_sd[2] > 0);
+    printf("refined st grid: gain %.3g +- %.2g in squared error, not chosen\n", rep[0].candidate_gain[2], rep[0].candidate_gain_sd[2]);
     /* the self-report a user gets: the whole file resampled with the defaults */
     static half_src all;
     all.r = r;
