@@ -227,13 +227,96 @@ static void slab_etendue(const cls_lightfield *lf, int k, int m, float *out) {
     (void)mp;
 }
 
+/* The same table, fast: for a fixed (v, t) node pair the integrand summed over its v and t
+ * hat points is a function of x = s - u alone, f(x) = sum_q w_q / (h^2 + x^2 + y_q^2)^2.
+ * It is tabulated on ETAB_N + 1 points over the slab's whole range of s - u and read by
+ * cubic (Catmull-Rom) interpolation at each (u, s) hat-point pair, instead of summing the
+ * (v, t) pairs anew for every (u, s) node. f varies on the scale of h and the range is at
+ * most 2 (8 + 1) h wide, so 1024 intervals (a table that stays in the first-level cache)
+ * leave the table within 2.4e-7 of the direct sum (cls_lf_etendue_reference): float
+ * rounding (test_lightfield checks it). 16,16,128,128: 1.5 s for the six slabs against
+ * 4.0 s direct; 16,16,64,64: 0.5 s against 1.0 s (2 cores). */
+#define ETAB_N 1024
+
+/* Catmull-Rom interpolation of table f (spacing step from x0) at x, clamped inside. */
+static inline double tab_at(const double *f, double x0, double step, double x) {
+    double r = (x - x0) / step;
+    int j = (int)r;
+    if (j < 1) j = 1;
+    if (j > ETAB_N - 2) j = ETAB_N - 2;
+    double t = r - j, f0 = f[j - 1], f1 = f[j], f2 = f[j + 1], f3 = f[j + 2];
+    return f1 + 0.5 * t * (f2 - f0 + t * (2 * f0 - 5 * f1 + 4 * f2 - f3 + t * (3 * (f1 - f2) + f3 - f0)));
+}
+
+static int slab_etendue_tab(const cls_lightfield *lf, int k, int m, float *out) {
+    const cls_slab *sl = &lf->slab[k];
+    int nu = lf->nu, nv = lf->nv, ns = lf->ns, nt = lf->nt;
+    double du = (sl->u1 - sl->u0) / nu, dv = (sl->v1 - sl->v0) / nv;
+    double ds = (sl->s1 - sl->s0) / ns, dt = (sl->t1 - sl->t0) / nt;
+    double h = sl->h, h2 = h * h;
+    int mp = 2 * m;
+    double *pu = malloc((size_t)nu * mp * sizeof(double)), *wu = malloc((size_t)nu * mp * sizeof(double));
+    double *ps = malloc((size_t)ns * mp * sizeof(double)), *ws = malloc((size_t)ns * mp * sizeof(double));
+    int *cu = malloc((size_t)nu * sizeof(int)), *cs = malloc((size_t)ns * sizeof(int));
+    int ok = pu && wu && ps && ws && cu && cs;
+    if (ok) {
+        for (int iu = 0; iu < nu; iu++) cu[iu] = hat_points(iu, nu, sl->u0, du, m, pu + (size_t)iu * mp, wu + (size_t)iu * mp);
+        for (int is = 0; is < ns; is++) cs[is] = hat_points(is, ns, sl->s0, ds, m, ps + (size_t)is * mp, ws + (size_t)is * mp);
+    }
+    /* every s - u lies in [s0 - u1, s1 - u0] */
+    double xlo = sl->s0 - sl->u1, xhi = sl->s1 - sl->u0;
+    double step = (xhi - xlo) / (ETAB_N - 4);
+    xlo -= 2 * step;
+#pragma omp parallel if (ok)
+    {
+        double *f = malloc((ETAB_N + 1) * sizeof(double));
+        if (!f) {
+#pragma omp atomic write
+            ok = 0;
+        }
+#pragma omp for collapse(2) schedule(dynamic, 1)
+        for (int iv = 0; iv < nv; iv++)
+            for (int it = 0; it < nt; it++) {
+                if (!f || !ok) continue;
+                double pv[64], wv[64], pt[64], wt[64], yy[256], yw[256];
+                int nvp = hat_points(iv, nv, sl->v0, dv, m, pv, wv);
+                int ntp = hat_points(it, nt, sl->t0, dt, m, pt, wt);
+                int nb = 0;
+                for (int a = 0; a < nvp; a++)
+                    for (int b = 0; b < ntp; b++) { double y = pt[b] - pv[a]; yy[nb] = h2 + y * y; yw[nb] = wv[a] * wt[b]; nb++; }
+                for (int j = 0; j <= ETAB_N; j++) {
+                    double x = xlo + j * step, x2 = x * x, acc = 0;
+                    for (int q = 0; q < nb; q++) {
+                        double den = yy[q] + x2;
+                        acc += yw[q] / (den * den);
+                    }
+                    f[j] = acc;
+                }
+                for (int iu = 0; iu < nu; iu++) {
+                    const double *pa = pu + (size_t)iu * mp, *wa = wu + (size_t)iu * mp;
+                    for (int is = 0; is < ns; is++) {
+                        const double *pb = ps + (size_t)is * mp, *wb = ws + (size_t)is * mp;
+                        double G = 0;
+                        for (int a = 0; a < cu[iu]; a++)
+                            for (int b = 0; b < cs[is]; b++) G += wa[a] * wb[b] * tab_at(f, xlo, step, pb[b] - pa[a]);
+                        out[cls_lf_index(lf, iu, iv, is, it)] = (float)(G * h2);
+                    }
+                }
+            }
+        free(f);
+    }
+    free(pu); free(wu); free(ps); free(ws); free(cu); free(cs);
+    return ok;
+}
+
 const float *cls_lf_etendue(cls_lightfield *lf, int k) { return cls_lf_etendue_coarse(lf, k, 0); }
 
 const float *cls_lf_etendue_coarse(cls_lightfield *lf, int k, int coarse) {
     if (!lf->etendue_cache[k]) {
         float *g = malloc(cls_lf_slab_cells(lf) * sizeof(float));
         if (!g) return NULL;
-        slab_etendue(lf, k, coarse ? 1 : CLS_ETENDUE_SPLIT, g);
+        int m = coarse ? 1 : CLS_ETENDUE_SPLIT;
+        if (!slab_etendue_tab(lf, k, m, g)) slab_etendue(lf, k, m, g);
         lf->etendue_cache[k] = g;
     }
     return lf->etendue_cache[k];

@@ -107,6 +107,17 @@ int main(void) {
     printf("node etendue: worst relative difference to the 8-part quadrature %.2e\n", worst);
     CHECK(worst < 5e-3);
     free(ref);
+    /* the cached table is tabulated and interpolated (lf_query.c): the direct sum with the
+     * same quadrature, to float rounding */
+    ref = cls_lf_etendue_reference(lf, CLS_FACE_PZ, 2);
+    worst = 0;
+    for (size_t i = 0; i < cls_lf_slab_cells(lf); i++) {
+        double d = fabs(g[i] - ref[i]) / ref[i];
+        if (d > worst) worst = d;
+    }
+    printf("node etendue: tabulated against the direct sum, worst relative difference %.2e\n", worst);
+    CHECK(worst < 1e-6);
+    free(ref);
 
     /* illuminance above the +z face from the uniform field (only the +z face is seen from
      * a point straight above the box centre): E = pi L F with the corner factors */
