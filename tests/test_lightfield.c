@@ -96,28 +96,23 @@ int main(void) {
     }
     CHECK_REL(flux, exact, 2e-4);
     printf("uniform field: flux %.9g, exact %.9g, rel %.2e\n", flux, exact, (flux - exact) / exact);
-    /* the cached quadrature against a finer one, node by node */
-    float *ref = cls_lf_etendue_reference(lf, CLS_FACE_PZ, 8);
+    /* the cached quadrature against a finer one (8 parts a hat piece), node by node; then,
+     * since the cached table is tabulated and interpolated (lf_query.c), against the direct
+     * sum with its own quadrature (2 parts), to float rounding */
     const float *g = cls_lf_etendue(lf, CLS_FACE_PZ);
-    double worst = 0;
-    for (size_t i = 0; i < cls_lf_slab_cells(lf); i++) {
-        double d = fabs(g[i] - ref[i]) / ref[i];
-        if (d > worst) worst = d;
+    const int parts[2] = {8, 2};
+    const double tol[2] = {5e-3, 1e-6};
+    for (int c = 0; c < 2; c++) {
+        float *ref = cls_lf_etendue_reference(lf, CLS_FACE_PZ, parts[c]);
+        double worst = 0;
+        for (size_t i = 0; ref && i < cls_lf_slab_cells(lf); i++) {
+            double dd = fabs(g[i] - ref[i]) / ref[i];
+            if (dd > worst) worst = dd;
+        }
+        printf("node etendue: worst relative difference to the direct %d-part quadrature %.2e\n", parts[c], worst);
+        CHECK(ref && worst < tol[c]);
+        free(ref);
     }
-    printf("node etendue: worst relative difference to the 8-part quadrature %.2e\n", worst);
-    CHECK(worst < 5e-3);
-    free(ref);
-    /* the cached table is tabulated and interpolated (lf_query.c): the direct sum with the
-     * same quadrature, to float rounding */
-    ref = cls_lf_etendue_reference(lf, CLS_FACE_PZ, 2);
-    worst = 0;
-    for (size_t i = 0; i < cls_lf_slab_cells(lf); i++) {
-        double d = fabs(g[i] - ref[i]) / ref[i];
-        if (d > worst) worst = d;
-    }
-    printf("node etendue: tabulated against the direct sum, worst relative difference %.2e\n", worst);
-    CHECK(worst < 1e-6);
-    free(ref);
 
     /* illuminance above the +z face from the uniform field (only the +z face is seen from
      * a point straight above the box centre): E = pi L F with the corner factors */
