@@ -838,6 +838,7 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
             if (gain > RS_VAL_SIGNIF * sd && f->coverage >= cand[best].coverage - RS_VAL_MAX_LOSS) best = ncand;
         }
         ncand++;
+        if (o.progress_fn) o.progress_fn(o.progress_user, 0.5);
     }
     double t_val = omp_get_wtime() - t0;
 
