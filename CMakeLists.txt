@@ -42,7 +42,7 @@ endforeach()
 find_package(Ceres REQUIRED)
 
 # libcls is built from the module folders. Modules never include each other except core
-# (DESIGN.md §2): each folder's sources see only core/ and their own header, which
+# (docs/ARCHITECTURE.md §2): each folder's sources see only core/ and their own header, which
 # tests/cli_layering.sh (a ctest) verifies.
 file(GLOB CORE_SRC CONFIGURE_DEPENDS core/*.c)
 file(GLOB ACQUIRE_SRC CONFIGURE_DEPENDS acquire/*.c acquire/*.cpp)

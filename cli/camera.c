@@ -1,6 +1,6 @@
 /* The camera-goniophotometer path of the cls command: `synth camera`, `calibrate`, and the
  * measurement-set input of `resample`. cli/ is where acquire/, calibrate/ and resample/ meet
- * (DESIGN.md §2): acquire reads the set and merges the brackets, calibrate solves the rig,
+ * (docs/ARCHITECTURE.md §2): acquire reads the set and merges the brackets, calibrate solves the rig,
  * resample turns calibrated pixels into the light field. */
 #include "cli.h"
 #include "cls_calibrate.h"

@@ -1,6 +1,6 @@
 /* Internal header of the `cls` command: the subcommand table, argument helpers, and the
  * "sources" that render and verify evaluate (a canned light source, a TM-25 file, an exact
- * lamp). Only cli/ strings the modules together (DESIGN.md §2). */
+ * lamp). Only cli/ strings the modules together (docs/ARCHITECTURE.md §2). */
 #ifndef CLS_CLI_H
 #define CLS_CLI_H
 

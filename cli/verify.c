@@ -1,4 +1,4 @@
-/* Verification (DESIGN.md §8): a canned light source against an exact lamp or against the
+/* Verification (docs/ARCHITECTURE.md §8): a canned light source against an exact lamp or against the
  * rays of a TM-25 file, with the point-source baseline; `cls verify`. */
 #include "cli.h"
 

@@ -2,7 +2,7 @@
  * two-plane light field (canned light source), its .cls.exr file format, and the
  * synthetic lamps whose light field is known exactly.
  *
- * Conventions (DESIGN.md §9): every fallible function returns cls_status and keeps the
+ * Conventions (docs/ARCHITECTURE.md §9): every fallible function returns cls_status and keeps the
  * message in a cls_ctx; out-parameters come first; whatever a caller receives through
  * `**out` it owns and frees with the matching _free, which accepts NULL. The library never
  * prints and never exits. Lengths are metres; the lamp frame has +z on the main emission
@@ -70,7 +70,7 @@ void cls_warn(cls_ctx *ctx, const char *file, long line, const char *fmt, ...)
 size_t cls_ctx_warning_count(const cls_ctx *ctx);
 const char *cls_ctx_warning(const cls_ctx *ctx, size_t i);
 void cls_ctx_clear(cls_ctx *ctx); /* forgets the error and the warnings */
-/* Exit status for a status code (DESIGN.md §7): 0 ok, 1 bad input, 2 usage, 3 internal. */
+/* Exit status for a status code (docs/ARCHITECTURE.md §7): 0 ok, 1 bad input, 2 usage, 3 internal. */
 int cls_status_exit_code(cls_status st);
 
 /* Overflow-checked size arithmetic: return 0 on overflow. */

@@ -1,5 +1,5 @@
 /* plane.c — receiver-plane grids to CSV, EXR and PNG, and the temporary-file machinery
- * every export writer goes through (DESIGN.md §7: a failure never leaves a half-written
+ * every export writer goes through (docs/ARCHITECTURE.md §7: a failure never leaves a half-written
  * file). */
 #include "internal_export.h"
 

@@ -1,4 +1,4 @@
-/* Rays to the two-plane grid (DESIGN.md §5, docs/RESAMPLING.md).
+/* Rays to the two-plane grid (docs/ARCHITECTURE.md §5, docs/RESAMPLING.md).
  *
  * Default method, three streaming passes over the rays:
  *   A. extent of the start points and total flux (skipped when the box is given);

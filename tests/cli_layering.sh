@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# DESIGN.md §2: the modules acquire/, calibrate/, resample/, export/ and render/ include only
+# docs/ARCHITECTURE.md §2: the modules acquire/, calibrate/, resample/, export/ and render/ include only
 # core's header, their own public header and their own internal headers; never each other.
 # (Run by ctest like the other tests/cli_*.sh; the arguments are not needed here.)
 set -u

@@ -341,7 +341,7 @@ static double brute_E(const cls_lamp *l, cls_vec3 p, cls_vec3 n, int N) {
     return s * h * h;
 }
 
-/* The four receiver planes of DESIGN.md section 8: relative L2 of the public illuminance
+/* The four receiver planes of docs/ARCHITECTURE.md §8: relative L2 of the public illuminance
  * against the fine quadrature (level 1) on n x n points, and the time per call. */
 static double plane_errors(const cls_lamp *l, int n, int print) {
     cls_box b = cls_lamp_box(l);
