@@ -125,7 +125,6 @@ cls_status cli_source_half(cli_source *s, cls_ctx *ctx, int parity, double *flux
     return st;
 }
 
-
 int cli_plane_default_sub(int n) {
     int k = n > 0 ? (256 + n - 1) / n : 8;
     return k < 2 ? 2 : k > 8 ? 8 : k;

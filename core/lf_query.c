@@ -183,48 +183,42 @@ static int hat_points(int i, int n, double x0, double d, int m, double *pos, dou
 }
 
 #define CLS_ETENDUE_SPLIT 2
-#define CLS_ETENDUE_MAXP (2 * CLS_ETENDUE_SPLIT)
 
-/* Etendue of every node of slab k with `m` parts per hat piece into out (nu*nv*ns*nt). */
-static void slab_etendue(const cls_lightfield *lf, int k, int m, float *out) {
+/* Etendue of node (iu, iv, is, it) of slab k with `m` parts per hat piece, by the direct sum. */
+static double node_etendue(const cls_lightfield *lf, int k, int m, int iu, int iv, int is, int it) {
     const cls_slab *sl = &lf->slab[k];
-    int nu = lf->nu, nv = lf->nv, ns = lf->ns, nt = lf->nt;
-    double du = (sl->u1 - sl->u0) / nu, dv = (sl->v1 - sl->v0) / nv;
-    double ds = (sl->s1 - sl->s0) / ns, dt = (sl->t1 - sl->t0) / nt;
-    double h = sl->h, h2 = h * h;
-    int mp = 2 * m;
-#pragma omp parallel for schedule(dynamic, 1)
-    for (int iv = 0; iv < nv; iv++) {
-        double pu[64], wu[64], pv[64], wv[64], ps[64], ws[64], pt[64], wt[64];
-        int nvp = hat_points(iv, nv, sl->v0, dv, m, pv, wv);
-        for (int iu = 0; iu < nu; iu++) {
-            int nup = hat_points(iu, nu, sl->u0, du, m, pu, wu);
-            for (int it = 0; it < nt; it++) {
-                int ntp = hat_points(it, nt, sl->t0, dt, m, pt, wt);
-                /* b-direction factor table: for each (v point, t point) pair */
-                double bb[64 * 64 / 4], bw[64 * 64 / 4];
-                int nb = 0;
-                for (int a = 0; a < nvp; a++)
-                    for (int b = 0; b < ntp; b++) { double x = pt[b] - pv[a]; bb[nb] = x * x; bw[nb] = wv[a] * wt[b]; nb++; }
-                for (int is = 0; is < ns; is++) {
-                    int nsp = hat_points(is, ns, sl->s0, ds, m, ps, ws);
-                    double G = 0;
-                    for (int a = 0; a < nup; a++)
-                        for (int b = 0; b < nsp; b++) {
-                            double x = ps[b] - pu[a], xa = h2 + x * x, w1 = wu[a] * ws[b];
-                            double acc = 0;
-                            for (int q = 0; q < nb; q++) {
-                                double den = xa + bb[q];
-                                acc += bw[q] / (den * den);
-                            }
-                            G += w1 * acc;
-                        }
-                    out[cls_lf_index(lf, iu, iv, is, it)] = (float)(G * h2);
+    double pu[64], wu[64], pv[64], wv[64], ps[64], ws[64], pt[64], wt[64];
+    int nup = hat_points(iu, lf->nu, sl->u0, (sl->u1 - sl->u0) / lf->nu, m, pu, wu);
+    int nvp = hat_points(iv, lf->nv, sl->v0, (sl->v1 - sl->v0) / lf->nv, m, pv, wv);
+    int nsp = hat_points(is, lf->ns, sl->s0, (sl->s1 - sl->s0) / lf->ns, m, ps, ws);
+    int ntp = hat_points(it, lf->nt, sl->t0, (sl->t1 - sl->t0) / lf->nt, m, pt, wt);
+    double h2 = sl->h * sl->h, G = 0;
+    for (int a = 0; a < nup; a++)
+        for (int b = 0; b < nsp; b++) {
+            double x = ps[b] - pu[a], xa = h2 + x * x, acc = 0;
+            for (int c = 0; c < nvp; c++)
+                for (int d = 0; d < ntp; d++) {
+                    double y = pt[d] - pv[c], den = xa + y * y;
+                    acc += wv[c] * wt[d] / (den * den);
                 }
-            }
+            G += wu[a] * ws[b] * acc;
         }
+    return G * h2;
+}
+
+/* Etendue of every node of slab k with `m` parts per hat piece into out (nu*nv*ns*nt) by the
+ * direct sum: the reference (cls_lf_etendue_reference) for the tabulated table below. */
+static void slab_etendue(const cls_lightfield *lf, int k, int m, float *out) {
+    size_t cells = cls_lf_slab_cells(lf);
+#pragma omp parallel for schedule(dynamic, 256)
+    for (long i = 0; i < (long)cells; i++) {
+        size_t idx = (size_t)i;
+        int is = (int)(idx % (size_t)lf->ns); idx /= (size_t)lf->ns;
+        int it = (int)(idx % (size_t)lf->nt); idx /= (size_t)lf->nt;
+        int iu = (int)(idx % (size_t)lf->nu);
+        int iv = (int)(idx / (size_t)lf->nu);
+        out[i] = (float)node_etendue(lf, k, m, iu, iv, is, it);
     }
-    (void)mp;
 }
 
 /* The same table, fast: for a fixed (v, t) node pair the integrand summed over its v and t
