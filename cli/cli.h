@@ -129,6 +129,13 @@ typedef struct cli_plane { double z_m, size_m; int n, sub; } cli_plane;
 /* The points per cell edge for cell means on an n-cell grid: at least 2, so that n K >= 256,
  * at most 8 (so 32 cells take 8 x 8 points, as the split-half measurement of docs/RESAMPLING.md). */
 int cli_plane_default_sub(int n);
+/* The default side of a receiver plane at z for a source box: its larger xy edge plus
+ * 2 (z - box top) tan 60 deg (2 z tan 60 deg when the plane cuts the box). */
+double cli_plane_default_size(cls_box box, double z);
+/* The mean of f over cell (i, j) from k x k points on the cell's midpoint grid; f gets the
+ * point and its index m = b k + a (for spreading per-point offsets). */
+double cli_cell_mean(const cli_plane *pl, int i, int j, int k, double (*f)(const void *user, cls_vec3 p, int m),
+                     const void *user);
 static inline cls_vec3 cli_plane_point(const cli_plane *p, int i, int j) {
     return cls_v3(-0.5 * p->size_m + (i + 0.5) * p->size_m / p->n,
                   -0.5 * p->size_m + (j + 0.5) * p->size_m / p->n, p->z_m);

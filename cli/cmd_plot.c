@@ -57,10 +57,7 @@ int cmd_plot(int argc, char **argv) {
         if (own) cls_farfield_free(ff);
     } else if (!st) {
         cli_plane pl = {z, size, (int)res, cli_plane_default_sub((int)res)};
-        if (!isfinite(size)) {
-            double ex = s.box.max.x - s.box.min.x, ey = s.box.max.y - s.box.min.y, d = z - s.box.max.z;
-            pl.size_m = (ex > ey ? ex : ey) + 2 * (d > 0 ? d : z) * tan(60 * CLS_PI / 180);
-        }
+        if (!isfinite(size)) pl.size_m = cli_plane_default_size(s.box, z);
         double *E = malloc((size_t)res * res * sizeof(double));
         if (!E) st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
         if (!st) st = cli_source_plane(&s, ctx, &pl, E, NULL, NULL);

@@ -150,11 +150,7 @@ int cmd_render(int argc, char **argv) {
     double quad = NAN;
     char values[64];
     if (!st) {
-        if (!isfinite(size)) {
-            double ex = s.box.max.x - s.box.min.x, ey = s.box.max.y - s.box.min.y;
-            double d = z - s.box.max.z;
-            pl.size_m = (ex > ey ? ex : ey) + 2 * (d > 0 ? d : z) * tan(60 * CLS_PI / 180);
-        }
+        if (!isfinite(size)) pl.size_m = cli_plane_default_size(s.box, z);
         if (z <= s.box.max.z)
             cls_warn(ctx, in, 0, "the plane z = %g m cuts the source's box (top at z = %g m); values there are not meaningful",
                      z, s.box.max.z);

@@ -148,21 +148,35 @@ static double point_value(const cli_source *s, cls_vec3 p, int spread, double ou
     return d > 0 ? cls_farfield_intensity(s->ff, cls_v3_scale(p, 1 / d)) * (p.z / d) / (d * d) : 0;
 }
 
-/* Cell (i, j): its centre value (k = 0) or the mean of k x k points, point m = b k + a at
- * ((a + 1/2) / k, (b + 1/2) / k) of the cell with uv offsets from the R2 sequence (Roberts
- * 2018), which spreads the k^2 offset pairs evenly over the unit square. */
-static double cell_value(const cli_source *s, const cli_plane *pl, int i, int j, int k) {
-    if (k < 1) return point_value(s, cli_plane_point(pl, i, j), 0, 0.5, 0.5);
+double cli_plane_default_size(cls_box box, double z) {
+    double ex = box.max.x - box.min.x, ey = box.max.y - box.min.y, d = z - box.max.z;
+    return (ex > ey ? ex : ey) + 2 * (d > 0 ? d : z) * tan(60 * CLS_PI / 180);
+}
+
+double cli_cell_mean(const cli_plane *pl, int i, int j, int k, double (*f)(const void *user, cls_vec3 p, int m),
+                     const void *user) {
     double cell = pl->size_m / pl->n, x0 = -0.5 * pl->size_m + i * cell, y0 = -0.5 * pl->size_m + j * cell;
     double sum = 0;
     for (int b = 0; b < k; b++)
-        for (int a = 0; a < k; a++) {
-            int m = b * k + a;
-            double ou = fmod(0.5 + m * 0.7548776662466927, 1.0), ov = fmod(0.5 + m * 0.5698402909980532, 1.0);
-            cls_vec3 p = cls_v3(x0 + (a + 0.5) * cell / k, y0 + (b + 0.5) * cell / k, pl->z_m);
-            sum += point_value(s, p, k > 1, ou, ov);
-        }
+        for (int a = 0; a < k; a++) sum += f(user, cls_v3(x0 + (a + 0.5) * cell / k, y0 + (b + 0.5) * cell / k, pl->z_m), b * k + a);
     return sum / (k * k);
+}
+
+/* Point m of a cell mean, its uv offsets from the R2 sequence (Roberts 2018), which spreads
+ * the k^2 offset pairs evenly over the unit square. */
+static double spread_value(const void *user, cls_vec3 p, int m) {
+    double ou = fmod(0.5 + m * 0.7548776662466927, 1.0), ov = fmod(0.5 + m * 0.5698402909980532, 1.0);
+    return point_value(user, p, 1, ou, ov);
+}
+static double centre_value(const void *user, cls_vec3 p, int m) {
+    (void)m;
+    return point_value(user, p, 0, 0.5, 0.5);
+}
+
+/* Cell (i, j): its centre value (k = 0) or the mean of k x k points. */
+static double cell_value(const cli_source *s, const cli_plane *pl, int i, int j, int k) {
+    if (k < 1) return point_value(s, cli_plane_point(pl, i, j), 0, 0.5, 0.5);
+    return cli_cell_mean(pl, i, j, k, k > 1 ? spread_value : centre_value, s);
 }
 
 cls_status cli_source_plane(cli_source *s, cls_ctx *ctx, const cli_plane *pl, double *E, double *noise2, double *quad) {

@@ -17,28 +17,26 @@ void cli_verify_plane_geometry(const cls_lightfield *lf, double boxes, cli_plane
 
 /* Point source at the lamp-frame origin with the reference's far-field intensity; cell
  * means from pl->sub x pl->sub points per cell (the centre when sub is 0). */
-static double pointsource_E(cli_source *ref, const double *ff, cls_vec3 p) {
+typedef struct { cli_source *ref; const double *ff; } ps_src;
+
+static double pointsource_E(const void *user, cls_vec3 p, int m) {
+    const ps_src *q = user;
+    (void)m;
     double d = cls_v3_len(p);
     cls_vec3 w = cls_v3_scale(p, 1 / d);
-    double I = ref->kind == SRC_LAMP       ? cls_lamp_intensity(ref->lamp, w)
-               : ref->kind == SRC_FARFIELD ? cls_farfield_intensity(ref->ff, w)
-                                           : cli_farfield_lookup(ff, w);
+    double I = q->ref->kind == SRC_LAMP       ? cls_lamp_intensity(q->ref->lamp, w)
+               : q->ref->kind == SRC_FARFIELD ? cls_farfield_intensity(q->ref->ff, w)
+                                              : cli_farfield_lookup(q->ff, w);
     return I * (p.z / d) / (d * d);
 }
 
 static void pointsource_plane(cli_source *ref, const double *ff, const cli_plane *pl, double *E) {
     size_t cells = (size_t)pl->n * pl->n;
-    int k = pl->sub;
-    double cell = pl->size_m / pl->n;
+    ps_src q = {ref, ff};
 #pragma omp parallel for schedule(dynamic, 16)
     for (long c = 0; c < (long)cells; c++) {
         int i = (int)(c % pl->n), j = (int)(c / pl->n);
-        if (k < 1) { E[c] = pointsource_E(ref, ff, cli_plane_point(pl, i, j)); continue; }
-        double x0 = -0.5 * pl->size_m + i * cell, y0 = -0.5 * pl->size_m + j * cell, sum = 0;
-        for (int b = 0; b < k; b++)
-            for (int a = 0; a < k; a++)
-                sum += pointsource_E(ref, ff, cls_v3(x0 + (a + 0.5) * cell / k, y0 + (b + 0.5) * cell / k, pl->z_m));
-        E[c] = sum / (k * k);
+        E[c] = pl->sub < 1 ? pointsource_E(&q, cli_plane_point(pl, i, j), 0) : cli_cell_mean(pl, i, j, pl->sub, pointsource_E, &q);
     }
 }
 
@@ -111,11 +109,9 @@ cls_status cli_verify_run(cls_ctx *ctx, cls_lightfield *lf, cli_source *ref, con
         cli_plane pl;
         cli_verify_plane_geometry(lf, o->boxes[i], &pl, res);
         if (o->z[i] > 0) {
-            double ex = lf->box.max.x - lf->box.min.x, ey = lf->box.max.y - lf->box.min.y;
-            double d = o->z[i] - lf->box.max.z;
             pl.z_m = o->z[i];
-            pl.size_m = o->size[i] > 0 ? o->size[i] : (ex > ey ? ex : ey) + 2 * (d > 0 ? d : o->z[i]) * tan(60 * CLS_PI / 180);
-            if (d <= 0) cls_warn(ctx, NULL, 0, "the plane z = %g m cuts the canned source's box (top at z = %g m)", o->z[i], lf->box.max.z);
+            pl.size_m = o->size[i] > 0 ? o->size[i] : cli_plane_default_size(lf->box, o->z[i]);
+            if (o->z[i] <= lf->box.max.z) cls_warn(ctx, NULL, 0, "the plane z = %g m cuts the canned source's box (top at z = %g m)", o->z[i], lf->box.max.z);
         }
         pl.sub = out->sub;
         cli_verify_plane *vp = &out->planes[out->nplanes++];
@@ -216,7 +212,7 @@ static void verify_help(FILE *f) {
             "  --split-half     REF is the ray file F was built from with `cls resample --half\n"
             "                   even`: F is judged against its odd rays, and so are the even rays\n"
             "                   binned (raw) and the point source; true errors subtract the odd\n"
-            "                   rays' noise (docs/VALIDATE.md)\n"
+            "                   rays' noise (docs/VERIFY.md)\n"
             "  --json           one JSON object: flux_rel_err, farfield_rel_l2, values, planes[{z_m,\n"
             "                   E_rel_l2, E_rel_l2_pointsource, quadrature_rel_l2, and against rays\n"
             "                   noise_rel_l2, E_true_rel_l2, E_true_rel_l2_upper95,\n"
