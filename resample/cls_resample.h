@@ -83,6 +83,8 @@ typedef struct cls_resample_report {
     double flux_missed_box;    /* rays whose line misses the box */
     double flux_missed_window; /* rays outside their slab's st window */
     size_t nodes_total, nodes_nonzero, nodes_smoothed;
+    /* binned: index = listing the sparse nodes, query = finding their balls' radii;
+       knn and pixels: FLANN's index build and queries */
     double seconds_pass1, seconds_bin, seconds_index, seconds_query, seconds_total;
     int nu, nv, ns, nt;
     int k;

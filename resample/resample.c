@@ -7,8 +7,8 @@
  *   C. each ray's flux is deposited on the 16 surrounding nodes with the quadrilinear hat
  *      weights (the same basis the lookup reconstructs with), so L = deposit / etendue
  *      conserves flux exactly; nodes that received fewer than k rays' worth are spread
- *      over the ball of grid cells around them that holds k rays, found with a FLANN kNN
- *      search over the occupied nodes (a sample-point adaptive kernel, which conserves
+ *      over the ball of grid cells around them that holds k rays, found by walking the
+ *      grid offsets in order of length (a sample-point adaptive kernel, which conserves
  *      flux too).
  * The baseline (CLS_RESAMPLE_NODE_KNN) holds every ray and asks FLANN for the k nearest
  * rays of every node: the textbook estimator, kept to measure against. */
@@ -226,108 +226,129 @@ static cls_status deposit_fn(void *user, const cls_ray *r, size_t n) {
 }
 
 /* Spreads the deposit of nodes holding fewer than k rays over the grid ball around them
- * that holds k rays (kNN over occupied nodes with FLANN). Returns the nodes spread. */
+ * that holds k rays. Returns the nodes spread.
+ *
+ * The ball's radius r is the distance, in grid steps, at which the occupied nodes nearest
+ * the sparse one (itself included) hold k rays between them, looking at no more than
+ * min(4 k, 64) occupied nodes and never beyond R_MAX. The nodes are a regular grid, so the
+ * nearest ones are found by walking the integer offsets in order of length (those within
+ * R_MAX: 425 of them) and reading the dense ray counts: exact, and several times faster
+ * than the k-d tree over the occupied nodes that did this before (FLANN, the same radii;
+ * docs/RESAMPLING.md, "Adaptive smoothing"). The deposit is then spread over the ball's
+ * nodes (offsets with |o|^2 <= r^2 inside the grid: a prefix of the same list) in
+ * proportion to their etendue. Radii are found in parallel, the spreading runs in node
+ * order, so the result does not depend on the number of threads. */
+enum { R_MAX = 3, R_SIDE = 2 * R_MAX + 1, R_CUBE = R_SIDE * R_SIDE * R_SIDE * R_SIDE };
+typedef struct { signed char o[4]; int d2; } rs_offset;
+
+static int offset_cmp(const void *pa, const void *pb) {
+    const rs_offset *a = pa, *b = pb;
+    if (a->d2 != b->d2) return a->d2 < b->d2 ? -1 : 1;
+    for (int d = 0; d < 4; d++)
+        if (a->o[d] != b->o[d]) return a->o[d] < b->o[d] ? -1 : 1;
+    return 0;
+}
+
+/* The offsets with |o|^2 <= R_MAX^2, shortest first (ties in a fixed order). */
+static int ball_offsets(rs_offset *off) {
+    int n = 0;
+    for (int a = -R_MAX; a <= R_MAX; a++)
+        for (int b = -R_MAX; b <= R_MAX; b++)
+            for (int c = -R_MAX; c <= R_MAX; c++)
+                for (int d = -R_MAX; d <= R_MAX; d++) {
+                    int d2 = a * a + b * b + c * c + d * d;
+                    if (d2 > R_MAX * R_MAX) continue;
+                    off[n].o[0] = (signed char)a; off[n].o[1] = (signed char)b;
+                    off[n].o[2] = (signed char)c; off[n].o[3] = (signed char)d;
+                    off[n].d2 = d2;
+                    n++;
+                }
+    qsort(off, (size_t)n, sizeof *off, offset_cmp);
+    return n;
+}
+
+/* The node at q + o, or -1 outside the grid. */
+static inline long offset_node(const cls_lightfield *lf, const int q[4], const rs_offset *o) {
+    int iu = q[0] + o->o[0], iv = q[1] + o->o[1], is = q[2] + o->o[2], it = q[3] + o->o[3];
+    if (iu < 0 || iu >= lf->nu || iv < 0 || iv >= lf->nv || is < 0 || is >= lf->ns || it < 0 || it >= lf->nt)
+        return -1;
+    return (long)cls_lf_index(lf, iu, iv, is, it);
+}
+
 static cls_status smooth_sparse(cls_ctx *ctx, cls_lightfield *lf, int k, const float *G,
                                 double *phi, double *phi2, float *cnt, size_t *n_spread,
                                 double *t_index, double *t_query) {
+    double t0 = omp_get_wtime();
     size_t cells = cls_lf_slab_cells(lf);
     size_t nocc = 0, nsparse = 0;
     for (size_t i = 0; i < cells; i++)
         if (cnt[i] > 0) { nocc++; if (cnt[i] < k) nsparse++; }
     *n_spread = 0;
     if (nsparse == 0 || nocc < 2) return CLS_OK;
-    if (nocc > (size_t)INT32_MAX) return cls_error(ctx, CLS_ERR_LIMIT, NULL, 0, "too many occupied nodes for the index");
-    float *pts = malloc(nocc * 4 * sizeof(float));
-    size_t *occ = malloc(nocc * sizeof(size_t));
+    size_t knn = 4 * (size_t)k < 64 ? 4 * (size_t)k : 64;
+    if (knn > nocc) knn = nocc;
+    rs_offset off[R_CUBE];
+    int noff = ball_offsets(off);
     size_t *sparse = malloc(nsparse * sizeof(size_t));
-    int knn = 4 * k < 64 ? 4 * k : 64;
-    if ((size_t)knn > nocc) knn = (int)nocc;
-    int *nn = malloc(nsparse * (size_t)knn * sizeof(int));
-    float *dist = malloc(nsparse * (size_t)knn * sizeof(float));
-    float *qpts = malloc(nsparse * 4 * sizeof(float));
-    double *nphi = calloc(cells, sizeof(double)), *nphi2 = calloc(cells, sizeof(double));
-    if (!pts || !occ || !sparse || !nn || !dist || !qpts || !nphi || !nphi2) {
-        free(pts); free(occ); free(sparse); free(nn); free(dist); free(qpts); free(nphi); free(nphi2);
+    int *reach = malloc(nsparse * sizeof(int));           /* offsets in the ball */
+    double *src = malloc(2 * nsparse * sizeof(double));   /* the sparse nodes' phi, phi2 */
+    double *gsum = malloc(nsparse * sizeof(double));
+    if (!sparse || !reach || !src || !gsum) {
+        free(sparse); free(reach); free(src); free(gsum);
         return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for adaptive smoothing");
     }
-    size_t a = 0, b = 0;
-    for (size_t i = 0; i < cells; i++) {
-        if (!(cnt[i] > 0)) continue;
-        int q[4];
-        rs_unindex(lf, i, q);
-        for (int j = 0; j < 4; j++) pts[a * 4 + j] = (float)q[j];
-        occ[a++] = i;
-        if (cnt[i] < k) {
-            memcpy(qpts + b * 4, pts + (a - 1) * 4, 4 * sizeof(float));
-            sparse[b++] = i;
-        }
-    }
-    double t0 = omp_get_wtime();
-    struct FLANNParameters fp = DEFAULT_FLANN_PARAMETERS;
-    fp.algorithm = FLANN_INDEX_KDTREE_SINGLE;
-    fp.checks = 128;
-    fp.log_level = FLANN_LOG_NONE;
-    fp.cores = 0;
-    float speedup;
-    flann_index_t index = flann_build_index_float(pts, (int)nocc, 4, &speedup, &fp);
+    size_t b = 0;
+    for (size_t i = 0; i < cells; i++)
+        if (cnt[i] > 0 && cnt[i] < k) sparse[b++] = i;
     double t1 = omp_get_wtime();
     *t_index += t1 - t0;
-    int rc = index ? flann_find_nearest_neighbors_index_float(index, qpts, (int)nsparse, nn, dist, knn, &fp) : -1;
-    *t_query += omp_get_wtime() - t1;
-    if (index) flann_free_index(index, &fp);
-    if (rc < 0) {
-        free(pts); free(occ); free(sparse); free(nn); free(dist); free(qpts); free(nphi); free(nphi2);
-        return cls_error(ctx, CLS_ERR_INTERNAL, NULL, 0, "FLANN kNN search failed");
-    }
-    /* Nodes with enough rays keep their deposit. */
-    for (size_t i = 0; i < cells; i++)
-        if (cnt[i] >= k) { nphi[i] = phi[i]; nphi2[i] = phi2[i]; }
-    enum { R_MAX = 3 };
-    size_t ball[(2 * R_MAX + 1) * (2 * R_MAX + 1) * (2 * R_MAX + 1) * (2 * R_MAX + 1)];
-    for (size_t j = 0; j < nsparse; j++) {
-        size_t src = sparse[j];
-        /* radius: distance at which the cumulative ray count reaches k */
-        double acc = 0, r2 = 0;
-        for (int m = 0; m < knn; m++) {
-            int o = nn[j * (size_t)knn + m];
-            if (o < 0) break;
-            acc += cnt[occ[o]];
-            r2 = dist[j * (size_t)knn + m];
-            if (acc >= k) break;
-        }
-        double r = sqrt(r2);
-        if (r > R_MAX) r = R_MAX;
+#pragma omp parallel for schedule(dynamic, 1024)
+    for (long j = 0; j < (long)nsparse; j++) {
         int q[4];
-        rs_unindex(lf, src, q);
-        int ir = (int)floor(r);
-        int lo[4], hi[4], n4[4] = {lf->nu, lf->nv, lf->ns, lf->nt};
-        for (int d = 0; d < 4; d++) {
-            lo[d] = q[d] - ir < 0 ? 0 : q[d] - ir;
-            hi[d] = q[d] + ir >= n4[d] ? n4[d] - 1 : q[d] + ir;
+        rs_unindex(lf, sparse[j], q);
+        /* r^2: the length at which the occupied nodes met so far hold k rays, or the
+         * knn-th occupied node's; R_MAX^2 when neither happens within R_MAX */
+        double acc = 0;
+        size_t seen = 0;
+        int r2 = R_MAX * R_MAX, last = 0;
+        for (int m = 0; m < noff; m++) {
+            long nb = offset_node(lf, q, &off[m]);
+            if (nb < 0 || !(cnt[nb] > 0)) continue;
+            acc += cnt[nb];
+            seen++;
+            last = off[m].d2;
+            if (acc >= k || seen == knn) { r2 = last; break; }
         }
-        /* the grid nodes of the ball, then the deposit spread over them by etendue */
-        size_t nball = 0;
-        for (int iv = lo[1]; iv <= hi[1]; iv++)
-            for (int iu = lo[0]; iu <= hi[0]; iu++)
-                for (int it = lo[3]; it <= hi[3]; it++)
-                    for (int is = lo[2]; is <= hi[2]; is++) {
-                        double d2 = (double)(iu - q[0]) * (iu - q[0]) + (double)(iv - q[1]) * (iv - q[1]) +
-                                    (double)(is - q[2]) * (is - q[2]) + (double)(it - q[3]) * (it - q[3]);
-                        if (d2 <= r * r + 1e-9) ball[nball++] = cls_lf_index(lf, iu, iv, is, it);
-                    }
-        double gsum = 0;
-        for (size_t m = 0; m < nball; m++) gsum += G[ball[m]];
-        if (!(gsum > 0)) { nphi[src] += phi[src]; nphi2[src] += phi2[src]; continue; }
-        for (size_t m = 0; m < nball; m++) {
-            double share = G[ball[m]] / gsum;
-            nphi[ball[m]] += phi[src] * share;
-            nphi2[ball[m]] += phi2[src] * share * share;
+        int m = 0;
+        double g = 0;
+        for (; m < noff && off[m].d2 <= r2; m++) {
+            long nb = offset_node(lf, q, &off[m]);
+            if (nb >= 0) g += G[nb];
+        }
+        reach[j] = m;
+        gsum[j] = g;
+    }
+    *t_query += omp_get_wtime() - t1;
+    for (size_t j = 0; j < nsparse; j++) {
+        src[2 * j] = phi[sparse[j]];
+        src[2 * j + 1] = phi2[sparse[j]];
+        if (gsum[j] > 0) phi[sparse[j]] = phi2[sparse[j]] = 0;
+    }
+    for (size_t j = 0; j < nsparse; j++) {
+        if (!(gsum[j] > 0)) continue; /* no etendue around it: the node keeps its deposit */
+        int q[4];
+        rs_unindex(lf, sparse[j], q);
+        double f = src[2 * j] / gsum[j], f2 = src[2 * j + 1] / (gsum[j] * gsum[j]);
+        for (int m = 0; m < reach[j]; m++) {
+            long nb = offset_node(lf, q, &off[m]);
+            if (nb < 0) continue;
+            double g = G[nb];
+            phi[nb] += f * g;
+            phi2[nb] += f2 * g * g;
         }
         (*n_spread)++;
     }
-    memcpy(phi, nphi, cells * sizeof(double));
-    memcpy(phi2, nphi2, cells * sizeof(double));
-    free(pts); free(occ); free(sparse); free(nn); free(dist); free(qpts); free(nphi); free(nphi2);
+    free(sparse); free(reach); free(src); free(gsum);
     return CLS_OK;
 }
 
