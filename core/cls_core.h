@@ -241,11 +241,14 @@ double cls_lf_intensity(const cls_lightfield *lf, cls_vec3 w, int sub);
  * a slab is computed once and cached (not thread-safe on first call per slab: call
  * cls_lf_prepare first from one thread). */
 const float *cls_lf_etendue(cls_lightfield *lf, int k);
-/* The same, but when the table is not cached yet and `coarse` is set, computed with one
- * quadrature point per hat piece (7x faster; nodes within 1.3 % of the fine table, 0.03 % RMS
- * on the default grid) — for light fields that are only scored, never stored (the resampler's
- * validation candidates, whose prediction uses L G, the deposited flux, where G cancels). */
-const float *cls_lf_etendue_coarse(cls_lightfield *lf, int k, int coarse);
+/* The etendues of the nodes of slab k whose need[i] is nonzero into out[i] (the same numbers
+ * as cls_lf_etendue's table; other entries untouched, nothing cached): for callers that need
+ * a small part of a large grid (the resampler: the nodes that hold flux). With `coarse` set,
+ * one quadrature point per hat piece (7x faster; nodes within 1.3 % of the fine table, 0.03 %
+ * RMS on the default grid) — for light fields that are only scored, never stored (the
+ * resampler's validation candidates, whose prediction uses L G, the deposited flux, where G
+ * cancels). Falls back to the direct sum when out of memory. Thread-safe. */
+void cls_lf_etendue_nodes(const cls_lightfield *lf, int k, int coarse, const unsigned char *need, float *out);
 cls_status cls_lf_prepare(cls_lightfield *lf, cls_ctx *ctx);
 /* The same table with `m` parts per hat piece (the cached one uses 2), for checking the
  * quadrature; the caller frees it. NULL when out of memory. */

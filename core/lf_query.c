@@ -208,10 +208,11 @@ static double node_etendue(const cls_lightfield *lf, int k, int m, int iu, int i
 
 /* Etendue of every node of slab k with `m` parts per hat piece into out (nu*nv*ns*nt) by the
  * direct sum: the reference (cls_lf_etendue_reference) for the tabulated table below. */
-static void slab_etendue(const cls_lightfield *lf, int k, int m, float *out) {
+static void slab_etendue(const cls_lightfield *lf, int k, int m, const unsigned char *need, float *out) {
     size_t cells = cls_lf_slab_cells(lf);
 #pragma omp parallel for schedule(dynamic, 256)
     for (long i = 0; i < (long)cells; i++) {
+        if (need && !need[i]) continue;
         size_t idx = (size_t)i;
         int is = (int)(idx % (size_t)lf->ns); idx /= (size_t)lf->ns;
         int it = (int)(idx % (size_t)lf->nt); idx /= (size_t)lf->nt;
@@ -242,7 +243,9 @@ static inline double tab_at(const double *f, double x0, double step, double x) {
     return f1 + 0.5 * t * (f2 - f0 + t * (2 * f0 - 5 * f1 + 4 * f2 - f3 + t * (3 * (f1 - f2) + f3 - f0)));
 }
 
-static int slab_etendue_tab(const cls_lightfield *lf, int k, int m, float *out) {
+/* need: when not NULL, only the nodes with need[i] != 0 are computed (the same numbers), and
+ * a (v, t) pair none of whose nodes is needed costs nothing. */
+static int slab_etendue_tab(const cls_lightfield *lf, int k, int m, const unsigned char *need, float *out) {
     const cls_slab *sl = &lf->slab[k];
     int nu = lf->nu, nv = lf->nv, ns = lf->ns, nt = lf->nt;
     double du = (sl->u1 - sl->u0) / nu, dv = (sl->v1 - sl->v0) / nv;
@@ -272,6 +275,12 @@ static int slab_etendue_tab(const cls_lightfield *lf, int k, int m, float *out) 
         for (int iv = 0; iv < nv; iv++)
             for (int it = 0; it < nt; it++) {
                 if (!f || !ok) continue;
+                if (need) {
+                    int any = 0;
+                    for (int iu = 0; iu < nu && !any; iu++)
+                        for (int is = 0; is < ns && !any; is++) any = need[cls_lf_index(lf, iu, iv, is, it)];
+                    if (!any) continue;
+                }
                 double pv[64], wv[64], pt[64], wt[64], yy[256], yw[256];
                 int nvp = hat_points(iv, nv, sl->v0, dv, m, pv, wv);
                 int ntp = hat_points(it, nt, sl->t0, dt, m, pt, wt);
@@ -289,6 +298,7 @@ static int slab_etendue_tab(const cls_lightfield *lf, int k, int m, float *out) 
                 for (int iu = 0; iu < nu; iu++) {
                     const double *pa = pu + (size_t)iu * mp, *wa = wu + (size_t)iu * mp;
                     for (int is = 0; is < ns; is++) {
+                        if (need && !need[cls_lf_index(lf, iu, iv, is, it)]) continue;
                         const double *pb = ps + (size_t)is * mp, *wb = ws + (size_t)is * mp;
                         double G = 0;
                         for (int a = 0; a < cu[iu]; a++)
@@ -303,24 +313,26 @@ static int slab_etendue_tab(const cls_lightfield *lf, int k, int m, float *out) 
     return ok;
 }
 
-const float *cls_lf_etendue(cls_lightfield *lf, int k) { return cls_lf_etendue_coarse(lf, k, 0); }
-
-const float *cls_lf_etendue_coarse(cls_lightfield *lf, int k, int coarse) {
+const float *cls_lf_etendue(cls_lightfield *lf, int k) {
     if (!lf->etendue_cache[k]) {
         float *g = malloc(cls_lf_slab_cells(lf) * sizeof(float));
         if (!g) return NULL;
-        int m = coarse ? 1 : CLS_ETENDUE_SPLIT;
-        if (!slab_etendue_tab(lf, k, m, g)) slab_etendue(lf, k, m, g);
+        if (!slab_etendue_tab(lf, k, CLS_ETENDUE_SPLIT, NULL, g)) slab_etendue(lf, k, CLS_ETENDUE_SPLIT, NULL, g);
         lf->etendue_cache[k] = g;
     }
     return lf->etendue_cache[k];
+}
+
+void cls_lf_etendue_nodes(const cls_lightfield *lf, int k, int coarse, const unsigned char *need, float *out) {
+    int m = coarse ? 1 : CLS_ETENDUE_SPLIT;
+    if (!slab_etendue_tab(lf, k, m, need, out)) slab_etendue(lf, k, m, need, out);
 }
 
 float *cls_lf_etendue_reference(const cls_lightfield *lf, int k, int m) {
     if (m < 1) m = 1;
     if (m > 16) m = 16;
     float *g = malloc(cls_lf_slab_cells(lf) * sizeof(float));
-    if (g) slab_etendue(lf, k, m, g);
+    if (g) slab_etendue(lf, k, m, NULL, g);
     return g;
 }
 

@@ -103,8 +103,10 @@ typedef struct rs_val { int n; rs_val_plane p[RS_VAL_MAX]; } rs_val;
 int rs_val_planes(rs_val *v, cls_box extent, const double dir_flux[6]);
 void rs_val_add_ray(rs_val *v, const cls_ray *r);
 /* The light field's flux per cell of every plane (n x RS_VAL_CELLS) from `lines` lines of
- * equal flux drawn from it, and the lines' sum of squared flux per cell; 0 when out of memory. */
-int rs_val_predict(rs_val *v, cls_lightfield *lf, uint64_t lines, double *pred, double *pred2);
+ * equal flux drawn from it, and the lines' sum of squared flux per cell; 0 when out of memory.
+ * G[k]: slab k's node etendues, needed only where L > 0 (NULL: the slab holds no flux). */
+int rs_val_predict(rs_val *v, const cls_lightfield *lf, const float *const G[CLS_SLABS], uint64_t lines,
+                   double *pred, double *pred2);
 /* Per-plane error and noise (NaN where a plane has too few held-out rays); returns the RMS
  * error over the scored planes (NaN when none). */
 double rs_val_score(rs_val *v, const double *pred, const double *pred2, double *err, double *noise);

@@ -236,8 +236,9 @@ static cls_status deposit_fn(void *user, const cls_ray *r, size_t n) {
  * than the k-d tree over the occupied nodes that did this before (FLANN, the same radii;
  * docs/RESAMPLING.md, "Adaptive smoothing"). The deposit is then spread over the ball's
  * nodes (offsets with |o|^2 <= r^2 inside the grid: a prefix of the same list) in
- * proportion to their etendue. Radii are found in parallel, the spreading runs in node
- * order, so the result does not depend on the number of threads. */
+ * proportion to their etendue, which is computed only on the nodes that hold flux (the
+ * occupied ones and the balls: 5-15 % of a large grid). Radii are found in parallel, the
+ * spreading runs in node order, so the result does not depend on the number of threads. */
 enum { R_MAX = 3, R_SIDE = 2 * R_MAX + 1, R_CUBE = R_SIDE * R_SIDE * R_SIDE * R_SIDE };
 typedef struct { signed char o[4]; int d2; } rs_offset;
 
@@ -275,72 +276,116 @@ static inline long offset_node(const cls_lightfield *lf, const int q[4], const r
     return (long)cls_lf_index(lf, iu, iv, is, it);
 }
 
-static cls_status smooth_sparse(cls_ctx *ctx, cls_lightfield *lf, int k, const float *G,
-                                double *phi, double *phi2, float *cnt, size_t *n_spread,
-                                double *t_index, double *t_query) {
+/* The sparse nodes of one slab and their balls. */
+typedef struct {
+    size_t n;            /* sparse nodes */
+    size_t *node;        /* their indices, in node order */
+    int *reach;          /* offsets (a prefix of off) in each one's ball */
+    rs_offset off[R_CUBE];
+    int noff;
+} rs_balls;
+
+static void balls_free(rs_balls *b) {
+    free(b->node);
+    free(b->reach);
+    b->node = NULL;
+    b->reach = NULL;
+    b->n = 0;
+}
+
+/* Step 1: the sparse nodes (0 < cnt < k) and the radii of their balls. */
+static cls_status balls_find(cls_ctx *ctx, const cls_lightfield *lf, int k, const float *cnt, rs_balls *b,
+                             double *t_index, double *t_query) {
     double t0 = omp_get_wtime();
     size_t cells = cls_lf_slab_cells(lf);
     size_t nocc = 0, nsparse = 0;
     for (size_t i = 0; i < cells; i++)
         if (cnt[i] > 0) { nocc++; if (cnt[i] < k) nsparse++; }
-    *n_spread = 0;
+    b->n = 0;
     if (nsparse == 0 || nocc < 2) return CLS_OK;
     size_t knn = 4 * (size_t)k < 64 ? 4 * (size_t)k : 64;
     if (knn > nocc) knn = nocc;
-    rs_offset off[R_CUBE];
-    int noff = ball_offsets(off);
-    size_t *sparse = malloc(nsparse * sizeof(size_t));
-    int *reach = malloc(nsparse * sizeof(int));           /* offsets in the ball */
-    double *src = malloc(2 * nsparse * sizeof(double));   /* the sparse nodes' phi, phi2 */
-    double *gsum = malloc(nsparse * sizeof(double));
-    if (!sparse || !reach || !src || !gsum) {
-        free(sparse); free(reach); free(src); free(gsum);
+    b->noff = ball_offsets(b->off);
+    b->node = malloc(nsparse * sizeof(size_t));
+    b->reach = malloc(nsparse * sizeof(int));
+    if (!b->node || !b->reach) {
+        balls_free(b);
         return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for adaptive smoothing");
     }
-    size_t b = 0;
     for (size_t i = 0; i < cells; i++)
-        if (cnt[i] > 0 && cnt[i] < k) sparse[b++] = i;
+        if (cnt[i] > 0 && cnt[i] < k) b->node[b->n++] = i;
     double t1 = omp_get_wtime();
     *t_index += t1 - t0;
+    const rs_offset *off = b->off;
+    int noff = b->noff;
 #pragma omp parallel for schedule(dynamic, 1024)
     for (long j = 0; j < (long)nsparse; j++) {
         int q[4];
-        rs_unindex(lf, sparse[j], q);
+        rs_unindex(lf, b->node[j], q);
         /* r^2: the length at which the occupied nodes met so far hold k rays, or the
          * knn-th occupied node's; R_MAX^2 when neither happens within R_MAX */
         double acc = 0;
         size_t seen = 0;
-        int r2 = R_MAX * R_MAX, last = 0;
+        int r2 = R_MAX * R_MAX;
         for (int m = 0; m < noff; m++) {
             long nb = offset_node(lf, q, &off[m]);
             if (nb < 0 || !(cnt[nb] > 0)) continue;
             acc += cnt[nb];
             seen++;
-            last = off[m].d2;
-            if (acc >= k || seen == knn) { r2 = last; break; }
+            if (acc >= k || seen == knn) { r2 = off[m].d2; break; }
         }
         int m = 0;
-        double g = 0;
-        for (; m < noff && off[m].d2 <= r2; m++) {
-            long nb = offset_node(lf, q, &off[m]);
-            if (nb >= 0) g += G[nb];
-        }
-        reach[j] = m;
-        gsum[j] = g;
+        while (m < noff && off[m].d2 <= r2) m++;
+        b->reach[j] = m;
     }
     *t_query += omp_get_wtime() - t1;
-    for (size_t j = 0; j < nsparse; j++) {
-        src[2 * j] = phi[sparse[j]];
-        src[2 * j + 1] = phi2[sparse[j]];
-        if (gsum[j] > 0) phi[sparse[j]] = phi2[sparse[j]] = 0;
-    }
-    for (size_t j = 0; j < nsparse; j++) {
-        if (!(gsum[j] > 0)) continue; /* no etendue around it: the node keeps its deposit */
+    return CLS_OK;
+}
+
+/* Step 2: marks the nodes of every ball in need. */
+static void balls_mark(const cls_lightfield *lf, const rs_balls *b, unsigned char *need) {
+    for (size_t j = 0; j < b->n; j++) {
         int q[4];
-        rs_unindex(lf, sparse[j], q);
-        double f = src[2 * j] / gsum[j], f2 = src[2 * j + 1] / (gsum[j] * gsum[j]);
-        for (int m = 0; m < reach[j]; m++) {
-            long nb = offset_node(lf, q, &off[m]);
+        rs_unindex(lf, b->node[j], q);
+        for (int m = 0; m < b->reach[j]; m++) {
+            long nb = offset_node(lf, q, &b->off[m]);
+            if (nb >= 0) need[nb] = 1;
+        }
+    }
+}
+
+/* Step 3: each sparse node's deposit spread over its ball in proportion to the etendue G
+ * (known on every ball node). Returns the nodes spread. */
+static cls_status balls_spread(cls_ctx *ctx, const cls_lightfield *lf, const rs_balls *b, const float *G,
+                               double *phi, double *phi2, size_t *n_spread) {
+    *n_spread = 0;
+    if (b->n == 0) return CLS_OK;
+    double *src = malloc(3 * b->n * sizeof(double)); /* phi, phi2 and the ball's etendue */
+    if (!src) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for adaptive smoothing");
+#pragma omp parallel for schedule(dynamic, 1024)
+    for (long j = 0; j < (long)b->n; j++) {
+        int q[4];
+        rs_unindex(lf, b->node[j], q);
+        double g = 0;
+        for (int m = 0; m < b->reach[j]; m++) {
+            long nb = offset_node(lf, q, &b->off[m]);
+            if (nb >= 0) g += G[nb];
+        }
+        src[3 * j + 2] = g;
+    }
+    for (size_t j = 0; j < b->n; j++) {
+        src[3 * j] = phi[b->node[j]];
+        src[3 * j + 1] = phi2[b->node[j]];
+        if (src[3 * j + 2] > 0) phi[b->node[j]] = phi2[b->node[j]] = 0;
+    }
+    for (size_t j = 0; j < b->n; j++) {
+        double gsum = src[3 * j + 2];
+        if (!(gsum > 0)) continue; /* no etendue around it: the node keeps its deposit */
+        int q[4];
+        rs_unindex(lf, b->node[j], q);
+        double f = src[3 * j] / gsum, f2 = src[3 * j + 1] / (gsum * gsum);
+        for (int m = 0; m < b->reach[j]; m++) {
+            long nb = offset_node(lf, q, &b->off[m]);
             if (nb < 0) continue;
             double g = G[nb];
             phi[nb] += f * g;
@@ -348,7 +393,7 @@ static cls_status smooth_sparse(cls_ctx *ctx, cls_lightfield *lf, int k, const f
         }
         (*n_spread)++;
     }
-    free(sparse); free(reach); free(src); free(gsum);
+    free(src);
     return CLS_OK;
 }
 
@@ -482,8 +527,11 @@ static void resolve_opts(cls_resample_opts *out, const cls_resample_opts *opts_i
 /* One build from the rays of src with resolved options (min_thickness >= 0). */
 /* scoring: a validation candidate, only scored and freed (its etendue table may be coarse) */
 static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_source *src,
-                                const cls_resample_opts *oo, cls_resample_report *rep_out, int scoring) {
+                                const cls_resample_opts *oo, cls_resample_report *rep_out, int scoring,
+                                float *G_out[CLS_SLABS]) {
     *out = NULL;
+    if (G_out)
+        for (int k = 0; k < CLS_SLABS; k++) G_out[k] = NULL;
     cls_resample_opts o = *oo;
     cls_resample_report rep;
     memset(&rep, 0, sizeof rep);
@@ -499,6 +547,10 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
     memset(&dep, 0, sizeof dep);
     collect_state col;
     memset(&col, 0, sizeof col);
+    rs_balls balls;
+    memset(&balls, 0, sizeof balls);
+    unsigned char *need = NULL;
+    float *G = NULL;
 
     /* A: extent and flux */
     extent_state ex = {{{INFINITY, INFINITY, INFINITY}, {-INFINITY, -INFINITY, -INFINITY}}, 0, 0};
@@ -578,6 +630,7 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
         rep.flux_missed_box = col.missed_box;
         rep.flux_missed_window = col.missed_window;
         rep.coverage = col.inside / ex.flux;
+        lf->flux = cls_lf_flux(lf);
     } else {
         dep.lf = lf;
         for (int k = 0; k < CLS_SLABS; k++) {
@@ -613,24 +666,44 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
         if (st) goto done;
         rep.seconds_bin = omp_get_wtime() - t_bin0;
         if (o.progress_fn) o.progress_fn(o.progress_user, 0.7);
+        double slab_flux[CLS_SLABS] = {0};
         for (int k = 0; k < CLS_SLABS; k++) {
             if (!dep.phi[k]) continue;
-            const float *G = cls_lf_etendue_coarse(lf, k, scoring);
-            if (!G) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the etendue table"); goto done; }
-            size_t spread = 0;
             if (o.method != CLS_RESAMPLE_KDE) {
-                st = smooth_sparse(ctx, lf, o.k, G, dep.phi[k], dep.phi2[k], dep.cnt[k], &spread,
-                                   &rep.seconds_index, &rep.seconds_query);
+                st = balls_find(ctx, lf, o.k, dep.cnt[k], &balls, &rep.seconds_index, &rep.seconds_query);
                 if (st) goto done;
             }
+            /* the etendue where flux is or will be: the occupied nodes and the balls */
+            need = malloc(cells);
+            G = calloc(cells, sizeof(float));
+            if (!need || !G) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the etendue table"); goto done; }
+            for (size_t i = 0; i < cells; i++) need[i] = dep.cnt[k][i] > 0 || dep.phi[k][i] != 0;
+            balls_mark(lf, &balls, need);
+            cls_lf_etendue_nodes(lf, k, scoring, need, G);
+            size_t spread = 0;
+            st = balls_spread(ctx, lf, &balls, G, dep.phi[k], dep.phi2[k], &spread);
+            balls_free(&balls);
+            if (st) goto done;
             rep.nodes_smoothed += spread;
+            double sum = 0;
             for (size_t i = 0; i < cells; i++) {
+                lf->weight[k][i] = dep.cnt[k][i];
+                if (!need[i]) { lf->L[k][i] = lf->sigma[k][i] = 0.0f; continue; }
                 double g = G[i];
                 lf->L[k][i] = g > 0 ? (float)(dep.phi[k][i] / g) : 0.0f;
-                lf->weight[k][i] = dep.cnt[k][i];
                 lf->sigma[k][i] = g > 0 ? (float)(sqrt(dep.phi2[k][i]) / g) : 0.0f;
+                sum += (double)lf->L[k][i] * G[i]; /* as cls_lf_flux sums */
             }
+            slab_flux[k] = sum;
+            free(need);
+            need = NULL;
+            if (G_out) G_out[k] = G;
+            else free(G);
+            G = NULL;
         }
+        double total = 0;
+        for (int k = 0; k < CLS_SLABS; k++) total += slab_flux[k];
+        lf->flux = total;
         rep.flux_missed_box = dep.missed_box;
         rep.flux_missed_window = dep.missed_window;
         rep.coverage = dep.inside / ex.flux;
@@ -639,7 +712,6 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
     for (int k = 0; k < CLS_SLABS; k++)
         for (size_t i = 0; i < cells; i++) rep.nodes_nonzero += lf->L[k][i] != 0;
     lf->coverage = rep.coverage;
-    lf->flux = cls_lf_flux(lf);
     rep.flux_out = lf->flux;
     rep.seconds_total = omp_get_wtime() - t_start;
     if (o.progress_fn) o.progress_fn(o.progress_user, 1.0);
@@ -651,6 +723,11 @@ done:
         free(col.pts[k]); free(col.flux[k]);
     }
     rs_kde_scratch_free(dep.scratch);
+    balls_free(&balls);
+    free(need);
+    free(G);
+    if (st && G_out)
+        for (int k = 0; k < CLS_SLABS; k++) { free(G_out[k]); G_out[k] = NULL; }
     free(ws);
     free(buf);
     cls_lf_free(geo);
@@ -768,15 +845,17 @@ static cls_status score_candidate(cls_ctx *ctx, cls_ray_source *half, parity_src
     cls_lightfield *lf = NULL;
     cls_resample_report rc;
     ps->index = 0;
-    cls_status st = resample_once(&lf, ctx, half, &oc, &rc, 1);
+    float *G[CLS_SLABS];
+    cls_status st = resample_once(&lf, ctx, half, &oc, &rc, 1, G);
     if (st) return st;
     /* 20 lines per held-out ray (held counts both halves), at least 10^6, at most 8 10^6:
      * their noise is subtracted */
     uint64_t lines = held * 10;
     if (lines < 1000000) lines = 1000000;
     if (lines > 8000000) lines = 8000000;
-    int ok = rs_val_predict(v, lf, lines, c->pred, c->pred + nv);
+    int ok = rs_val_predict(v, lf, (const float *const *)G, lines, c->pred, c->pred + nv);
     cls_lf_free(lf);
+    for (int k = 0; k < CLS_SLABS; k++) free(G[k]);
     if (!ok) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the validation");
     c->score = rs_val_score(v, c->pred, c->pred + nv, c->err, c->noise);
     c->coverage = rc.coverage;
@@ -795,7 +874,7 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
     int auto_grid = o.method == CLS_RESAMPLE_BINNED &&
                     !(opts_in && (opts_in->nu > 0 || opts_in->nv > 0 || opts_in->ns > 0 || opts_in->nt > 0));
     if (o.min_thickness < 0) o.min_thickness = RS_DEF_THICK;
-    if (o.validation == CLS_VALIDATE_OFF) return resample_once(out, ctx, src, &o, rep_out, 0);
+    if (o.validation == CLS_VALIDATE_OFF) return resample_once(out, ctx, src, &o, rep_out, 0, NULL);
 
     double t0 = omp_get_wtime();
     cls_status st = CLS_OK;
@@ -810,10 +889,10 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
     dir_state ds = {{{INFINITY, INFINITY, INFINITY}, {-INFINITY, -INFINITY, -INFINITY}}, {0}, 0};
     st = stream_rays(ctx, src, buf, dir_fn, &ds);
     if (st) goto done;
-    if (ds.n < 2) { st = resample_once(out, ctx, src, &o, rep_out, 0); goto done; }
+    if (ds.n < 2) { st = resample_once(out, ctx, src, &o, rep_out, 0, NULL); goto done; }
     cls_box ext = ds.b;
     if (o.have_box) ext = o.box;
-    if (rs_val_planes(v, ext, ds.dir) == 0) { st = resample_once(out, ctx, src, &o, rep_out, 0); goto done; }
+    if (rs_val_planes(v, ext, ds.dir) == 0) { st = resample_once(out, ctx, src, &o, rep_out, 0, NULL); goto done; }
     held_state hs = {v, 0};
     st = stream_rays(ctx, src, buf, held_fn, &hs);
     if (st) goto done;
@@ -873,7 +952,7 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
         o.progress_user = &ph;
     }
     cls_resample_report rep;
-    st = resample_once(out, ctx, src, &o, &rep, 0);
+    st = resample_once(out, ctx, src, &o, &rep, 0, NULL);
     if (st) { if (rep_out) *rep_out = rep; goto done; }
     cls_lightfield *lf = *out;
     rep.n_candidates = ncand;

@@ -87,15 +87,15 @@ static inline double fold(double x, double lo, double hi) {
     return x < lo ? lo : x > hi ? hi : x;
 }
 
-int rs_val_predict(rs_val *v, cls_lightfield *lf, uint64_t lines, double *pred, double *pred2) {
+int rs_val_predict(rs_val *v, const cls_lightfield *lf, const float *const Gk[CLS_SLABS], uint64_t lines,
+                   double *pred, double *pred2) {
     memset(pred, 0, (size_t)v->n * RS_VAL_CELLS * sizeof(double));
     memset(pred2, 0, (size_t)v->n * RS_VAL_CELLS * sizeof(double));
     if (v->n == 0) return 1;
-    for (int k = 0; k < CLS_SLABS; k++)
-        if (!cls_lf_etendue(lf, k)) return 0;
     double total = 0;
     for (int k = 0; k < CLS_SLABS; k++) {
-        const float *L = lf->L[k], *G = cls_lf_etendue(lf, k);
+        if (!Gk[k]) continue;
+        const float *L = lf->L[k], *G = Gk[k];
         size_t cells = cls_lf_slab_cells(lf);
         for (size_t i = 0; i < cells; i++)
             if (L[i] > 0) total += (double)L[i] * G[i];
@@ -113,8 +113,9 @@ int rs_val_predict(rs_val *v, cls_lightfield *lf, uint64_t lines, double *pred, 
     {
         double *mine = acc + (size_t)omp_get_thread_num() * nv;
         for (int k = 0; k < CLS_SLABS; k++) {
+            if (!Gk[k]) continue;
             const cls_slab *sl = &lf->slab[k];
-            const float *L = lf->L[k], *G = cls_lf_etendue(lf, k);
+            const float *L = lf->L[k], *G = Gk[k];
             double du = (sl->u1 - sl->u0) / lf->nu, dv = (sl->v1 - sl->v0) / lf->nv;
             double ds = (sl->s1 - sl->s0) / lf->ns, dt = (sl->t1 - sl->t0) / lf->nt;
             int a1 = (sl->axis + 1) % 3, a2 = (sl->axis + 2) % 3;
