@@ -268,6 +268,15 @@ static int ball_offsets(rs_offset *off) {
     return n;
 }
 
+/* Memory order of offsets (the node index's: v, u, t, s from the slowest). */
+static int offset_mem_cmp(const void *pa, const void *pb) {
+    const rs_offset *a = pa, *b = pb;
+    static const int order[4] = {1, 0, 3, 2};
+    for (int d = 0; d < 4; d++)
+        if (a->o[order[d]] != b->o[order[d]]) return a->o[order[d]] < b->o[order[d]] ? -1 : 1;
+    return 0;
+}
+
 /* The node at q + o, or -1 outside the grid. */
 static inline long offset_node(const cls_lightfield *lf, const int q[4], const rs_offset *o) {
     int iu = q[0] + o->o[0], iv = q[1] + o->o[1], is = q[2] + o->o[2], it = q[3] + o->o[3];
@@ -280,14 +289,20 @@ static inline long offset_node(const cls_lightfield *lf, const int q[4], const r
 typedef struct {
     size_t n;            /* sparse nodes */
     size_t *node;        /* their indices, in node order */
-    int *reach;          /* offsets (a prefix of off) in each one's ball */
+    int *reach;          /* the squared radius of each one's ball */
     rs_offset off[R_CUBE];
     int noff;
+    /* the ball of squared radius r2 (0..R_MAX^2), its offsets in memory order: ball[start[r2]]
+     * to ball[start[r2 + 1]] (cache-friendly spreading) */
+    rs_offset *ball;
+    int start[R_MAX * R_MAX + 2];
 } rs_balls;
 
 static void balls_free(rs_balls *b) {
     free(b->node);
     free(b->reach);
+    free(b->ball);
+    b->ball = NULL;
     b->node = NULL;
     b->reach = NULL;
     b->n = 0;
@@ -308,10 +323,21 @@ static cls_status balls_find(cls_ctx *ctx, const cls_lightfield *lf, int k, cons
     b->noff = ball_offsets(b->off);
     b->node = malloc(nsparse * sizeof(size_t));
     b->reach = malloc(nsparse * sizeof(int));
-    if (!b->node || !b->reach) {
+    int nball = 0;
+    for (int r2 = 0; r2 <= R_MAX * R_MAX; r2++)
+        for (int m = 0; m < b->noff && b->off[m].d2 <= r2; m++) nball++;
+    b->ball = malloc((size_t)nball * sizeof(rs_offset));
+    if (!b->node || !b->reach || !b->ball) {
         balls_free(b);
         return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for adaptive smoothing");
     }
+    nball = 0;
+    for (int r2 = 0; r2 <= R_MAX * R_MAX; r2++) {
+        b->start[r2] = nball;
+        for (int m = 0; m < b->noff && b->off[m].d2 <= r2; m++) b->ball[nball++] = b->off[m];
+        qsort(b->ball + b->start[r2], (size_t)(nball - b->start[r2]), sizeof(rs_offset), offset_mem_cmp);
+    }
+    b->start[R_MAX * R_MAX + 1] = nball;
     for (size_t i = 0; i < cells; i++)
         if (cnt[i] > 0 && cnt[i] < k) b->node[b->n++] = i;
     double t1 = omp_get_wtime();
@@ -334,9 +360,7 @@ static cls_status balls_find(cls_ctx *ctx, const cls_lightfield *lf, int k, cons
             seen++;
             if (acc >= k || seen == knn) { r2 = off[m].d2; break; }
         }
-        int m = 0;
-        while (m < noff && off[m].d2 <= r2) m++;
-        b->reach[j] = m;
+        b->reach[j] = r2;
     }
     *t_query += omp_get_wtime() - t1;
     return CLS_OK;
@@ -347,8 +371,8 @@ static void balls_mark(const cls_lightfield *lf, const rs_balls *b, unsigned cha
     for (size_t j = 0; j < b->n; j++) {
         int q[4];
         rs_unindex(lf, b->node[j], q);
-        for (int m = 0; m < b->reach[j]; m++) {
-            long nb = offset_node(lf, q, &b->off[m]);
+        for (int m = b->start[b->reach[j]]; m < b->start[b->reach[j] + 1]; m++) {
+            long nb = offset_node(lf, q, &b->ball[m]);
             if (nb >= 0) need[nb] = 1;
         }
     }
@@ -367,8 +391,8 @@ static cls_status balls_spread(cls_ctx *ctx, const cls_lightfield *lf, const rs_
         int q[4];
         rs_unindex(lf, b->node[j], q);
         double g = 0;
-        for (int m = 0; m < b->reach[j]; m++) {
-            long nb = offset_node(lf, q, &b->off[m]);
+        for (int m = b->start[b->reach[j]]; m < b->start[b->reach[j] + 1]; m++) {
+            long nb = offset_node(lf, q, &b->ball[m]);
             if (nb >= 0) g += G[nb];
         }
         src[3 * j + 2] = g;
@@ -384,8 +408,8 @@ static cls_status balls_spread(cls_ctx *ctx, const cls_lightfield *lf, const rs_
         int q[4];
         rs_unindex(lf, b->node[j], q);
         double f = src[3 * j] / gsum, f2 = src[3 * j + 1] / (gsum * gsum);
-        for (int m = 0; m < b->reach[j]; m++) {
-            long nb = offset_node(lf, q, &b->off[m]);
+        for (int m = b->start[b->reach[j]]; m < b->start[b->reach[j] + 1]; m++) {
+            long nb = offset_node(lf, q, &b->ball[m]);
             if (nb < 0) continue;
             double g = G[nb];
             phi[nb] += f * g;
@@ -631,6 +655,8 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
         rep.flux_missed_window = col.missed_window;
         rep.coverage = col.inside / ex.flux;
         lf->flux = cls_lf_flux(lf);
+        for (int k = 0; k < CLS_SLABS; k++)
+            for (size_t i = 0; i < cells; i++) rep.nodes_nonzero += lf->L[k][i] != 0;
     } else {
         dep.lf = lf;
         for (int k = 0; k < CLS_SLABS; k++) {
@@ -685,16 +711,21 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
             balls_free(&balls);
             if (st) goto done;
             rep.nodes_smoothed += spread;
+            /* the light field's arrays are zero (cls_lf_create): only the needed nodes can
+             * hold flux or rays, and untouched pages stay unallocated */
             double sum = 0;
+            size_t nonzero = 0;
             for (size_t i = 0; i < cells; i++) {
-                lf->weight[k][i] = dep.cnt[k][i];
-                if (!need[i]) { lf->L[k][i] = lf->sigma[k][i] = 0.0f; continue; }
+                if (!need[i]) continue;
                 double g = G[i];
+                lf->weight[k][i] = dep.cnt[k][i];
                 lf->L[k][i] = g > 0 ? (float)(dep.phi[k][i] / g) : 0.0f;
                 lf->sigma[k][i] = g > 0 ? (float)(sqrt(dep.phi2[k][i]) / g) : 0.0f;
                 sum += (double)lf->L[k][i] * G[i]; /* as cls_lf_flux sums */
+                nonzero += lf->L[k][i] != 0;
             }
             slab_flux[k] = sum;
+            rep.nodes_nonzero += nonzero;
             free(need);
             need = NULL;
             if (G_out) G_out[k] = G;
@@ -709,8 +740,6 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
         rep.coverage = dep.inside / ex.flux;
     }
     rep.nodes_total = cells * CLS_SLABS;
-    for (int k = 0; k < CLS_SLABS; k++)
-        for (size_t i = 0; i < cells; i++) rep.nodes_nonzero += lf->L[k][i] != 0;
     lf->coverage = rep.coverage;
     rep.flux_out = lf->flux;
     rep.seconds_total = omp_get_wtime() - t_start;
