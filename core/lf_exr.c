@@ -282,45 +282,122 @@ static exr_result_t write_part_attrs(exr_context_t ex, int k, const cls_lightfie
 
 /* Encodes and writes every tile of part k: tile (iu,iv) is the contiguous st image of uv
  * sample (iu,iv). Tiles go in increasing y, which is the file's line order. */
+/* Tiles are encoded (packed and deflated) in parallel, a batch at a time, each thread with
+ * its own pipeline whose write step keeps the chunk's bytes instead of writing them; one
+ * thread then writes the batch's chunks in tile order, so the file is byte for byte the one
+ * a serial writer makes. The pipeline's own bytes pass through the equal-size guard above. */
+#define TILE_BATCH 32
+
+typedef struct {
+    cls_exr_guard guard; /* first: guarded_compress reads the pipeline's user data as this */
+    uint8_t **data;      /* the batch's chunk bytes, by tile */
+    uint64_t *size;
+    int slot;            /* the tile being encoded, within the batch */
+} tile_capture;
+
+static exr_result_t capture_chunk(exr_encode_pipeline_t *enc) {
+    tile_capture *c = enc->encoding_user_data;
+    uint64_t n = enc->compressed_bytes;
+    uint8_t *d = malloc(n ? (size_t)n : 1);
+    if (!d) return EXR_ERR_OUT_OF_MEMORY;
+    if (n) memcpy(d, enc->compressed_buffer, (size_t)n);
+    c->data[c->slot] = d;
+    c->size[c->slot] = n;
+    return EXR_ERR_SUCCESS;
+}
+
+/* Points the pipeline's channels at tile (iu, iv) of slab k. */
+static exr_result_t tile_channels(exr_encode_pipeline_t *enc, const cls_lightfield *lf, int k, int iu, int iv) {
+    size_t base = ((size_t)iv * (size_t)lf->nu + (size_t)iu) * (size_t)lf->ns * (size_t)lf->nt;
+    for (int c = 0; c < enc->channel_count; c++) {
+        exr_coding_channel_info_t *ch = &enc->channels[c];
+        const float *src = NULL;
+        if (strcmp(ch->channel_name, "Y") == 0) src = lf->L[k];
+        else if (strcmp(ch->channel_name, "weight") == 0) src = lf->weight[k];
+        else if (strcmp(ch->channel_name, "sigma") == 0) src = lf->sigma[k];
+        if (!src) return EXR_ERR_INVALID_ARGUMENT;
+        ch->user_bytes_per_element = 4;
+        ch->user_data_type = EXR_PIXEL_FLOAT;
+        ch->user_pixel_stride = 4;
+        ch->user_line_stride = 4 * lf->ns;
+        ch->encode_from_ptr = (const uint8_t *)(src + base);
+    }
+    return EXR_ERR_SUCCESS;
+}
+
 static exr_result_t write_part_tiles(exr_context_t ex, int k, const cls_lightfield *lf) {
-    exr_encode_pipeline_t enc = EXR_ENCODE_PIPELINE_INITIALIZER;
-    cls_exr_guard guard = {0};
+    int ntiles = lf->nu * lf->nv;
+    exr_chunk_info_t *ci = malloc((size_t)ntiles * sizeof *ci);
+    uint8_t *data[TILE_BATCH] = {0};
+    uint64_t size[TILE_BATCH] = {0};
+    if (!ci) return EXR_ERR_OUT_OF_MEMORY;
     exr_result_t rv = EXR_ERR_SUCCESS;
-    size_t tile = (size_t)lf->ns * (size_t)lf->nt;
-    int first = 1;
-    for (int iv = 0; iv < lf->nv && rv == EXR_ERR_SUCCESS; iv++) {
-        for (int iu = 0; iu < lf->nu && rv == EXR_ERR_SUCCESS; iu++) {
-            exr_chunk_info_t ci;
-            rv = exr_write_tile_chunk_info(ex, k, iu, iv, 0, 0, &ci);
-            if (rv != EXR_ERR_SUCCESS) break;
-            rv = first ? exr_encoding_initialize(ex, k, &ci, &enc) : exr_encoding_update(ex, k, &ci, &enc);
-            if (rv != EXR_ERR_SUCCESS) break;
-            size_t base = ((size_t)iv * (size_t)lf->nu + (size_t)iu) * tile;
-            for (int c = 0; c < enc.channel_count; c++) {
-                exr_coding_channel_info_t *ch = &enc.channels[c];
-                const float *src = NULL;
-                if (strcmp(ch->channel_name, "Y") == 0) src = lf->L[k];
-                else if (strcmp(ch->channel_name, "weight") == 0) src = lf->weight[k];
-                else if (strcmp(ch->channel_name, "sigma") == 0) src = lf->sigma[k];
-                if (!src) { rv = EXR_ERR_INVALID_ARGUMENT; break; }
-                ch->user_bytes_per_element = 4;
-                ch->user_data_type = EXR_PIXEL_FLOAT;
-                ch->user_pixel_stride = 4;
-                ch->user_line_stride = 4 * lf->ns;
-                ch->encode_from_ptr = (const uint8_t *)(src + base);
+    for (int t = 0; t < ntiles && rv == EXR_ERR_SUCCESS; t++)
+        rv = exr_write_tile_chunk_info(ex, k, t % lf->nu, t / lf->nu, 0, 0, &ci[t]);
+    int stop = rv != EXR_ERR_SUCCESS; /* read and set atomically: a thread's failure stops all */
+#pragma omp parallel if (!stop)
+    {
+        exr_encode_pipeline_t enc = EXR_ENCODE_PIPELINE_INITIALIZER;
+        tile_capture cap = {{0}, data, size, 0};
+        int first = 1, stopped = 0;
+        for (int t0 = 0; t0 < ntiles && !stopped; t0 += TILE_BATCH) {
+            int n = ntiles - t0 < TILE_BATCH ? ntiles - t0 : TILE_BATCH;
+#pragma omp for schedule(dynamic, 1)
+            for (int j = 0; j < n; j++) {
+                int halt;
+#pragma omp atomic read
+                halt = stop;
+                if (halt) continue;
+                int t = t0 + j;
+                exr_result_t r = first ? exr_encoding_initialize(ex, k, &ci[t], &enc) : exr_encoding_update(ex, k, &ci[t], &enc);
+                if (r == EXR_ERR_SUCCESS) r = tile_channels(&enc, lf, k, t % lf->nu, t / lf->nu);
+                if (r == EXR_ERR_SUCCESS && first) {
+                    r = exr_encoding_choose_default_routines(ex, k, &enc);
+                    cls_exr_guard_compress(&enc, &cap.guard);
+                    enc.encoding_user_data = &cap;
+                    enc.yield_until_ready_fn = NULL; /* chunks are written in order below */
+                    enc.write_fn = capture_chunk;
+                }
+                if (r == EXR_ERR_SUCCESS) first = 0;
+                cap.slot = j;
+                if (r == EXR_ERR_SUCCESS) r = exr_encoding_run(ex, k, &enc);
+                if (r != EXR_ERR_SUCCESS) {
+#pragma omp critical(cls_exr_tiles)
+                    if (rv == EXR_ERR_SUCCESS) rv = r;
+#pragma omp atomic write
+                    stop = 1;
+                }
             }
-            if (rv == EXR_ERR_SUCCESS && first) {
-                rv = exr_encoding_choose_default_routines(ex, k, &enc);
-                cls_exr_guard_compress(&enc, &guard);
+            /* the loop's implicit barrier: the batch is encoded (or has failed) */
+#pragma omp single
+            {
+                for (int j = 0; j < n; j++) {
+                    if (rv == EXR_ERR_SUCCESS)
+                        rv = exr_write_tile_chunk(ex, k, (t0 + j) % lf->nu, (t0 + j) / lf->nu, 0, 0, data[j], size[j]);
+                    free(data[j]);
+                    data[j] = NULL;
+                }
+                if (rv != EXR_ERR_SUCCESS) {
+#pragma omp atomic write
+                    stop = 1;
+                }
             }
-            first = 0;
-            if (rv == EXR_ERR_SUCCESS) rv = exr_encoding_run(ex, k, &enc);
+            /* single's implicit barrier: every thread reads the same stop, and the barrier
+             * after keeps a thread that fails in the next batch from changing it first */
+#pragma omp atomic read
+            stopped = stop;
+#pragma omp barrier
+        }
+        if (!first) {
+            exr_result_t d = exr_encoding_destroy(ex, &enc);
+            if (d != EXR_ERR_SUCCESS) {
+#pragma omp critical(cls_exr_tiles)
+                if (rv == EXR_ERR_SUCCESS) rv = d;
+            }
         }
     }
-    if (!first) {
-        exr_result_t d = exr_encoding_destroy(ex, &enc);
-        if (rv == EXR_ERR_SUCCESS) rv = d;
-    }
+    for (int j = 0; j < TILE_BATCH; j++) free(data[j]);
+    free(ci);
     return rv;
 }
 
