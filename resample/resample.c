@@ -127,6 +127,77 @@ static cls_status window_fn(void *user, const cls_ray *r, size_t n) {
 }
 
 /* ---------------------------------------------------------------- pass C: deposit */
+/* The deposit grids of a build, kept from one build to the next (the validation's candidates
+ * and the final build): fresh pages cost a fault each on first touch, 0.1-0.3 s a build on
+ * the refined grid. A build leaves the nodes it touched listed, and the next one clears just
+ * those, whatever the grids' sizes. */
+typedef struct {
+    size_t cap[CLS_SLABS];     /* cells per slab the buffers hold */
+    double *phi[CLS_SLABS], *phi2[CLS_SLABS];
+    float *cnt[CLS_SLABS], *G[CLS_SLABS];
+    unsigned char *need[CLS_SLABS];
+    size_t *touched[CLS_SLABS]; /* the nodes with need set (all others are zero everywhere) */
+    size_t ntouched[CLS_SLABS], touched_cap[CLS_SLABS];
+    int used[CLS_SLABS];        /* the last build deposited on slab k */
+} rs_work;
+
+static void work_free_slab(rs_work *w, int k) {
+    free(w->phi[k]); free(w->phi2[k]); free(w->cnt[k]); free(w->G[k]); free(w->need[k]); free(w->touched[k]);
+    w->phi[k] = w->phi2[k] = NULL;
+    w->cnt[k] = w->G[k] = NULL;
+    w->need[k] = NULL;
+    w->touched[k] = NULL;
+    w->cap[k] = w->ntouched[k] = w->touched_cap[k] = 0;
+    w->used[k] = 0;
+}
+
+static void work_free(rs_work *w) {
+    for (int k = 0; k < CLS_SLABS; k++) work_free_slab(w, k);
+}
+
+/* Slab k's zeroed buffers for `cells` nodes; 0 when out of memory. */
+static int work_slab(rs_work *w, int k, size_t cells) {
+    if (w->cap[k] < cells) {
+        work_free_slab(w, k);
+        w->phi[k] = calloc(cells, sizeof(double));
+        w->phi2[k] = calloc(cells, sizeof(double));
+        w->cnt[k] = calloc(cells, sizeof(float));
+        w->G[k] = calloc(cells, sizeof(float));
+        w->need[k] = calloc(cells, 1);
+        if (!w->phi[k] || !w->phi2[k] || !w->cnt[k] || !w->G[k] || !w->need[k]) { work_free_slab(w, k); return 0; }
+        w->cap[k] = cells;
+    } else {
+        for (size_t j = 0; j < w->ntouched[k]; j++) {
+            size_t i = w->touched[k][j];
+            w->phi[k][i] = w->phi2[k][i] = 0;
+            w->cnt[k][i] = w->G[k][i] = 0;
+            w->need[k][i] = 0;
+        }
+    }
+    w->ntouched[k] = 0;
+    return 1;
+}
+
+static int size_cmp(const void *pa, const void *pb) {
+    size_t a = *(const size_t *)pa, b = *(const size_t *)pb;
+    return a < b ? -1 : a > b;
+}
+
+/* Sets need[i] and lists i; 0 when out of memory. */
+static int work_need(rs_work *w, int k, size_t i) {
+    if (w->need[k][i]) return 1;
+    if (w->ntouched[k] == w->touched_cap[k]) {
+        size_t cap = w->touched_cap[k] ? 2 * w->touched_cap[k] : 65536;
+        size_t *t = realloc(w->touched[k], cap * sizeof(size_t));
+        if (!t) return 0;
+        w->touched[k] = t;
+        w->touched_cap[k] = cap;
+    }
+    w->need[k][i] = 1;
+    w->touched[k][w->ntouched[k]++] = i;
+    return 1;
+}
+
 typedef struct {
     cls_lightfield *lf;
     double *phi[CLS_SLABS], *phi2[CLS_SLABS];
@@ -134,6 +205,8 @@ typedef struct {
     double inside, missed_window, missed_box;
     const rs_kde_params *kde; /* CLS_RESAMPLE_KDE */
     kde_scratch *scratch;
+    rs_work *w;               /* hat and nearest deposits list the nodes they touch in it */
+    int oom;
 } deposit_state;
 
 static inline void hat1(double x, double x0, double x1, int n, int *i, double *w0, double *w1) {
@@ -166,6 +239,7 @@ static cls_status deposit_nearest_fn(void *user, const cls_ray *r, size_t n) {
         const cls_slab *sl = &lf->slab[k];
         size_t idx = cls_lf_index(lf, rs_cell_of(c[0], sl->u0, sl->u1, lf->nu), rs_cell_of(c[1], sl->v0, sl->v1, lf->nv),
                                   rs_cell_of(c[2], sl->s0, sl->s1, lf->ns), rs_cell_of(c[3], sl->t0, sl->t1, lf->nt));
+        if (!d->w->need[k][idx] && !work_need(d->w, k, idx)) { d->oom = 1; return CLS_ERR_NOMEM; }
         d->phi[k][idx] += f;
         d->phi2[k][idx] += f * f;
         d->cnt[k][idx] += 1.0f;
@@ -213,6 +287,7 @@ static cls_status deposit_fn(void *user, const cls_ray *r, size_t n) {
                         double w = wuv * wt[e] * ws[g];
                         if (w == 0) continue;
                         size_t idx = base + (size_t)e * lf->ns + g;
+                        if (!d->w->need[k][idx] && !work_need(d->w, k, idx)) { d->oom = 1; return CLS_ERR_NOMEM; }
                         double wf = w * f;
                         phi[idx] += wf;
                         phi2[idx] += wf * wf;
@@ -308,14 +383,16 @@ static void balls_free(rs_balls *b) {
     b->n = 0;
 }
 
-/* Step 1: the sparse nodes (0 < cnt < k) and the radii of their balls. */
-static cls_status balls_find(cls_ctx *ctx, const cls_lightfield *lf, int k, const float *cnt, rs_balls *b,
-                             double *t_index, double *t_query) {
+/* Step 1: the sparse nodes (0 < cnt < k) among the listed ones (every node with cnt > 0, in
+ * node order) and the radii of their balls. */
+static cls_status balls_find(cls_ctx *ctx, const cls_lightfield *lf, int k, const float *cnt, const size_t *list,
+                             size_t nlist, rs_balls *b, double *t_index, double *t_query) {
     double t0 = omp_get_wtime();
-    size_t cells = cls_lf_slab_cells(lf);
     size_t nocc = 0, nsparse = 0;
-    for (size_t i = 0; i < cells; i++)
-        if (cnt[i] > 0) { nocc++; if (cnt[i] < k) nsparse++; }
+    for (size_t j = 0; j < nlist; j++) {
+        float c = cnt[list[j]];
+        if (c > 0) { nocc++; if (c < k) nsparse++; }
+    }
     b->n = 0;
     if (nsparse == 0 || nocc < 2) return CLS_OK;
     size_t knn = 4 * (size_t)k < 64 ? 4 * (size_t)k : 64;
@@ -338,8 +415,8 @@ static cls_status balls_find(cls_ctx *ctx, const cls_lightfield *lf, int k, cons
         qsort(b->ball + b->start[r2], (size_t)(nball - b->start[r2]), sizeof(rs_offset), offset_mem_cmp);
     }
     b->start[R_MAX * R_MAX + 1] = nball;
-    for (size_t i = 0; i < cells; i++)
-        if (cnt[i] > 0 && cnt[i] < k) b->node[b->n++] = i;
+    for (size_t j = 0; j < nlist; j++)
+        if (cnt[list[j]] > 0 && cnt[list[j]] < k) b->node[b->n++] = list[j];
     double t1 = omp_get_wtime();
     *t_index += t1 - t0;
     const rs_offset *off = b->off;
@@ -366,17 +443,6 @@ static cls_status balls_find(cls_ctx *ctx, const cls_lightfield *lf, int k, cons
     return CLS_OK;
 }
 
-/* Step 2: marks the nodes of every ball in need. */
-static void balls_mark(const cls_lightfield *lf, const rs_balls *b, unsigned char *need) {
-    for (size_t j = 0; j < b->n; j++) {
-        int q[4];
-        rs_unindex(lf, b->node[j], q);
-        for (int m = b->start[b->reach[j]]; m < b->start[b->reach[j] + 1]; m++) {
-            long nb = offset_node(lf, q, &b->ball[m]);
-            if (nb >= 0) need[nb] = 1;
-        }
-    }
-}
 
 /* Step 3: each sparse node's deposit spread over its ball in proportion to the etendue G
  * (known on every ball node). Returns the nodes spread. */
@@ -548,14 +614,27 @@ static void resolve_opts(cls_resample_opts *out, const cls_resample_opts *opts_i
     *out = o;
 }
 
+/* Step 2: marks the nodes of every ball of slab k in need; 0 when out of memory. */
+static int balls_mark(const cls_lightfield *lf, const rs_balls *b, rs_work *w, int k) {
+    for (size_t j = 0; j < b->n; j++) {
+        int q[4];
+        rs_unindex(lf, b->node[j], q);
+        for (int m = b->start[b->reach[j]]; m < b->start[b->reach[j] + 1]; m++) {
+            long nb = offset_node(lf, q, &b->ball[m]);
+            if (nb >= 0 && !work_need(w, k, (size_t)nb)) return 0;
+        }
+    }
+    return 1;
+}
+
 /* One build from the rays of src with resolved options (min_thickness >= 0). */
-/* scoring: a validation candidate, only scored and freed (its etendue table may be coarse) */
+/* scoring: a validation candidate, only scored and freed (its etendue table may be coarse, it
+ * has no weight and sigma). work: the deposit grids to use (NULL: the build's own); on
+ * return its G and used say where the etendue is known (the nodes with L > 0). */
 static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_source *src,
                                 const cls_resample_opts *oo, cls_resample_report *rep_out, int scoring,
-                                float *G_out[CLS_SLABS]) {
+                                rs_work *work) {
     *out = NULL;
-    if (G_out)
-        for (int k = 0; k < CLS_SLABS; k++) G_out[k] = NULL;
     cls_resample_opts o = *oo;
     cls_resample_report rep;
     memset(&rep, 0, sizeof rep);
@@ -573,8 +652,10 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
     memset(&col, 0, sizeof col);
     rs_balls balls;
     memset(&balls, 0, sizeof balls);
-    unsigned char *need = NULL;
-    float *G = NULL;
+    rs_work local;
+    memset(&local, 0, sizeof local);
+    rs_work *w = work ? work : &local;
+    for (int k = 0; k < CLS_SLABS; k++) w->used[k] = 0;
 
     /* A: extent and flux */
     extent_state ex = {{{INFINITY, INFINITY, INFINITY}, {-INFINITY, -INFINITY, -INFINITY}}, 0, 0};
@@ -617,7 +698,7 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
     cls_lf_params p;
     memset(&p, 0, sizeof p);
     p.nu = o.nu; p.nv = o.nv; p.ns = o.ns; p.nt = o.nt;
-    p.box = box; p.h = o.h; p.quantity = src->quantity; p.with_stats = 1;
+    p.box = box; p.h = o.h; p.quantity = src->quantity; p.with_stats = !scoring;
     double allow = o.window_quantile * ex.flux;
     for (int k = 0; k < CLS_SLABS; k++) {
         double t[4];
@@ -659,15 +740,17 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
             for (size_t i = 0; i < cells; i++) rep.nodes_nonzero += lf->L[k][i] != 0;
     } else {
         dep.lf = lf;
+        dep.w = w;
         for (int k = 0; k < CLS_SLABS; k++) {
             if (ws->face_flux[k] <= 0) continue;
-            dep.phi[k] = calloc(cells, sizeof(double));
-            dep.phi2[k] = calloc(cells, sizeof(double));
-            dep.cnt[k] = calloc(cells, sizeof(float));
-            if (!dep.phi[k] || !dep.phi2[k] || !dep.cnt[k]) {
+            if (!work_slab(w, k, cells)) {
                 st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the deposit grid (%zu cells per slab)", cells);
                 goto done;
             }
+            w->used[k] = 1;
+            dep.phi[k] = w->phi[k];
+            dep.phi2[k] = w->phi2[k];
+            dep.cnt[k] = w->cnt[k];
         }
         rs_kde_params kp;
         if (o.method == CLS_RESAMPLE_KDE) {
@@ -689,22 +772,31 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
         st = stream_rays(ctx, src, buf,
                          o.method == CLS_RESAMPLE_KDE ? deposit_kde_fn
                          : o.deposit == CLS_DEPOSIT_NEAREST ? deposit_nearest_fn : deposit_fn, &dep);
+        if (dep.oom) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the list of nodes holding flux"); goto done; }
         if (st) goto done;
         rep.seconds_bin = omp_get_wtime() - t_bin0;
         if (o.progress_fn) o.progress_fn(o.progress_user, 0.7);
         double slab_flux[CLS_SLABS] = {0};
         for (int k = 0; k < CLS_SLABS; k++) {
             if (!dep.phi[k]) continue;
+            /* the nodes holding flux, listed by the deposit (the kernel estimate's: found
+             * here), in node order */
+            int ok = 1;
+            if (o.method == CLS_RESAMPLE_KDE)
+                for (size_t i = 0; i < cells && ok; i++)
+                    if (dep.cnt[k][i] > 0 || dep.phi[k][i] != 0) ok = work_need(w, k, i);
+            if (!ok) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the list of nodes holding flux"); goto done; }
+            qsort(w->touched[k], w->ntouched[k], sizeof(size_t), size_cmp);
             if (o.method != CLS_RESAMPLE_KDE) {
-                st = balls_find(ctx, lf, o.k, dep.cnt[k], &balls, &rep.seconds_index, &rep.seconds_query);
+                st = balls_find(ctx, lf, o.k, dep.cnt[k], w->touched[k], w->ntouched[k], &balls,
+                                &rep.seconds_index, &rep.seconds_query);
                 if (st) goto done;
             }
             /* the etendue where flux is or will be: the occupied nodes and the balls */
-            need = malloc(cells);
-            G = calloc(cells, sizeof(float));
-            if (!need || !G) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the etendue table"); goto done; }
-            for (size_t i = 0; i < cells; i++) need[i] = dep.cnt[k][i] > 0 || dep.phi[k][i] != 0;
-            balls_mark(lf, &balls, need);
+            unsigned char *need = w->need[k];
+            float *G = w->G[k];
+            ok = balls_mark(lf, &balls, w, k);
+            if (!ok) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the list of nodes holding flux"); goto done; }
             cls_lf_etendue_nodes(lf, k, scoring, need, G);
             size_t spread = 0;
             st = balls_spread(ctx, lf, &balls, G, dep.phi[k], dep.phi2[k], &spread);
@@ -715,22 +807,17 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
              * hold flux or rays, and untouched pages stay unallocated */
             double sum = 0;
             size_t nonzero = 0;
-            for (size_t i = 0; i < cells; i++) {
-                if (!need[i]) continue;
+            for (size_t j = 0; j < w->ntouched[k]; j++) {
+                size_t i = w->touched[k][j];
                 double g = G[i];
-                lf->weight[k][i] = dep.cnt[k][i];
                 lf->L[k][i] = g > 0 ? (float)(dep.phi[k][i] / g) : 0.0f;
-                lf->sigma[k][i] = g > 0 ? (float)(sqrt(dep.phi2[k][i]) / g) : 0.0f;
-                sum += (double)lf->L[k][i] * G[i]; /* as cls_lf_flux sums */
+                if (lf->weight[k]) lf->weight[k][i] = dep.cnt[k][i];
+                if (lf->sigma[k]) lf->sigma[k][i] = g > 0 ? (float)(sqrt(dep.phi2[k][i]) / g) : 0.0f;
+                sum += (double)lf->L[k][i] * G[i];
                 nonzero += lf->L[k][i] != 0;
             }
             slab_flux[k] = sum;
             rep.nodes_nonzero += nonzero;
-            free(need);
-            need = NULL;
-            if (G_out) G_out[k] = G;
-            else free(G);
-            G = NULL;
         }
         double total = 0;
         for (int k = 0; k < CLS_SLABS; k++) total += slab_flux[k];
@@ -748,15 +835,12 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
     lf = NULL;
 done:
     for (int k = 0; k < CLS_SLABS; k++) {
-        free(dep.phi[k]); free(dep.phi2[k]); free(dep.cnt[k]);
-        free(col.pts[k]); free(col.flux[k]);
+        free(col.pts[k]);
+        free(col.flux[k]);
     }
     rs_kde_scratch_free(dep.scratch);
     balls_free(&balls);
-    free(need);
-    free(G);
-    if (st && G_out)
-        for (int k = 0; k < CLS_SLABS; k++) { free(G_out[k]); G_out[k] = NULL; }
+    work_free(&local);
     free(ws);
     free(buf);
     cls_lf_free(geo);
@@ -862,7 +946,7 @@ typedef struct {
 
 /* Builds candidate c from the even rays, predicts the planes from it and scores it. */
 static cls_status score_candidate(cls_ctx *ctx, cls_ray_source *half, parity_src *ps, rs_val *v, uint64_t held,
-                                  const cls_resample_opts *o, rs_cand *c) {
+                                  const cls_resample_opts *o, rs_cand *c, rs_work *w) {
     size_t nv = (size_t)v->n * RS_VAL_CELLS;
     c->pred = malloc(2 * nv * sizeof(double));
     if (!c->pred) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the validation");
@@ -874,17 +958,17 @@ static cls_status score_candidate(cls_ctx *ctx, cls_ray_source *half, parity_src
     cls_lightfield *lf = NULL;
     cls_resample_report rc;
     ps->index = 0;
-    float *G[CLS_SLABS];
-    cls_status st = resample_once(&lf, ctx, half, &oc, &rc, 1, G);
+    cls_status st = resample_once(&lf, ctx, half, &oc, &rc, 1, w);
     if (st) return st;
+    const float *G[CLS_SLABS];
+    for (int k = 0; k < CLS_SLABS; k++) G[k] = w->used[k] ? w->G[k] : NULL;
     /* 20 lines per held-out ray (held counts both halves), at least 10^6, at most 8 10^6:
      * their noise is subtracted */
     uint64_t lines = held * 10;
     if (lines < 1000000) lines = 1000000;
     if (lines > 8000000) lines = 8000000;
-    int ok = rs_val_predict(v, lf, (const float *const *)G, lines, c->pred, c->pred + nv);
+    int ok = rs_val_predict(v, lf, G, lines, c->pred, c->pred + nv);
     cls_lf_free(lf);
-    for (int k = 0; k < CLS_SLABS; k++) free(G[k]);
     if (!ok) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the validation");
     c->score = rs_val_score(v, c->pred, c->pred + nv, c->err, c->noise);
     c->coverage = rc.coverage;
@@ -909,6 +993,8 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
     cls_status st = CLS_OK;
     rs_cand cand[RS_MAX_CAND];
     memset(cand, 0, sizeof cand);
+    rs_work work; /* the deposit grids, shared by the candidates and the final build */
+    memset(&work, 0, sizeof work);
     rs_val *v = calloc(1, sizeof *v);
     cls_ray *buf = malloc(RS_BLOCK * sizeof(cls_ray));
     parity_src ps = {src, 0, 0, malloc(RS_BLOCK * sizeof(cls_ray))};
@@ -938,7 +1024,7 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
     int nsteps = ncand + (auto_grid ? 1 : 0);
     cls_ray_source half = {parity_read, parity_rewind, &ps, src->quantity, src->name};
     for (int c = 0; c < ncand; c++) {
-        st = score_candidate(ctx, &half, &ps, v, hs.index, &o, &cand[c]);
+        st = score_candidate(ctx, &half, &ps, v, hs.index, &o, &cand[c], &work);
         if (st) goto done;
         if (o.progress_fn) o.progress_fn(o.progress_user, 0.5 * (c + 1) / nsteps);
     }
@@ -957,7 +1043,7 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
         f->thickness = cand[best].thickness;
         f->ns = RS_FINE_NS;
         f->nt = RS_FINE_NS;
-        st = score_candidate(ctx, &half, &ps, v, hs.index, &o, f);
+        st = score_candidate(ctx, &half, &ps, v, hs.index, &o, f, &work);
         if (st) goto done;
         double gain = 0, sd = 0;
         size_t nv = (size_t)v->n * RS_VAL_CELLS;
@@ -981,7 +1067,7 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
         o.progress_user = &ph;
     }
     cls_resample_report rep;
-    st = resample_once(out, ctx, src, &o, &rep, 0, NULL);
+    st = resample_once(out, ctx, src, &o, &rep, 0, &work);
     if (st) { if (rep_out) *rep_out = rep; goto done; }
     cls_lightfield *lf = *out;
     rep.n_candidates = ncand;
@@ -1027,6 +1113,7 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
     rep.seconds_total = omp_get_wtime() - t0;
     if (rep_out) *rep_out = rep;
 done:
+    work_free(&work);
     for (int c = 0; c < RS_MAX_CAND; c++) free(cand[c].pred);
     free(v);
     free(buf);
