@@ -786,7 +786,7 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
                 for (size_t i = 0; i < cells && ok; i++)
                     if (dep.cnt[k][i] > 0 || dep.phi[k][i] != 0) ok = work_need(w, k, i);
             if (!ok) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the list of nodes holding flux"); goto done; }
-            qsort(w->touched[k], w->ntouched[k], sizeof(size_t), size_cmp);
+            if (w->ntouched[k] > 1) qsort(w->touched[k], w->ntouched[k], sizeof(size_t), size_cmp);
             if (o.method != CLS_RESAMPLE_KDE) {
                 st = balls_find(ctx, lf, o.k, dep.cnt[k], w->touched[k], w->ntouched[k], &balls,
                                 &rep.seconds_index, &rep.seconds_query);
