@@ -627,6 +627,58 @@ static int balls_mark(const cls_lightfield *lf, const rs_balls *b, rs_work *w, i
     return 1;
 }
 
+/* What finishing a slab gave. */
+typedef struct {
+    cls_status st;
+    double flux, t_index, t_query;
+    size_t nonzero, spread;
+} slab_done;
+
+/* Slab k after its deposit: the nodes holding flux listed in node order, the sparse ones
+ * spread over their balls (steps 1-3; not for the kernel estimate), the etendue of every
+ * node that holds flux, and the light field's L (weight, sigma) there. Distinct slabs may be
+ * finished by concurrent threads: nothing shared is written, and failures are returned, not
+ * recorded. */
+static cls_status finish_slab(cls_lightfield *lf, rs_work *w, const deposit_state *dep, int k, cls_resample_method method,
+                              int kk, int scoring, slab_done *r) {
+    size_t cells = cls_lf_slab_cells(lf);
+    rs_balls balls;
+    memset(&balls, 0, sizeof balls);
+    /* the nodes holding flux, listed by the deposit (the kernel estimate's: found here) */
+    if (method == CLS_RESAMPLE_KDE)
+        for (size_t i = 0; i < cells; i++)
+            if ((dep->cnt[k][i] > 0 || dep->phi[k][i] != 0) && !work_need(w, k, i)) return CLS_ERR_NOMEM;
+    if (w->ntouched[k] > 1) qsort(w->touched[k], w->ntouched[k], sizeof(size_t), size_cmp);
+    cls_status st = CLS_OK;
+    if (method != CLS_RESAMPLE_KDE) {
+        st = balls_find(NULL, lf, kk, dep->cnt[k], w->touched[k], w->ntouched[k], &balls, &r->t_index, &r->t_query);
+        if (st) return st;
+    }
+    /* the etendue where flux is or will be: the occupied nodes and the balls */
+    float *G = w->G[k];
+    if (!balls_mark(lf, &balls, w, k)) { balls_free(&balls); return CLS_ERR_NOMEM; }
+    cls_lf_etendue_nodes(lf, k, scoring, w->need[k], G);
+    st = balls_spread(NULL, lf, &balls, G, dep->phi[k], dep->phi2[k], &r->spread);
+    balls_free(&balls);
+    if (st) return st;
+    /* the light field's arrays are zero (cls_lf_create): only the listed nodes can hold flux
+     * or rays, and untouched pages stay unallocated */
+    double sum = 0;
+    size_t nonzero = 0;
+    for (size_t j = 0; j < w->ntouched[k]; j++) {
+        size_t i = w->touched[k][j];
+        double g = G[i];
+        lf->L[k][i] = g > 0 ? (float)(dep->phi[k][i] / g) : 0.0f;
+        if (lf->weight[k]) lf->weight[k][i] = dep->cnt[k][i];
+        if (lf->sigma[k]) lf->sigma[k][i] = g > 0 ? (float)(sqrt(dep->phi2[k][i]) / g) : 0.0f;
+        sum += (double)lf->L[k][i] * G[i];
+        nonzero += lf->L[k][i] != 0;
+    }
+    r->flux = sum;
+    r->nonzero = nonzero;
+    return CLS_OK;
+}
+
 /* One build from the rays of src with resolved options (min_thickness >= 0). */
 /* scoring: a validation candidate, only scored and freed (its etendue table may be coarse, it
  * has no weight and sigma). work: the deposit grids to use (NULL: the build's own); on
@@ -650,8 +702,6 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
     memset(&dep, 0, sizeof dep);
     collect_state col;
     memset(&col, 0, sizeof col);
-    rs_balls balls;
-    memset(&balls, 0, sizeof balls);
     rs_work local;
     memset(&local, 0, sizeof local);
     rs_work *w = work ? work : &local;
@@ -776,48 +826,40 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
         if (st) goto done;
         rep.seconds_bin = omp_get_wtime() - t_bin0;
         if (o.progress_fn) o.progress_fn(o.progress_user, 0.7);
+        /* Slabs are finished one after another with all threads, or, when no slab holds
+         * half the listed nodes, side by side with a thread each (the serial steps of one
+         * slab then overlap another's): the same numbers either way. Largest first. */
+        slab_done sd[CLS_SLABS];
+        memset(sd, 0, sizeof sd);
+        int order[CLS_SLABS], nsl = 0;
+        size_t listed = 0, most = 0;
+        for (int k = 0; k < CLS_SLABS; k++)
+            if (dep.phi[k]) {
+                order[nsl++] = k;
+                listed += w->ntouched[k];
+                if (w->ntouched[k] > most) most = w->ntouched[k];
+            }
+        for (int i = 1; i < nsl; i++)
+            for (int j = i; j > 0 && w->ntouched[order[j]] > w->ntouched[order[j - 1]]; j--) {
+                int t = order[j]; order[j] = order[j - 1]; order[j - 1] = t;
+            }
+        int side_by_side = nsl > 1 && 2 * most <= listed && omp_get_max_threads() > 1;
+#pragma omp parallel for schedule(dynamic, 1) if (side_by_side)
+        for (int j = 0; j < nsl; j++)
+            sd[order[j]].st = finish_slab(lf, w, &dep, order[j], o.method, o.k, scoring, &sd[order[j]]);
         double slab_flux[CLS_SLABS] = {0};
-        for (int k = 0; k < CLS_SLABS; k++) {
-            if (!dep.phi[k]) continue;
-            /* the nodes holding flux, listed by the deposit (the kernel estimate's: found
-             * here), in node order */
-            int ok = 1;
-            if (o.method == CLS_RESAMPLE_KDE)
-                for (size_t i = 0; i < cells && ok; i++)
-                    if (dep.cnt[k][i] > 0 || dep.phi[k][i] != 0) ok = work_need(w, k, i);
-            if (!ok) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the list of nodes holding flux"); goto done; }
-            if (w->ntouched[k] > 1) qsort(w->touched[k], w->ntouched[k], sizeof(size_t), size_cmp);
-            if (o.method != CLS_RESAMPLE_KDE) {
-                st = balls_find(ctx, lf, o.k, dep.cnt[k], w->touched[k], w->ntouched[k], &balls,
-                                &rep.seconds_index, &rep.seconds_query);
-                if (st) goto done;
+        for (int j = 0; j < nsl; j++) {
+            int k = order[j];
+            if (sd[k].st) {
+                st = cls_error(ctx, sd[k].st, NULL, 0, "out of memory for the adaptive smoothing of slab %s (%zu cells)",
+                               cls_face_name(k), cells);
+                goto done;
             }
-            /* the etendue where flux is or will be: the occupied nodes and the balls */
-            unsigned char *need = w->need[k];
-            float *G = w->G[k];
-            ok = balls_mark(lf, &balls, w, k);
-            if (!ok) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the list of nodes holding flux"); goto done; }
-            cls_lf_etendue_nodes(lf, k, scoring, need, G);
-            size_t spread = 0;
-            st = balls_spread(ctx, lf, &balls, G, dep.phi[k], dep.phi2[k], &spread);
-            balls_free(&balls);
-            if (st) goto done;
-            rep.nodes_smoothed += spread;
-            /* the light field's arrays are zero (cls_lf_create): only the needed nodes can
-             * hold flux or rays, and untouched pages stay unallocated */
-            double sum = 0;
-            size_t nonzero = 0;
-            for (size_t j = 0; j < w->ntouched[k]; j++) {
-                size_t i = w->touched[k][j];
-                double g = G[i];
-                lf->L[k][i] = g > 0 ? (float)(dep.phi[k][i] / g) : 0.0f;
-                if (lf->weight[k]) lf->weight[k][i] = dep.cnt[k][i];
-                if (lf->sigma[k]) lf->sigma[k][i] = g > 0 ? (float)(sqrt(dep.phi2[k][i]) / g) : 0.0f;
-                sum += (double)lf->L[k][i] * G[i];
-                nonzero += lf->L[k][i] != 0;
-            }
-            slab_flux[k] = sum;
-            rep.nodes_nonzero += nonzero;
+            slab_flux[k] = sd[k].flux;
+            rep.nodes_nonzero += sd[k].nonzero;
+            rep.nodes_smoothed += sd[k].spread;
+            rep.seconds_index += sd[k].t_index;
+            rep.seconds_query += sd[k].t_query;
         }
         double total = 0;
         for (int k = 0; k < CLS_SLABS; k++) total += slab_flux[k];
@@ -839,7 +881,6 @@ done:
         free(col.flux[k]);
     }
     rs_kde_scratch_free(dep.scratch);
-    balls_free(&balls);
     work_free(&local);
     free(ws);
     free(buf);
