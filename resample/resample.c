@@ -184,17 +184,12 @@ static int size_cmp(const void *pa, const void *pb) {
 }
 
 /* Sets need[i] and lists i; 0 when out of memory. */
+static int work_list(rs_work *w, int k, size_t i);
+
 static int work_need(rs_work *w, int k, size_t i) {
     if (w->need[k][i]) return 1;
-    if (w->ntouched[k] == w->touched_cap[k]) {
-        size_t cap = w->touched_cap[k] ? 2 * w->touched_cap[k] : 65536;
-        size_t *t = realloc(w->touched[k], cap * sizeof(size_t));
-        if (!t) return 0;
-        w->touched[k] = t;
-        w->touched_cap[k] = cap;
-    }
+    if (!work_list(w, k, i)) return 0;
     w->need[k][i] = 1;
-    w->touched[k][w->ntouched[k]++] = i;
     return 1;
 }
 
@@ -207,7 +202,20 @@ typedef struct {
     kde_scratch *scratch;
     rs_work *w;               /* hat and nearest deposits list the nodes they touch in it */
     int oom;
+    /* the parallel hat deposit: each ray's slab, cell and hat weights, then per thread the
+     * nodes it touched first (slab, index) */
+    struct dep_rec *rec;
+    size_t *fresh;            /* nthreads x fresh_cap */
+    size_t *nfresh;
+    size_t fresh_cap;
+    int nthreads;
 } deposit_state;
+
+typedef struct dep_rec {
+    int k;                    /* slab, or -1 (missed the box), -2 (missed the window) */
+    int iu, iv, is, it;
+    double w[8];              /* hat weights: u0 u1 v0 v1 s0 s1 t0 t1 */
+} dep_rec;
 
 static inline void hat1(double x, double x0, double x1, int n, int *i, double *w0, double *w1) {
     double c = (x - x0) / (x1 - x0) * n - 0.5;
@@ -259,43 +267,106 @@ static cls_status deposit_kde_fn(void *user, const cls_ray *r, size_t n) {
     return CLS_OK;
 }
 
+#define RS_SUB 8192 /* rays a sub-block of the parallel deposit */
+
+/* Appends i to slab k's list of touched nodes (need[i] already set); 0 when out of memory. */
+static int work_list(rs_work *w, int k, size_t i) {
+    if (w->ntouched[k] == w->touched_cap[k]) {
+        size_t cap = w->touched_cap[k] ? 2 * w->touched_cap[k] : 65536;
+        size_t *t = realloc(w->touched[k], cap * sizeof(size_t));
+        if (!t) return 0;
+        w->touched[k] = t;
+        w->touched_cap[k] = cap;
+    }
+    w->touched[k][w->ntouched[k]++] = i;
+    return 1;
+}
+
+/* The nodes the threads touched first, moved to the workspace's lists; 0 when out of memory. */
+static int deposit_flush(deposit_state *d) {
+    size_t cells = cls_lf_slab_cells(d->lf);
+    int ok = 1;
+    for (int t = 0; t < d->nthreads; t++) {
+        const size_t *fresh = d->fresh + (size_t)t * d->fresh_cap;
+        for (size_t j = 0; j < d->nfresh[t] && ok; j++) ok = work_list(d->w, (int)(fresh[j] / cells), fresh[j] % cells);
+        d->nfresh[t] = 0;
+    }
+    return ok;
+}
+
+/* The hat deposit, in parallel and with the serial order of additions. Each ray's slab,
+ * cell and weights are computed by any thread; then every thread adds the block's rays to the
+ * nodes of its own stripe of v (all slabs), in ray order, so every node sees the same sums in
+ * the same order whatever the number of threads. Nodes touched for the first time are listed
+ * per thread (their need flag is written by the stripe's owner only) and moved to the
+ * workspace's lists afterwards (deposit_flush). */
 static cls_status deposit_fn(void *user, const cls_ray *r, size_t n) {
     deposit_state *d = user;
     cls_lightfield *lf = d->lf;
-    for (size_t i = 0; i < n; i++) {
-        double c[4], f = r[i].flux;
-        int k = deposit_slab(d, &r[i], c);
-        if (k < 0) continue;
+    dep_rec *rec = d->rec;
+#pragma omp parallel for schedule(static)
+    for (long ii = 0; ii < (long)n; ii++) {
+        size_t i = (size_t)ii;
+        double c[4];
+        int inwin;
+        dep_rec *e = &rec[i];
+        int k = cls_lf_line_coords(lf, r[i].p, r[i].d, c, &inwin);
+        e->k = k < 0 ? -1 : !inwin ? -2 : k;
+        if (e->k < 0) continue;
         const cls_slab *sl = &lf->slab[k];
-        int iu, iv, is, it;
-        double wu[2], wv[2], ws[2], wt[2];
-        hat1(c[0], sl->u0, sl->u1, lf->nu, &iu, &wu[0], &wu[1]);
-        hat1(c[1], sl->v0, sl->v1, lf->nv, &iv, &wv[0], &wv[1]);
-        hat1(c[2], sl->s0, sl->s1, lf->ns, &is, &ws[0], &ws[1]);
-        hat1(c[3], sl->t0, sl->t1, lf->nt, &it, &wt[0], &wt[1]);
-        double *phi = d->phi[k], *phi2 = d->phi2[k];
-        float *cnt = d->cnt[k];
-        for (int a = 0; a < 2; a++) {
-            if (wu[a] == 0) continue;
+        hat1(c[0], sl->u0, sl->u1, lf->nu, &e->iu, &e->w[0], &e->w[1]);
+        hat1(c[1], sl->v0, sl->v1, lf->nv, &e->iv, &e->w[2], &e->w[3]);
+        hat1(c[2], sl->s0, sl->s1, lf->ns, &e->is, &e->w[4], &e->w[5]);
+        hat1(c[3], sl->t0, sl->t1, lf->nt, &e->it, &e->w[6], &e->w[7]);
+    }
+    for (size_t i = 0; i < n; i++) { /* the flux booked in ray order, as before */
+        if (rec[i].k == -1) d->missed_box += r[i].flux;
+        else if (rec[i].k == -2) d->missed_window += r[i].flux;
+        else d->inside += r[i].flux;
+    }
+    for (size_t i0 = 0; i0 < n; i0 += RS_SUB) {
+        size_t i1 = n - i0 < RS_SUB ? n : i0 + RS_SUB;
+#pragma omp parallel num_threads(d->nthreads)
+    {
+        int t = omp_get_thread_num(), nth = omp_get_num_threads();
+        int lo = lf->nv * t / nth, hi = lf->nv * (t + 1) / nth;
+        size_t *fresh = d->fresh + (size_t)t * d->fresh_cap, *nfresh = &d->nfresh[t];
+        for (size_t i = i0; i < i1 && lo < hi; i++) {
+            const dep_rec *e = &rec[i];
+            if (e->k < 0 || e->iv + 1 < lo || e->iv >= hi) continue;
+            int k = e->k;
+            double f = r[i].flux;
+            double *phi = d->phi[k], *phi2 = d->phi2[k];
+            float *cnt = d->cnt[k];
+            unsigned char *need = d->w->need[k];
             for (int b = 0; b < 2; b++) {
-                double wuv = wu[a] * wv[b];
-                if (wuv == 0) continue;
-                size_t base = cls_lf_index(lf, iu + a, iv + b, is, it);
-                for (int e = 0; e < 2; e++) {
-                    if (wt[e] == 0) continue;
-                    for (int g = 0; g < 2; g++) {
-                        double w = wuv * wt[e] * ws[g];
-                        if (w == 0) continue;
-                        size_t idx = base + (size_t)e * lf->ns + g;
-                        if (!d->w->need[k][idx] && !work_need(d->w, k, idx)) { d->oom = 1; return CLS_ERR_NOMEM; }
-                        double wf = w * f;
-                        phi[idx] += wf;
-                        phi2[idx] += wf * wf;
-                        cnt[idx] += (float)w;
+                int iv = e->iv + b;
+                if (iv < lo || iv >= hi || e->w[2 + b] == 0) continue;
+                for (int a = 0; a < 2; a++) {
+                    double wuv = e->w[a] * e->w[2 + b];
+                    if (wuv == 0) continue;
+                    size_t base = cls_lf_index(lf, e->iu + a, iv, e->is, e->it);
+                    for (int q = 0; q < 2; q++) {
+                        if (e->w[6 + q] == 0) continue;
+                        for (int g = 0; g < 2; g++) {
+                            double w = wuv * e->w[6 + q] * e->w[4 + g];
+                            if (w == 0) continue;
+                            size_t idx = base + (size_t)q * lf->ns + g;
+                            if (!need[idx]) { /* at most 16 RS_SUB a sub-block: fresh_cap */
+                                need[idx] = 1;
+                                fresh[(*nfresh)++] = (size_t)k * cls_lf_slab_cells(lf) + idx;
+                            }
+                            double wf = w * f;
+                            phi[idx] += wf;
+                            phi2[idx] += wf * wf;
+                            cnt[idx] += (float)w;
+                        }
                     }
                 }
             }
         }
+    }
+        if (!deposit_flush(d)) { d->oom = 1; return CLS_ERR_NOMEM; }
     }
     return CLS_OK;
 }
@@ -791,6 +862,14 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
     } else {
         dep.lf = lf;
         dep.w = w;
+        if (o.method != CLS_RESAMPLE_KDE && o.deposit != CLS_DEPOSIT_NEAREST) {
+            dep.nthreads = omp_get_max_threads();
+            dep.fresh_cap = 16 * (size_t)RS_SUB;
+            dep.rec = malloc(RS_BLOCK * sizeof(dep_rec));
+            dep.fresh = malloc((size_t)dep.nthreads * dep.fresh_cap * sizeof(size_t));
+            dep.nfresh = calloc((size_t)dep.nthreads, sizeof(size_t));
+            if (!dep.rec || !dep.fresh || !dep.nfresh) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the deposit"); goto done; }
+        }
         for (int k = 0; k < CLS_SLABS; k++) {
             if (ws->face_flux[k] <= 0) continue;
             if (!work_slab(w, k, cells)) {
@@ -881,6 +960,9 @@ done:
         free(col.flux[k]);
     }
     rs_kde_scratch_free(dep.scratch);
+    free(dep.rec);
+    free(dep.fresh);
+    free(dep.nfresh);
     work_free(&local);
     free(ws);
     free(buf);
