@@ -91,33 +91,15 @@ static cls_status nomem(reader *r) {
 
 /* ------------------------------------------------------------------ file and tokens */
 
-/* Reads a whole file, NUL-terminated, with NUL bytes turned into spaces so that string
- * functions see all of it. Returns 0 and sets errno on failure; size 1 bigger is SIZE_MAX. */
+/* Reads a whole file (cls_read_file), NUL-terminated, with NUL bytes turned into spaces so
+ * that string functions see all of it. Returns NULL with errno set on failure, and *too_big
+ * when the file holds more than IES_MAX_FILE bytes. */
 static char *slurp(const char *path, size_t *len, int *too_big) {
-    *too_big = 0;
-    FILE *f = fopen(path, "rb");
-    if (!f) return NULL;
-    size_t cap = 1 << 16, n = 0;
-    char *buf = malloc(cap);
-    if (!buf) { fclose(f); errno = ENOMEM; return NULL; }
-    for (;;) {
-        if (n + 1 >= cap) {
-            if (cap >= IES_MAX_FILE) { *too_big = 1; free(buf); fclose(f); return NULL; }
-            char *nb = realloc(buf, cap * 2);
-            if (!nb) { free(buf); fclose(f); errno = ENOMEM; return NULL; }
-            buf = nb;
-            cap *= 2;
-        }
-        size_t k = fread(buf + n, 1, cap - 1 - n, f);
-        n += k;
-        if (k == 0) break;
-    }
-    int err = ferror(f);
-    fclose(f);
-    if (err) { free(buf); errno = EIO; return NULL; }
-    for (size_t i = 0; i < n; i++) if (buf[i] == 0) buf[i] = ' ';
-    buf[n] = 0;
-    *len = n;
+    char *buf = NULL;
+    int e = cls_read_file(path, IES_MAX_FILE, &buf, len);
+    *too_big = e == EFBIG;
+    if (e) { errno = e; return NULL; }
+    for (size_t i = 0; i < *len; i++) if (buf[i] == 0) buf[i] = ' ';
     return buf;
 }
 

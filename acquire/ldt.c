@@ -67,40 +67,21 @@ static void warn(ldt_parser *p, long line, const char *code, const char *hint, c
 
 /* Reads the whole file and cuts it into lines at LF, CRLF or a lone CR. */
 static cls_status load(ldt_parser *p) {
-    FILE *f = fopen(p->path, "rb");
-    if (!f) {
-        if (p->diags) cls_diags_add(p->diags, CLS_DIAG_ERROR, "ldt.cannot_open", 0, NULL, "cannot open: %s", strerror(errno));
-        return cls_error(p->ctx, CLS_ERR_IO, p->path, 0, "cannot open: %s — check the path", strerror(errno));
-    }
-    size_t cap = 1 << 16, len = 0;
-    char *buf = malloc(cap + 1);
-    if (!buf) { fclose(f); return cls_error(p->ctx, CLS_ERR_NOMEM, p->path, 0, "out of memory"); }
-    for (;;) {
-        if (len == cap) {
-            if (cap >= LDT_MAX_FILE) {
-                free(buf);
-                fclose(f);
-                return fail(p, CLS_ERR_LIMIT, 0, "ldt.too_large", "a EULUMDAT file at the finest grid is under 100 MiB",
-                            "file is larger than %zu MiB", LDT_MAX_FILE >> 20);
-            }
-            size_t ncap = cap * 2 > LDT_MAX_FILE ? LDT_MAX_FILE : cap * 2;
-            char *nb = realloc(buf, ncap + 1);
-            if (!nb) { free(buf); fclose(f); return cls_error(p->ctx, CLS_ERR_NOMEM, p->path, 0, "out of memory"); }
-            buf = nb;
-            cap = ncap;
-        }
-        size_t k = fread(buf + len, 1, cap - len, f);
-        len += k;
-        if (k == 0) break;
-    }
-    int bad = ferror(f);
-    fclose(f);
-    if (bad) {
-        free(buf);
+    char *buf = NULL;
+    size_t len = 0;
+    int e = cls_read_file(p->path, LDT_MAX_FILE, &buf, &len);
+    if (e == EFBIG)
+        return fail(p, CLS_ERR_LIMIT, 0, "ldt.too_large", "a EULUMDAT file at the finest grid is under 100 MiB",
+                    "file is larger than %zu MiB", LDT_MAX_FILE >> 20);
+    if (e == ENOMEM) return cls_error(p->ctx, CLS_ERR_NOMEM, p->path, 0, "out of memory");
+    if (e == EIO) {
         if (p->diags) cls_diags_add(p->diags, CLS_DIAG_ERROR, "ldt.cannot_open", 0, NULL, "read error");
         return cls_error(p->ctx, CLS_ERR_IO, p->path, 0, "read error — check the file system");
     }
-    buf[len] = '\0';
+    if (e) {
+        if (p->diags) cls_diags_add(p->diags, CLS_DIAG_ERROR, "ldt.cannot_open", 0, NULL, "cannot open: %s", strerror(e));
+        return cls_error(p->ctx, CLS_ERR_IO, p->path, 0, "cannot open: %s — check the path", strerror(e));
+    }
     p->buf = buf;
     size_t n = 1;
     for (size_t i = 0; i < len; i++)

@@ -548,38 +548,11 @@ static void line_col(const char *buf, size_t off, long *line, long *col) {
 
 /* Reads the whole manifest into memory (NUL-terminated). */
 static cls_status load_manifest(cls_ctx *ctx, const char *path, char **out, size_t *len_out) {
-    *out = NULL;
-    FILE *f = fopen(path, "rb");
-    if (!f) return cls_error(ctx, CLS_ERR_IO, path, 0, "cannot open: %s — is this a measurement set directory?", strerror(errno));
-    size_t cap = 1 << 16, len = 0;
-    char *buf = malloc(cap + 1);
-    while (buf) {
-        if (len == cap) {
-            if (cap >= MSET_MAX_MANIFEST) {
-                free(buf);
-                fclose(f);
-                return cls_error(ctx, CLS_ERR_LIMIT, path, 0, "manifest is larger than %zu MiB", MSET_MAX_MANIFEST >> 20);
-            }
-            size_t ncap = cap * 2 > MSET_MAX_MANIFEST ? MSET_MAX_MANIFEST : cap * 2;
-            char *nb = realloc(buf, ncap + 1);
-            if (!nb) { free(buf); buf = NULL; break; }
-            buf = nb;
-            cap = ncap;
-        }
-        size_t k = fread(buf + len, 1, cap - len, f);
-        len += k;
-        if (k == 0) break;
-    }
-    int err = ferror(f);
-    fclose(f);
-    if (!buf) return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory");
-    if (err) {
-        free(buf);
-        return cls_error(ctx, CLS_ERR_IO, path, 0, "read error");
-    }
-    buf[len] = 0;
-    *out = buf;
-    *len_out = len;
+    int e = cls_read_file(path, MSET_MAX_MANIFEST, out, len_out);
+    if (e == EFBIG) return cls_error(ctx, CLS_ERR_LIMIT, path, 0, "manifest is larger than %zu MiB", MSET_MAX_MANIFEST >> 20);
+    if (e == ENOMEM) return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory");
+    if (e == EIO) return cls_error(ctx, CLS_ERR_IO, path, 0, "read error");
+    if (e) return cls_error(ctx, CLS_ERR_IO, path, 0, "cannot open: %s — is this a measurement set directory?", strerror(e));
     return CLS_OK;
 }
 

@@ -193,34 +193,12 @@ static int get_number(json_object *o, double *v) {
 }
 
 static cls_status read_text(cls_ctx *ctx, const char *path, char **out, size_t *len_out) {
-    FILE *f = fopen(path, "rb");
-    if (!f) return cls_error(ctx, CLS_ERR_IO, path, 0, "cannot open: %s — check the path", strerror(errno));
-    size_t cap = 1 << 14, len = 0;
-    char *buf = malloc(cap + 1);
-    if (!buf) { fclose(f); return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory"); }
-    for (;;) {
-        if (len == cap) {
-            if (cap >= CALIB_MAX_FILE) {
-                free(buf);
-                fclose(f);
-                return cls_error(ctx, CLS_ERR_LIMIT, path, 0, "larger than %zu MiB — not a calibration file",
-                                 CALIB_MAX_FILE >> 20);
-            }
-            char *nb = realloc(buf, 2 * cap + 1);
-            if (!nb) { free(buf); fclose(f); return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory"); }
-            buf = nb;
-            cap *= 2;
-        }
-        size_t k = fread(buf + len, 1, cap - len, f);
-        len += k;
-        if (k == 0) break;
-    }
-    int err = ferror(f);
-    fclose(f);
-    if (err) { free(buf); return cls_error(ctx, CLS_ERR_IO, path, 0, "read error — check the file"); }
-    buf[len] = 0;
-    *out = buf;
-    *len_out = len;
+    int e = cls_read_file(path, CALIB_MAX_FILE, out, len_out);
+    if (e == EFBIG)
+        return cls_error(ctx, CLS_ERR_LIMIT, path, 0, "larger than %zu MiB — not a calibration file", CALIB_MAX_FILE >> 20);
+    if (e == ENOMEM) return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory");
+    if (e == EIO) return cls_error(ctx, CLS_ERR_IO, path, 0, "read error — check the file");
+    if (e) return cls_error(ctx, CLS_ERR_IO, path, 0, "cannot open: %s — check the path", strerror(e));
     return CLS_OK;
 }
 

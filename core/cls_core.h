@@ -80,6 +80,11 @@ int cls_size_add(size_t *out, size_t a, size_t b);
  * beside `path` with O_EXCL (safe with concurrent writers; the umask-filtered 0666 mode) and
  * returns its descriptor, *tmp_out (malloc'd, the caller frees) its name; -1 with errno. */
 int cls_open_temp(const char *path, char **tmp_out);
+/* Input files read whole: the regular file `path`, at most `max` bytes, into *buf (malloc'd,
+ * NUL-terminated after *len bytes; the caller frees it). Returns 0, or an errno value for the
+ * caller's message: open(2)'s, EISDIR or EINVAL (not a regular file: a FIFO or device is
+ * refused rather than waited on), EFBIG (more than max bytes), ENOMEM, EIO. */
+int cls_read_file(const char *path, size_t max, char **buf, size_t *len);
 
 /* ---------------------------------------------------------------- geometry */
 

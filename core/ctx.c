@@ -3,6 +3,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <stdint.h>
+#include <sys/stat.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -140,3 +141,50 @@ int cls_open_temp(const char *path, char **tmp_out) {
     return -1;
 }
 
+
+/* ---------------------------------------------------------------- input files */
+
+int cls_read_file(const char *path, size_t max, char **buf_out, size_t *len_out) {
+    *buf_out = NULL;
+    *len_out = 0;
+    /* O_NONBLOCK: opening a FIFO would otherwise wait for a writer; it changes nothing for
+     * the regular files that pass the check below */
+    int fd = open(path, O_RDONLY | O_CLOEXEC | O_NONBLOCK);
+    if (fd < 0) return errno;
+    struct stat sb;
+    if (fstat(fd, &sb) != 0) { int e = errno; close(fd); return e; }
+    if (!S_ISREG(sb.st_mode)) { close(fd); return S_ISDIR(sb.st_mode) ? EISDIR : EINVAL; }
+    if (sb.st_size < 0 || (uint64_t)sb.st_size > (uint64_t)max) { close(fd); return EFBIG; }
+    /* the size stat gave, plus room to notice a file that grows while it is read */
+    size_t cap = (size_t)sb.st_size + 4096, len = 0;
+    if (cap > max) cap = max;
+    char *buf = malloc(cap + 1);
+    if (!buf) { close(fd); return ENOMEM; }
+    for (;;) {
+        if (len == cap) {
+            if (cap >= max) {
+                char probe;
+                ssize_t r = read(fd, &probe, 1);
+                if (r < 0 && errno == EINTR) continue;
+                int e = r > 0 ? EFBIG : r < 0 ? EIO : 0;
+                if (e) { free(buf); close(fd); return e; }
+                break;
+            }
+            size_t ncap = cap > max / 2 ? max : 2 * cap;
+            char *nb = realloc(buf, ncap + 1);
+            if (!nb) { free(buf); close(fd); return ENOMEM; }
+            buf = nb;
+            cap = ncap;
+        }
+        ssize_t r = read(fd, buf + len, cap - len);
+        if (r < 0 && errno == EINTR) continue;
+        if (r < 0) { free(buf); close(fd); return EIO; }
+        if (r == 0) break;
+        len += (size_t)r;
+    }
+    close(fd);
+    buf[len] = 0;
+    *buf_out = buf;
+    *len_out = len;
+    return 0;
+}
