@@ -217,6 +217,18 @@ size_t cls_lf_slab_cells(const cls_lightfield *lf);
 static inline size_t cls_lf_index(const cls_lightfield *lf, int iu, int iv, int is, int it) {
     return (((size_t)iv * (size_t)lf->nu + (size_t)iu) * (size_t)lf->nt + (size_t)it) * (size_t)lf->ns + (size_t)is;
 }
+/* The hat basis along one axis of an n-cell window [x0, x1] (nodes at the cell centres,
+ * flat beyond the outermost ones): the lower node *i of x and the weight *f of node *i + 1
+ * (node *i has 1 - *f). The lookup reconstructs and the resampler deposits with these same
+ * weights, which is what makes the deposit conserve flux exactly. */
+static inline void cls_lf_hat(double x, double x0, double x1, int n, int *i, double *f) {
+    double c = (x - x0) / (x1 - x0) * n - 0.5;
+    if (!(c > 0)) { *i = 0; *f = 0; return; }
+    if (c >= n - 1) { *i = n > 1 ? n - 2 : 0; *f = n > 1 ? 1.0 : 0.0; return; }
+    int k = (int)c;
+    *i = k;
+    *f = c - k;
+}
 /* Sets a provenance string (copied). which: "source_name", "source_sha256",
  * "tool_version", "command_line", "validation". */
 cls_status cls_lf_set_text(cls_lightfield *lf, cls_ctx *ctx, const char *which, const char *value);

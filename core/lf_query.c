@@ -36,26 +36,15 @@ int cls_lf_line_coords(const cls_lightfield *lf, cls_vec3 p, cls_vec3 d, double 
     return k;
 }
 
-/* Continuous node coordinate of x in a window of n cells; nodes at cell centres, clamped
- * to the outermost nodes. Returns the lower node and the fraction toward the next. */
-static inline void node_coord(double x, double x0, double x1, int n, int *i, double *f) {
-    double c = (x - x0) / (x1 - x0) * n - 0.5;
-    if (!(c > 0)) { *i = 0; *f = 0; return; }
-    if (c >= n - 1) { *i = n > 1 ? n - 2 : 0; *f = n > 1 ? 1.0 : 0.0; return; }
-    int k = (int)c;
-    *i = k;
-    *f = c - k;
-}
-
 double cls_lf_slab_lookup(const cls_lightfield *lf, int k, double u, double v, double s, double t) {
     const cls_slab *sl = &lf->slab[k];
     if (!(s >= sl->s0 && s <= sl->s1 && t >= sl->t0 && t <= sl->t1)) return 0.0;
     int iu, iv, is, it;
     double fu, fv, fs, ft;
-    node_coord(u, sl->u0, sl->u1, lf->nu, &iu, &fu);
-    node_coord(v, sl->v0, sl->v1, lf->nv, &iv, &fv);
-    node_coord(s, sl->s0, sl->s1, lf->ns, &is, &fs);
-    node_coord(t, sl->t0, sl->t1, lf->nt, &it, &ft);
+    cls_lf_hat(u, sl->u0, sl->u1, lf->nu, &iu, &fu);
+    cls_lf_hat(v, sl->v0, sl->v1, lf->nv, &iv, &fv);
+    cls_lf_hat(s, sl->s0, sl->s1, lf->ns, &is, &fs);
+    cls_lf_hat(t, sl->t0, sl->t1, lf->nt, &it, &ft);
     const float *L = lf->L[k];
     int du = lf->nu > 1, dv = lf->nv > 1;
     double sum = 0;

@@ -217,12 +217,10 @@ typedef struct dep_rec {
     double w[8];              /* hat weights: u0 u1 v0 v1 s0 s1 t0 t1 */
 } dep_rec;
 
+/* The reconstruction's own hat weights (cls_lf_hat) of x: node *i gets w0, *i + 1 gets w1. */
 static inline void hat1(double x, double x0, double x1, int n, int *i, double *w0, double *w1) {
-    double c = (x - x0) / (x1 - x0) * n - 0.5;
-    if (!(c > 0)) { *i = 0; *w0 = 1; *w1 = 0; return; }
-    if (c >= n - 1) { *i = n > 1 ? n - 2 : 0; *w0 = n > 1 ? 0 : 1; *w1 = n > 1 ? 1 : 0; return; }
-    int k = (int)c;
-    *i = k; *w1 = c - k; *w0 = 1 - *w1;
+    cls_lf_hat(x, x0, x1, n, i, w1);
+    *w0 = 1 - *w1;
 }
 
 /* The slab and (u,v,s,t) of a ray, or -1 when its line misses the box or its st window;
