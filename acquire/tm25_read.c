@@ -317,7 +317,7 @@ static cls_status parse_header(cls_tm25_reader *r) {
     if (h->text_size < 0 || h->text_size % 4 != 0)
         return cls_error(ctx, CLS_ERR_INPUT, path, 0,
                          "byte 84 (size of the additional text block) is %" PRId32
-                         ", must be a non-negative multiple of 32", h->text_size);
+                         ", must be a non-negative multiple of 4 (whole UTF-32 characters)", h->text_size);
     if (h->text_size % 32 != 0)
         cls_warn(ctx, path, 0, "byte 84 (size of the additional text block) is %" PRId32
                  ", not a multiple of 32 as TM-25-13 requires", h->text_size);

@@ -1,6 +1,8 @@
-/* cls_export.h — the export module: writers. For now receiver-plane illuminance grids
- * (CSV, EXR, PNG) and false-colour comparison pictures. Depends on core only. Every
- * writer goes through a temporary file and a rename. */
+/* cls_export.h — the export module: writers. Receiver-plane illuminance grids (CSV, EXR,
+ * PNG) and false-colour comparison pictures; photometric files (IES LM-63-2019, EULUMDAT);
+ * rays drawn from a canned source (for TM-25); pbrt-v4 lights (goniometric, and the near
+ * field as projectors); images and plots (polar, Cartesian, isolux). Depends on core only.
+ * Every writer goes through a temporary file and a rename. */
 #ifndef CLS_EXPORT_H
 #define CLS_EXPORT_H
 

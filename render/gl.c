@@ -11,8 +11,8 @@
  * adding rho/pi * L * cos_face * cos_recv / r^2 * du*dv * visibility with additive float
  * blending. Constant in uv, bilinear in st (docs/RENDER.md). Both projections use reversed,
  * infinite-far float depth (glClipControl zero-to-one) so that depth precision is uniform.
- * Not reentrant across threads of one process: EGL displays are per process and this file
- * terminates its display when done. */
+ * The EGL display is opened once per process and never terminated (see below); each render
+ * makes a context of its own on it and destroys it when done. */
 #define EGL_NO_X11 1
 #define MESA_EGL_NO_X11_HEADERS 1
 #define GL_GLEXT_PROTOTYPES 1
