@@ -321,7 +321,7 @@ static cls_status read_tilt_file(reader *r, const char *name) {
         return rfail(r, CLS_ERR_INPUT, "ies.tilt_file_missing", r->path, r->tilt_line,
                      "put the tilt file next to the IES file, or replace the line by TILT=NONE or TILT=INCLUDE with the data",
                      "TILT=%s: tilt file %s cannot be read (%s)", name, full,
-                     too_big ? "too large" : strerror(errno));
+                     cls_input_error(errno));
     toks tk = {0};
     tk.file = full;
     cls_status st = CLS_OK;
@@ -659,7 +659,7 @@ cls_status cls_ies_read(cls_farfield **out, cls_ctx *ctx, const char *path, cls_
                          "file is larger than %zu MiB", IES_MAX_FILE >> 20);
         int e = errno;
         return rfail(&r, CLS_ERR_IO, "ies.cannot_open", path, 0, "check the path and permissions",
-                     "cannot read the file (%s)", strerror(e));
+                     "cannot read the file (%s)", cls_input_error(e));
     }
     cls_farfield *ff = calloc(1, sizeof *ff);
     if (!ff) { free(buf); return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory"); }

@@ -170,13 +170,15 @@ cls_status read_exr(cls_image *out, cls_ctx *ctx, const char *path, int expect_w
 cls_status raw_read(cls_image *out, cls_ctx *ctx, const char *path, int expect_w, int expect_h) {
     // Open it ourselves first: a clear message for a missing file, and OpenCV (which logs a
     // warning to stderr for a file it cannot open) only sees files that exist.
-    int fd = open(path, O_RDONLY | O_CLOEXEC);
+    int fd = cls_open_input(path);
+    if (fd < 0 && (errno == EINVAL || errno == EISDIR))
+        return cls_error(ctx, CLS_ERR_IO, path, 0, "cannot read image: %s", cls_input_error(errno));
     if (fd < 0)
         return cls_error(ctx, CLS_ERR_IO, path, 0, "cannot read image: %s — check the path", strerror(errno));
     struct stat sb;
-    if (fstat(fd, &sb) != 0 || !S_ISREG(sb.st_mode)) {
+    if (fstat(fd, &sb) != 0) {
         close(fd);
-        return cls_error(ctx, CLS_ERR_IO, path, 0, "cannot read image: not a regular file");
+        return cls_error(ctx, CLS_ERR_IO, path, 0, "cannot read image: %s", strerror(errno));
     }
     unsigned char magic[8] = {0};
     kind k = K_UNKNOWN;

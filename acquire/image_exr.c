@@ -2,6 +2,8 @@
 #include "cls_acquire.h"
 
 #include <openexr.h>
+#include <errno.h>
+#include <unistd.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -23,6 +25,12 @@ cls_status cls_image_read_exr(float **out, int *w_out, int *h_out, cls_ctx *ctx,
     exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
     init.user_data = &es;
     init.error_handler_fn = on_error;
+    /* OpenEXR opens the file itself, and would wait on a FIFO: refuse what is not a regular
+     * file first */
+    int fd = cls_open_input(path);
+    if (fd < 0)
+        return cls_error(ctx, CLS_ERR_IO, path, 0, "cannot read the image: %s — check the path", cls_input_error(errno));
+    close(fd);
     exr_context_t f = NULL;
     exr_result_t rv = exr_start_read(&f, path, &init);
     if (rv != EXR_ERR_SUCCESS)

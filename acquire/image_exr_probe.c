@@ -4,6 +4,7 @@
 #include "cls_acquire.h"
 
 #include <openexr.h>
+#include <unistd.h>
 
 /* Shared with image_cv.cpp (declared there too; there is no private header in acquire/ for
  * the two). */
@@ -20,6 +21,9 @@ int cls_raw_exr_probe(const char *path, int *channels, long *w, long *h) {
     exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
     init.error_handler_fn = quiet;
     exr_context_t f = NULL;
+    int fd = cls_open_input(path); /* OpenEXR would wait on a FIFO */
+    if (fd < 0) return 0;
+    close(fd);
     if (exr_start_read(&f, path, &init) != EXR_ERR_SUCCESS) {
         if (f) exr_finish(&f);
         return 0;

@@ -79,8 +79,8 @@ static cls_status load(ldt_parser *p) {
         return cls_error(p->ctx, CLS_ERR_IO, p->path, 0, "read error — check the file system");
     }
     if (e) {
-        if (p->diags) cls_diags_add(p->diags, CLS_DIAG_ERROR, "ldt.cannot_open", 0, NULL, "cannot open: %s", strerror(e));
-        return cls_error(p->ctx, CLS_ERR_IO, p->path, 0, "cannot open: %s — check the path", strerror(e));
+        if (p->diags) cls_diags_add(p->diags, CLS_DIAG_ERROR, "ldt.cannot_open", 0, NULL, "cannot open: %s", cls_input_error(e));
+        return cls_error(p->ctx, CLS_ERR_IO, p->path, 0, "cannot open: %s — check the path", cls_input_error(e));
     }
     p->buf = buf;
     size_t n = 1;

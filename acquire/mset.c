@@ -552,7 +552,7 @@ static cls_status load_manifest(cls_ctx *ctx, const char *path, char **out, size
     if (e == EFBIG) return cls_error(ctx, CLS_ERR_LIMIT, path, 0, "manifest is larger than %zu MiB", MSET_MAX_MANIFEST >> 20);
     if (e == ENOMEM) return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory");
     if (e == EIO) return cls_error(ctx, CLS_ERR_IO, path, 0, "read error");
-    if (e) return cls_error(ctx, CLS_ERR_IO, path, 0, "cannot open: %s — is this a measurement set directory?", strerror(e));
+    if (e) return cls_error(ctx, CLS_ERR_IO, path, 0, "cannot open: %s — is this a measurement set directory?", cls_input_error(e));
     return CLS_OK;
 }
 

@@ -14,6 +14,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 #include <sys/stat.h>
 #include <sys/types.h>
 
@@ -427,9 +428,15 @@ cls_status cls_tm25_open(cls_tm25_reader **out, cls_ctx *ctx, const char *path) 
     r->ctx = ctx;
     r->h.header_flux_lm = r->h.header_flux_W = NAN;
     cls_status s = CLS_OK;
-    r->f = fopen(path, "rb");
+    int fd = cls_open_input(path);
+    if (fd < 0 && (errno == EINVAL || errno == EISDIR)) {
+        s = cls_error(ctx, CLS_ERR_INPUT, path, 0, "%s (a TM-25 reader needs to seek)", cls_input_error(errno));
+        goto fail;
+    }
+    r->f = fd >= 0 ? fdopen(fd, "rb") : NULL;
     if (!r->f) {
         s = cls_error(ctx, CLS_ERR_IO, path, 0, "cannot open: %s", strerror(errno));
+        if (fd >= 0) close(fd);
         goto fail;
     }
     struct stat st;

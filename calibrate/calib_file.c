@@ -198,7 +198,7 @@ static cls_status read_text(cls_ctx *ctx, const char *path, char **out, size_t *
         return cls_error(ctx, CLS_ERR_LIMIT, path, 0, "larger than %zu MiB — not a calibration file", CALIB_MAX_FILE >> 20);
     if (e == ENOMEM) return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory");
     if (e == EIO) return cls_error(ctx, CLS_ERR_IO, path, 0, "read error — check the file");
-    if (e) return cls_error(ctx, CLS_ERR_IO, path, 0, "cannot open: %s — check the path", strerror(e));
+    if (e) return cls_error(ctx, CLS_ERR_IO, path, 0, "cannot open: %s — check the path", cls_input_error(e));
     return CLS_OK;
 }
 

@@ -1,6 +1,9 @@
 /* cls validate: errors and warnings of an IES or EULUMDAT file, with codes and lines. */
 #include "cli.h"
 
+#include <errno.h>
+#include <unistd.h>
+
 #include <string.h>
 
 static const char *phot_name(cls_phot_type t) { return t == CLS_PHOT_A ? "A" : t == CLS_PHOT_B ? "B" : "C"; }
@@ -31,10 +34,10 @@ int cmd_validate(int argc, char **argv) {
     cls_farfield *ff = NULL;
     cls_status st;
     if (!cli_is_farfield_file(in, &is_ldt)) {
-        FILE *f = fopen(in, "rb");
-        st = f ? cls_error(ctx, CLS_ERR_INPUT, in, 0, "not an IES or EULUMDAT file — expected a .ies or .ldt name or an IESNA first line")
-               : cls_error(ctx, CLS_ERR_IO, in, 0, "cannot open the file");
-        if (f) fclose(f);
+        int fd = cls_open_input(in);
+        st = fd >= 0 ? cls_error(ctx, CLS_ERR_INPUT, in, 0, "not an IES or EULUMDAT file — expected a .ies or .ldt name or an IESNA first line")
+                     : cls_error(ctx, CLS_ERR_IO, in, 0, "cannot open the file: %s", cls_input_error(errno));
+        if (fd >= 0) close(fd);
         int rc = cli_fail(ctx, st);
         cls_ctx_free(ctx);
         return rc;

@@ -103,8 +103,12 @@ json_object *cli_json_vec3(cls_vec3 v) {
 }
 
 int cli_sha256_file(const char *path, char hex[65]) {
-    FILE *f = fopen(path, "rb");
-    if (!f) return 0;
+    int fd = cls_open_input(path);
+    FILE *f = fd >= 0 ? fdopen(fd, "rb") : NULL;
+    if (!f) {
+        if (fd >= 0) close(fd);
+        return 0;
+    }
     EVP_MD_CTX *md = EVP_MD_CTX_new();
     int ok = md && EVP_DigestInit_ex(md, EVP_sha256(), NULL);
     static unsigned char buf[1 << 20];

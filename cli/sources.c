@@ -2,25 +2,36 @@
  * TM-25 ray file (rays propagated to the plane and binned), or an exact synthetic lamp. */
 #include "cli.h"
 
+#include <errno.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
-static int file_magic(const char *path, unsigned char m[4]) {
-    FILE *f = fopen(path, "rb");
-    if (!f) return 0;
-    size_t n = fread(m, 1, 4, f);
-    fclose(f);
-    return n == 4;
+/* Up to n first bytes of a regular file (never waits on a FIFO): how many were read, or 0
+ * with *err the errno (cls_input_error says it) when the file cannot be opened. */
+static size_t file_head(const char *path, void *buf, size_t n, int *err) {
+    *err = 0;
+    int fd = cls_open_input(path);
+    if (fd < 0) { *err = errno; return 0; }
+    size_t got = 0;
+    while (got < n) {
+        ssize_t r = read(fd, (char *)buf + got, n - got);
+        if (r < 0 && errno == EINTR) continue;
+        if (r <= 0) break;
+        got += (size_t)r;
+    }
+    close(fd);
+    return got;
 }
+
+
 
 int cli_is_farfield_file(const char *path, int *is_ldt) {
     *is_ldt = cli_has_suffix(path, ".ldt");
     if (*is_ldt || cli_has_suffix(path, ".ies")) return 1;
-    FILE *f = fopen(path, "rb");
-    if (!f) return 0;
     char line[64] = {0};
-    size_t n = fread(line, 1, sizeof line - 1, f);
-    fclose(f);
+    int err;
+    size_t n = file_head(path, line, sizeof line - 1, &err);
     line[n] = 0;
     return strncmp(line, "IESNA", 5) == 0 || strncmp(line, "IES:", 4) == 0;
 }
@@ -52,8 +63,14 @@ cls_status cli_source_open_diags(cli_source *s, cls_ctx *ctx, const char *spec, 
         s->box.max = cls_v3(0.5 * w, 0.5 * l, 0.5 * h);
         return CLS_OK;
     }
-    if (!file_magic(spec, m))
-        return cls_error(ctx, CLS_ERR_IO, spec, 0, "cannot read the file — check the path (or use lamp:NAME)");
+    int err;
+    size_t got = file_head(spec, m, 4, &err);
+    if (err)
+        return cls_error(ctx, CLS_ERR_IO, spec, 0, "cannot read the file: %s — check the path (or use lamp:NAME)",
+                         cls_input_error(err));
+    if (got < 4)
+        return cls_error(ctx, CLS_ERR_INPUT, spec, 0,
+                         "%zu bytes: too short for a canned source (.cls.exr) or a TM-25 ray file", got);
     if (m[0] == 0x76 && m[1] == 0x2f && m[2] == 0x31 && m[3] == 0x01) {
         s->kind = SRC_CLS;
         cls_status st = cls_lf_read_exr(&s->lf, ctx, spec);

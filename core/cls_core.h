@@ -80,6 +80,13 @@ int cls_size_add(size_t *out, size_t a, size_t b);
  * beside `path` with O_EXCL (safe with concurrent writers; the umask-filtered 0666 mode) and
  * returns its descriptor, *tmp_out (malloc'd, the caller frees) its name; -1 with errno. */
 int cls_open_temp(const char *path, char **tmp_out);
+/* Input files are opened without waiting: read-only and non-blocking (a FIFO with no writer
+ * would block open(2) otherwise), and refused unless regular. Returns the descriptor, or -1
+ * with errno: open(2)'s, EISDIR for a directory, EINVAL for a FIFO, device or socket. */
+int cls_open_input(const char *path);
+/* For messages: what an errno from cls_open_input or cls_read_file means ("not a regular file
+ * (a FIFO, device or socket)", "a directory", ..., else strerror). */
+const char *cls_input_error(int err);
 /* Input files read whole: the regular file `path`, at most `max` bytes, into *buf (malloc'd,
  * NUL-terminated after *len bytes; the caller frees it). Returns 0, or an errno value for the
  * caller's message: open(2)'s, EISDIR or EINVAL (not a regular file: a FIFO or device is

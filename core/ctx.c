@@ -144,16 +144,37 @@ int cls_open_temp(const char *path, char **tmp_out) {
 
 /* ---------------------------------------------------------------- input files */
 
-int cls_read_file(const char *path, size_t max, char **buf_out, size_t *len_out) {
-    *buf_out = NULL;
-    *len_out = 0;
+int cls_open_input(const char *path) {
     /* O_NONBLOCK: opening a FIFO would otherwise wait for a writer; it changes nothing for
      * the regular files that pass the check below */
     int fd = open(path, O_RDONLY | O_CLOEXEC | O_NONBLOCK);
+    if (fd < 0) return -1;
+    struct stat sb;
+    if (fstat(fd, &sb) != 0) { int e = errno; close(fd); errno = e; return -1; }
+    if (!S_ISREG(sb.st_mode)) {
+        close(fd);
+        errno = S_ISDIR(sb.st_mode) ? EISDIR : EINVAL;
+        return -1;
+    }
+    return fd;
+}
+
+const char *cls_input_error(int err) {
+    switch (err) {
+    case EINVAL: return "not a regular file (a FIFO, device or socket)";
+    case EISDIR: return "a directory, not a file";
+    case EFBIG: return "larger than this reader's limit";
+    default: return strerror(err);
+    }
+}
+
+int cls_read_file(const char *path, size_t max, char **buf_out, size_t *len_out) {
+    *buf_out = NULL;
+    *len_out = 0;
+    int fd = cls_open_input(path);
     if (fd < 0) return errno;
     struct stat sb;
     if (fstat(fd, &sb) != 0) { int e = errno; close(fd); return e; }
-    if (!S_ISREG(sb.st_mode)) { close(fd); return S_ISDIR(sb.st_mode) ? EISDIR : EINVAL; }
     if (sb.st_size < 0 || (uint64_t)sb.st_size > (uint64_t)max) { close(fd); return EFBIG; }
     /* the size stat gave, plus room to notice a file that grows while it is read */
     size_t cap = (size_t)sb.st_size + 4096, len = 0;

@@ -986,14 +986,11 @@ cls_status cls_lf_read_exr(cls_lightfield **out, cls_ctx *ctx, const char *path)
     memset(&r, 0, sizeof r);
     r.ctx = ctx;
     r.path = path;
-    r.io.fd = open(path, O_RDONLY | O_CLOEXEC);
+    r.io.fd = cls_open_input(path);
+    if (r.io.fd < 0 && (errno == EINVAL || errno == EISDIR))
+        return cls_error(ctx, CLS_ERR_INPUT, path, 0, "%s — give the path of a .cls.exr file", cls_input_error(errno));
     if (r.io.fd < 0)
         return cls_error(ctx, CLS_ERR_IO, path, 0, "cannot open: %s — check the path and permissions", strerror(errno));
-    struct stat sb;
-    if (fstat(r.io.fd, &sb) != 0 || !S_ISREG(sb.st_mode)) {
-        close(r.io.fd);
-        return cls_error(ctx, CLS_ERR_INPUT, path, 0, "not a regular file — give the path of a .cls.exr file");
-    }
     exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
     init.error_handler_fn = on_exr_error;
     init.user_data = &r.io;

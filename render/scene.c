@@ -7,6 +7,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 /* ---------------------------------------------------------------- frames */
 
@@ -344,8 +345,13 @@ static cls_status parse_light(parser *p, cls_scene *s, int *cap, const char *dir
 cls_status cls_scene_load(cls_scene **out, cls_ctx *ctx, const char *path, const char *light_override) {
     if (!out || !path) return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "cls_scene_load: NULL argument");
     *out = NULL;
-    FILE *f = fopen(path, "r");
-    if (!f) return cls_error(ctx, CLS_ERR_IO, path, 0, "cannot open the scene file: %s", strerror(errno));
+    int fd = cls_open_input(path);
+    FILE *f = fd >= 0 ? fdopen(fd, "r") : NULL;
+    if (!f) {
+        int e = errno;
+        if (fd >= 0) close(fd);
+        return cls_error(ctx, CLS_ERR_IO, path, 0, "cannot open the scene file: %s", cls_input_error(e));
+    }
     cls_scene *s = calloc(1, sizeof *s);
     char *dir = dup_str(path);
     if (!s || !dir) { fclose(f); free(s); free(dir); return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); }

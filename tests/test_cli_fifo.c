@@ -1,0 +1,94 @@
+/* No input waits on a FIFO (issue 13, finding 1): every reader opens its inputs non-blocking
+ * and refuses what is not a regular file before reading, so a FIFO with no writer — given as
+ * a ray file, a canned source, an IES file, an IES file's TILT= file, a scene, a scene's
+ * light or an image — is an error at once (exit 1, the path named), never a hang. Each
+ * command runs under an alarm: a hang fails the test instead of stalling the suite. */
+#include "cliutil.h"
+
+#include <signal.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+static void on_alarm(int sig) {
+    (void)sig;
+    static const char msg[] = "test_cli_fifo: a command waited on a FIFO for 60 s\n";
+    ssize_t r = write(2, msg, sizeof msg - 1);
+    (void)r;
+    _exit(1);
+}
+
+/* Runs `cls ARGS` and expects exit 1 with `fifo` and `word` in the message. */
+static void expect_refused(const char *what, const char *fifo, const char *word, const char *fmt, const char *a,
+                           const char *b) {
+    alarm(60);
+    t_run_result r = t_cls(fmt, a, b);
+    alarm(0);
+    CHECK_MSG(r.status == 1, "%s: exit %d", what, r.status);
+    /* errors go to stderr; `validate` reports its diagnostics on stdout */
+    const char *msg = strstr(r.err, fifo) ? r.err : r.out;
+    CHECK_MSG(strstr(msg, fifo) != NULL, "%s: the message does not name %s: %s%s", what, fifo, r.err, r.out);
+    CHECK_MSG(strstr(msg, word) != NULL, "%s: the message lacks '%s': %s", what, word, msg);
+    t_run_free(&r);
+}
+
+static void write_text(const char *path, const char *text) {
+    FILE *f = fopen(path, "w");
+    CHECK(f != NULL);
+    if (f) {
+        fputs(text, f);
+        fclose(f);
+    }
+}
+
+int main(void) {
+    signal(SIGALRM, on_alarm);
+    const char *tmp = t_tmpdir();
+    const char *names[] = {"fifo.tm25ray", "fifo.cls.exr", "fifo.ies", "fifo.scene", "fifo.exr", "fifo.tilt"};
+    char p[6][512];
+    for (int i = 0; i < 6; i++) {
+        snprintf(p[i], sizeof p[i], "%s/%s", tmp, names[i]);
+        unlink(p[i]);
+        if (mkfifo(p[i], 0600) != 0) {
+            printf("cannot make a FIFO here (%s): skipped\n", strerror(errno));
+            return 77;
+        }
+    }
+    char out[512];
+    snprintf(out, sizeof out, "%s/fifo-out.cls.exr", tmp);
+    expect_refused("resample from a FIFO", p[0], "not a regular file", "resample '%s' -o '%s'", p[0], out);
+    CHECK(!t_exists(out));
+    expect_refused("info of a FIFO ray file", p[0], "regular file", "info '%s'%s", p[0], "");
+    expect_refused("info of a FIFO canned source", p[1], "regular file", "info '%s'%s", p[1], "");
+    expect_refused("validate a FIFO IES file", p[2], "not a regular file", "validate '%s'%s", p[2], "");
+
+    /* an IES file whose TILT= names the FIFO */
+    char ies[512];
+    snprintf(ies, sizeof ies, "%s/fifo-tilt.ies", tmp);
+    char text[2048];
+    snprintf(text, sizeof text,
+             "IESNA:LM-63-2002\n[TEST] fifo\nTILT=%s\n1 1000 1 3 1 1 2 0.1 0.1 0.0\n1.0 1.0 10\n0 45 90\n0\n"
+             "100 80 0\n", p[5]);
+    write_text(ies, text);
+    expect_refused("an IES file's TILT= FIFO", p[5], "not a regular file", "validate '%s'%s", ies, "");
+
+    /* a scene file that is a FIFO, and a scene whose light is one */
+    char img[512], scene[512];
+    snprintf(img, sizeof img, "%s/fifo-out.png", tmp);
+    expect_refused("render a FIFO scene", p[3], "not a regular file", "render '%s' -o '%s'", p[3], img);
+    snprintf(scene, sizeof scene, "%s/fifo-light.scene", tmp);
+    snprintf(text, sizeof text,
+             "camera eye 0 -1 0.5 look 0 0 0 up 0 0 1 fov 50 res 16 12\n"
+             "quad origin -1 -1 0 edge1 2 0 0 edge2 0 2 0 reflectance 0.5\n"
+             "light %s position 0 0 0.4 aim 0 0 -1\n", p[1]);
+    write_text(scene, text);
+    expect_refused("a scene's FIFO light", p[1], "regular file", "render '%s' -o '%s'", scene, img);
+    CHECK(!t_exists(img));
+
+    /* an image */
+    expect_refused("compare a FIFO image", p[4], "not a regular file", "compare '%s' '%s'", p[4], p[4]);
+
+    for (int i = 0; i < 6; i++) unlink(p[i]);
+    unlink(ies);
+    unlink(scene);
+    return t_report("test_cli_fifo");
+}
