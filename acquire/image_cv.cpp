@@ -290,6 +290,8 @@ cls_status raw_write(cls_ctx *ctx, const char *path, const cls_image *im) {
     if (strcmp(ext, ".exr") == 0) return cls_image_write_exr(ctx, path, im);
     if (strcmp(ext, ".png") != 0 && strcmp(ext, ".tif") != 0 && strcmp(ext, ".tiff") != 0)
         return cls_error(ctx, CLS_ERR_USAGE, path, 0, "cannot tell the image format from the name — use .png, .tif or .exr");
+    cls_status cst = cls_check_output(ctx, path);
+    if (cst != CLS_OK) return cst;
     cv::Mat m(im->h, im->w, CV_16U);
     for (int y = 0; y < im->h; y++) {
         const float *s = im->data + (size_t)y * (size_t)im->w;

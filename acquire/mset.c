@@ -868,9 +868,15 @@ cls_status cls_mset_write(cls_ctx *ctx, const cls_mset *set, const char *dir) {
         free(mpath);
         return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
     }
+    cls_status st = cls_check_output(ctx, mpath);
+    if (st != CLS_OK) {
+        free(d);
+        free(mpath);
+        return st;
+    }
     mwrite w = {ctx, d, realpath(d, NULL), mpath, CLS_OK};
     json_object *root = set_json(&w, set);
-    cls_status st = w.st;
+    st = w.st;
     if (!st && !root) st = cls_error(ctx, CLS_ERR_NOMEM, mpath, 0, "out of memory");
     char *tmp = NULL;
     int fd = -1;

@@ -81,6 +81,8 @@ cls_status cls_tm25_writer_open(cls_tm25_writer **out, cls_ctx *ctx, const char 
     if (info->quantity != CLS_LUMINANCE && info->quantity != CLS_RADIANCE)
         return cls_error(ctx, CLS_ERR_USAGE, path, 0, "cls_tm25_writer_open: unknown quantity %d",
                          (int)info->quantity);
+    cls_status cst = cls_check_output(ctx, path);
+    if (cst != CLS_OK) return cst;
     cls_tm25_writer *w = calloc(1, sizeof *w);
     size_t plen = strlen(path), tlen;
     if (!w || !cls_size_add(&tlen, plen, sizeof ".tmp.XXXXXX")) {

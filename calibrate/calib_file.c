@@ -140,7 +140,8 @@ static json_object *build(cls_ctx *ctx, const char *path, const cls_rig *rig, co
 cls_status cls_calib_write(cls_ctx *ctx, const char *path, const cls_rig *rig, const cls_calib_file_info *info) {
     if (!path || !*path || !rig)
         return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "cls_calib_write: NULL path or rig");
-    cls_status st;
+    cls_status st = cls_check_output(ctx, path);
+    if (st != CLS_OK) return st;
     json_object *root = build(ctx, path, rig, info, &st);
     if (!root) return st;
     const char *text = json_object_to_json_string_ext(root, JSON_C_TO_STRING_PRETTY | JSON_C_TO_STRING_SPACED |

@@ -80,6 +80,11 @@ int cls_size_add(size_t *out, size_t a, size_t b);
  * beside `path` with O_EXCL (safe with concurrent writers; the umask-filtered 0666 mode) and
  * returns its descriptor, *tmp_out (malloc'd, the caller frees) its name; -1 with errno. */
 int cls_open_temp(const char *path, char **tmp_out);
+/* An output may replace a regular file, nothing else: CLS_OK when `path` does not exist or is
+ * a regular file; CLS_ERR_USAGE, with the message, for a directory, a symlink, a device, a
+ * FIFO or a socket (a rename would replace the link or the node itself). Every writer calls
+ * it before it creates its temporary file. */
+cls_status cls_check_output(cls_ctx *ctx, const char *path);
 /* Input files are opened without waiting: read-only and non-blocking (a FIFO with no writer
  * would block open(2) otherwise), and refused unless regular. Returns the descriptor, or -1
  * with errno: open(2)'s, EISDIR for a directory, EINVAL for a FIFO, device or socket. */

@@ -142,6 +142,16 @@ int cls_open_temp(const char *path, char **tmp_out) {
 }
 
 
+cls_status cls_check_output(cls_ctx *ctx, const char *path) {
+    struct stat sb;
+    if (lstat(path, &sb) != 0 || S_ISREG(sb.st_mode)) return CLS_OK; /* absent (or unreadable: the write says why) */
+    const char *what = S_ISDIR(sb.st_mode) ? "a directory" : S_ISLNK(sb.st_mode) ? "a symbolic link"
+                       : S_ISFIFO(sb.st_mode) ? "a FIFO" : S_ISSOCK(sb.st_mode) ? "a socket" : "a device";
+    return cls_error(ctx, CLS_ERR_USAGE, path, 0,
+                     "the output exists and is %s, not a regular file — cls replaces only regular files; "
+                     "remove it or give another name", what);
+}
+
 /* ---------------------------------------------------------------- input files */
 
 int cls_open_input(const char *path) {

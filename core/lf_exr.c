@@ -456,6 +456,7 @@ cls_status cls_lf_write_exr(cls_ctx *ctx, const cls_lightfield *lf, const char *
         return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "cls_lf_write_exr: NULL light field or path");
     int has_w = 0, has_s = 0;
     cls_status st = check_writable(ctx, lf, path, &has_w, &has_s);
+    if (st == CLS_OK) st = cls_check_output(ctx, path);
     if (st != CLS_OK) return st;
     raise_trim_threshold();
 
@@ -1057,6 +1058,8 @@ static exr_result_t write_gray_chunks(exr_context_t ex, const cls_image *im) {
 }
 
 cls_status cls_image_write_exr(cls_ctx *ctx, const char *path, const cls_image *im) {
+    cls_status cst = cls_check_output(ctx, path);
+    if (cst != CLS_OK) return cst;
     size_t n = strlen(path) + 16;
     char *tmp = malloc(n);
     if (!tmp) return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory");

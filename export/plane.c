@@ -70,6 +70,8 @@ int cls_export_write_all(int fd, const void *buf, size_t n) {
 cls_status cls_export_tmp_open(cls_ctx *ctx, const char *dest, cls_export_tmp *t) {
     t->path = NULL;
     t->fd = -1;
+    cls_status cst = cls_check_output(ctx, dest);
+    if (cst != CLS_OK) return cst;
     /* "dir/name" -> "dir/.name.XXXXXX": same directory (rename stays atomic), hidden, and
      * recognisably ours if a crash leaves it behind. */
     const char *slash = strrchr(dest, '/');

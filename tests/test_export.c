@@ -386,13 +386,15 @@ static void test_failures(cls_ctx *ctx) {
     if (f) fclose(f);
     join(path, sizeof path, d, "file/out.png");
     CHECK(cls_export_plane(ctx, path, &g) == CLS_ERR_IO);
-    /* the destination is a directory: the rename fails after everything was written */
+    /* the destination is a directory: refused before anything is written (an output replaces
+     * only a regular file, cls_check_output; before that check the rename failed at the end) */
     for (int k = 0; k < 3; k++) {
         char name[32];
         snprintf(name, sizeof name, "isdir.%s", exts[k]);
         join(path, sizeof path, d, name);
         mkdir(path, 0755);
-        CHECK_MSG(cls_export_plane(ctx, path, &g) == CLS_ERR_IO, "%s", exts[k]);
+        CHECK_MSG(cls_export_plane(ctx, path, &g) == CLS_ERR_USAGE && strstr(cls_ctx_message(ctx), "a directory"),
+                  "%s: %s", exts[k], cls_ctx_message(ctx));
     }
     CHECK(dir_entries(d) == 4); /* "file" and the three directories: no temporaries */
     char ro[1500];

@@ -207,14 +207,15 @@ static void test_unwritable(cls_ctx *ctx, const char *dir) {
     st = cls_lf_write_exr(ctx, a, path);
     CHECK_MSG(st == CLS_ERR_IO, "status %d", (int)st);
     CHECK(strstr(cls_ctx_message(ctx), path) != NULL);
-    /* The destination is a directory: everything is written, the rename fails, and the
-     * temporary file must be gone afterwards. */
+    /* The destination is a directory: refused before anything is written (an output replaces
+     * only a regular file, cls_check_output; before that check the rename failed at the end),
+     * and no temporary file is left. */
     path_in(path, sizeof path, dir, "isdir.cls.exr");
     mkdir(path, 0755);
     cls_ctx_clear(ctx);
     st = cls_lf_write_exr(ctx, a, path);
-    CHECK_MSG(st == CLS_ERR_IO, "status %d", (int)st);
-    CHECK(strstr(cls_ctx_message(ctx), path) != NULL);
+    CHECK_MSG(st == CLS_ERR_USAGE, "status %d", (int)st);
+    CHECK(strstr(cls_ctx_message(ctx), path) != NULL && strstr(cls_ctx_message(ctx), "a directory") != NULL);
     CHECK(count_prefixed(dir, "isdir.cls.exr.") == 0);
     if (getenv("CLS_TEST_VERBOSE")) printf("  [rename onto a directory] %s\n", cls_ctx_message(ctx));
     /* Geometry the reader would refuse is refused by the writer. */

@@ -1,8 +1,11 @@
-/* No input waits on a FIFO (issue 13, finding 1): every reader opens its inputs non-blocking
- * and refuses what is not a regular file before reading, so a FIFO with no writer — given as
- * a ray file, a canned source, an IES file, an IES file's TILT= file, a scene, a scene's
- * light or an image — is an error at once (exit 1, the path named), never a hang. Each
- * command runs under an alarm: a hang fails the test instead of stalling the suite. */
+/* Files that are not regular files, as inputs and as outputs (issue 13, findings 1 and 6).
+ * Inputs: every reader opens non-blocking and refuses what is not a regular file before
+ * reading, so a FIFO with no writer — given as a ray file, a canned source, an IES file, an IES
+ * file's TILT= file, a scene, a scene's light or an image — is an error at once (exit 1, the
+ * path named), never a hang; each command runs under an alarm, so a hang fails the test
+ * instead of stalling the suite. Outputs: a writer replaces only a regular file, so `-o` naming
+ * a symbolic link, a FIFO or a directory is refused (exit 2, said), and the link and the file
+ * it points to are left as they were. */
 #include "cliutil.h"
 
 #include <signal.h>
@@ -11,7 +14,7 @@
 
 static void on_alarm(int sig) {
     (void)sig;
-    static const char msg[] = "test_cli_fifo: a command waited on a FIFO for 60 s\n";
+    static const char msg[] = "test_cli_special_files: a command waited on a FIFO for 60 s\n";
     ssize_t r = write(2, msg, sizeof msg - 1);
     (void)r;
     _exit(1);
@@ -87,8 +90,59 @@ int main(void) {
     /* an image */
     expect_refused("compare a FIFO image", p[4], "not a regular file", "compare '%s' '%s'", p[4], p[4]);
 
+    /* outputs: a symlink to a regular file, a FIFO, a directory — each as X.exr (resample,
+     * synth, render) and as Y.ies (export -o Y appends the format's extension) */
+    char target[512], rays[512], canned[512];
+    snprintf(target, sizeof target, "%s/special-target.txt", tmp);
+    snprintf(rays, sizeof rays, "%s/special-rays.tm25ray", tmp);
+    snprintf(canned, sizeof canned, "%s/special-canned.cls.exr", tmp);
+    write_text(target, "keep me\n");
+    t_run_result r = t_cls("synth rays disk -n 2000 -o '%s'", rays);
+    CHECK(r.status == 0);
+    t_run_free(&r);
+    r = t_cls("resample '%s' --no-validate --res 4,4,8,8 -o '%s'", rays, canned);
+    CHECK(r.status == 0);
+    t_run_free(&r);
+    const char *kinds[3] = {"a symbolic link", "a FIFO", "a directory"};
+    char x[3][512], y[3][512], yb[3][512];
+    for (int i = 0; i < 3; i++) {
+        snprintf(x[i], sizeof x[i], "%s/special-%d.exr", tmp, i);
+        snprintf(yb[i], sizeof yb[i], "%s/special-%d", tmp, i);
+        snprintf(y[i], sizeof y[i], "%s/special-%d.ies", tmp, i);
+        for (int j = 0; j < 2; j++) {
+            const char *q = j ? y[i] : x[i];
+            unlink(q);
+            rmdir(q);
+            CHECK(i == 0 ? symlink(target, q) == 0 : i == 1 ? mkfifo(q, 0600) == 0 : mkdir(q, 0755) == 0);
+        }
+        const char *cmds[4] = {"resample '%s' --no-validate -o '%s'", "synth rays disk -n 10 -o '%s'%s",
+                               "render lamp:disk --plane z=0.3 --res 8 -o '%s'%s", "export '%s' --to ies -o '%s'"};
+        for (int c = 0; c < 4; c++) {
+            alarm(60);
+            r = c == 0 ? t_cls(cmds[c], rays, x[i]) : c == 3 ? t_cls(cmds[c], canned, yb[i]) : t_cls(cmds[c], x[i], "");
+            alarm(0);
+            CHECK_MSG(r.status == 2, "output %s, command %d: exit %d", kinds[i], c, r.status);
+            CHECK_MSG(strstr(r.err, kinds[i]) && strstr(r.err, "not a regular file"),
+                      "output %s, command %d: the message does not say so: %s", kinds[i], c, r.err);
+            t_run_free(&r);
+        }
+        for (int j = 0; j < 2; j++) {
+            const char *q = j ? y[i] : x[i];
+            struct stat st;
+            CHECK(lstat(q, &st) == 0 && (i == 0 ? S_ISLNK(st.st_mode) : i == 1 ? S_ISFIFO(st.st_mode) : S_ISDIR(st.st_mode)));
+            if (i == 2) rmdir(q);
+            else unlink(q);
+        }
+    }
+    char *kept = t_slurp(target);
+    CHECK(kept && strcmp(kept, "keep me\n") == 0);
+    free(kept);
+    unlink(target);
+    unlink(rays);
+    unlink(canned);
+
     for (int i = 0; i < 6; i++) unlink(p[i]);
     unlink(ies);
     unlink(scene);
-    return t_report("test_cli_fifo");
+    return t_report("test_cli_special_files");
 }
