@@ -183,9 +183,20 @@ static int size_cmp(const void *pa, const void *pb) {
     return a < b ? -1 : a > b;
 }
 
-/* Sets need[i] and lists i; 0 when out of memory. */
-static int work_list(rs_work *w, int k, size_t i);
+/* Appends i to slab k's list of touched nodes (need[i] already set); 0 when out of memory. */
+static int work_list(rs_work *w, int k, size_t i) {
+    if (w->ntouched[k] == w->touched_cap[k]) {
+        size_t cap = w->touched_cap[k] ? 2 * w->touched_cap[k] : 65536;
+        size_t *t = realloc(w->touched[k], cap * sizeof(size_t));
+        if (!t) return 0;
+        w->touched[k] = t;
+        w->touched_cap[k] = cap;
+    }
+    w->touched[k][w->ntouched[k]++] = i;
+    return 1;
+}
 
+/* Sets need[i] and lists i; 0 when out of memory. */
 static int work_need(rs_work *w, int k, size_t i) {
     if (w->need[k][i]) return 1;
     if (!work_list(w, k, i)) return 0;
@@ -266,19 +277,6 @@ static cls_status deposit_kde_fn(void *user, const cls_ray *r, size_t n) {
 }
 
 #define RS_SUB 8192 /* rays a sub-block of the parallel deposit */
-
-/* Appends i to slab k's list of touched nodes (need[i] already set); 0 when out of memory. */
-static int work_list(rs_work *w, int k, size_t i) {
-    if (w->ntouched[k] == w->touched_cap[k]) {
-        size_t cap = w->touched_cap[k] ? 2 * w->touched_cap[k] : 65536;
-        size_t *t = realloc(w->touched[k], cap * sizeof(size_t));
-        if (!t) return 0;
-        w->touched[k] = t;
-        w->touched_cap[k] = cap;
-    }
-    w->touched[k][w->ntouched[k]++] = i;
-    return 1;
-}
 
 /* The nodes the threads touched first, moved to the workspace's lists; 0 when out of memory. */
 static int deposit_flush(deposit_state *d) {
