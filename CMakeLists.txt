@@ -23,6 +23,10 @@ pkg_check_modules(OPENEXR REQUIRED IMPORTED_TARGET OpenEXR)
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 pkg_check_modules(JSONC REQUIRED IMPORTED_TARGET json-c)
 pkg_check_modules(CRYPTO REQUIRED IMPORTED_TARGET libcrypto)
+# Raw camera images: PNG and TIFF decoded directly (acquire/image_png.c, image_tiff.c), not
+# through OpenCV's imgcodecs, which links about 140 libraries every command paid for at start-up.
+pkg_check_modules(PNG REQUIRED IMPORTED_TARGET libpng)
+pkg_check_modules(TIFF REQUIRED IMPORTED_TARGET libtiff-4>=4.5)
 find_package(OpenMP REQUIRED COMPONENTS C)
 # FLANN's pkg-config file drags in HDF5 and MPI for its C++ I/O; the C API needs neither.
 find_library(FLANN_LIB flann REQUIRED)
@@ -31,11 +35,11 @@ find_library(M_LIB m)
 # OpenGL through EGL (headless; Mesa's llvmpipe serves without a GPU): glvnd's libOpenGL + libEGL
 find_library(EGL_LIB EGL REQUIRED)
 find_library(OPENGL_LIB OpenGL REQUIRED)
-# OpenCV (images, chessboard corners) and Ceres (calibration), reached only from the thin
-# C++ adapters in acquire/ and calibrate/. Debian's per-module -dev packages ship no
-# pkg-config or CMake file for OpenCV, so the four modules are found one by one.
+# OpenCV (chessboard corners, sub-pixel refinement) and Ceres (calibration), reached only from
+# the thin C++ adapters in calibrate/. Debian's per-module -dev packages ship no pkg-config or
+# CMake file for OpenCV, so the three modules are found one by one.
 find_path(OPENCV_INCLUDE opencv2/core.hpp PATHS /usr/include/opencv4 REQUIRED)
-foreach(m core imgproc imgcodecs calib3d)
+foreach(m core imgproc calib3d)
   find_library(OPENCV_${m}_LIB opencv_${m} REQUIRED)
   list(APPEND OPENCV_LIBS ${OPENCV_${m}_LIB})
 endforeach()
@@ -45,7 +49,7 @@ find_package(Ceres REQUIRED)
 # (docs/ARCHITECTURE.md §2): each folder's sources see only core/ and their own header, which
 # tests/cli_layering.sh (a ctest) verifies.
 file(GLOB CORE_SRC CONFIGURE_DEPENDS core/*.c)
-file(GLOB ACQUIRE_SRC CONFIGURE_DEPENDS acquire/*.c acquire/*.cpp)
+file(GLOB ACQUIRE_SRC CONFIGURE_DEPENDS acquire/*.c)
 file(GLOB CALIBRATE_SRC CONFIGURE_DEPENDS calibrate/*.c calibrate/*.cpp)
 file(GLOB RESAMPLE_SRC CONFIGURE_DEPENDS resample/*.c)
 file(GLOB EXPORT_SRC CONFIGURE_DEPENDS export/*.c)
@@ -53,7 +57,7 @@ file(GLOB RENDER_SRC CONFIGURE_DEPENDS render/*.c)
 
 add_library(cls STATIC ${CORE_SRC} ${ACQUIRE_SRC} ${CALIBRATE_SRC} ${RESAMPLE_SRC} ${EXPORT_SRC} ${RENDER_SRC})
 target_include_directories(cls PUBLIC core acquire calibrate resample export render PRIVATE ${FLANN_INCLUDE} ${OPENCV_INCLUDE})
-target_link_libraries(cls PUBLIC PkgConfig::OPENEXR PkgConfig::CAIRO PkgConfig::JSONC OpenMP::OpenMP_C ${FLANN_LIB} ${EGL_LIB} ${OPENGL_LIB}
+target_link_libraries(cls PUBLIC PkgConfig::OPENEXR PkgConfig::CAIRO PkgConfig::JSONC PkgConfig::PNG PkgConfig::TIFF OpenMP::OpenMP_C ${FLANN_LIB} ${EGL_LIB} ${OPENGL_LIB}
                       ${OPENCV_LIBS} Ceres::ceres ${M_LIB})
 
 file(GLOB CLI_SRC CONFIGURE_DEPENDS cli/*.c)

@@ -176,12 +176,13 @@ void cls_mset_free(cls_mset *set);
  * rename). Used by the simulator. */
 cls_status cls_mset_write(cls_ctx *ctx, const cls_mset *set, const char *dir);
 
-/* Raw image I/O through OpenCV: 16-bit PNG/TIFF (and 8-bit, widened) or float EXR, one
- * channel (a colour image is an error). `expect_w/h` > 0: a different size is an error that
+/* Raw image I/O (libpng, libtiff, OpenEXR): PNG/TIFF of 16 bits (or fewer, widened; TIFF
+ * also 32-bit float) or float EXR, one channel, the stored values (a colour image is an error). `expect_w/h` > 0: a different size is an error that
  * names the file and both sizes. */
 cls_status cls_raw_read(cls_image *out, cls_ctx *ctx, const char *path, int expect_w, int expect_h);
-/* Writes 16-bit PNG (values rounded and clamped to 0..65535) or, for a path ending in
- * .exr, float EXR; through a temporary file and rename. */
+/* Writes 16-bit PNG or TIFF (by the name's .png/.tif/.tiff; values rounded half up and
+ * clamped to 0..65535) or, for a path ending in .exr, float EXR; through a temporary file
+ * and rename. */
 cls_status cls_raw_write(cls_ctx *ctx, const char *path, const cls_image *im);
 
 /* Linear HDR merge of one bracket (raw counts, not a response curve): for each pixel, each

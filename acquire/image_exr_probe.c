@@ -1,14 +1,11 @@
 /* A probe of an OpenEXR file's channels and size before cls_image_read_exr (which would form
- * luminance from R, G, B) decodes it, for acquire/image_cv.cpp. Writing single-channel EXR
+ * luminance from R, G, B) decodes it, for acquire/image_raw.c. Writing single-channel EXR
  * images is core's (cls_image_write_exr, core/lf_exr.c). No global state. */
 #include "cls_acquire.h"
+#include "internal_image.h"
 
 #include <openexr.h>
 #include <unistd.h>
-
-/* Shared with image_cv.cpp (declared there too; there is no private header in acquire/ for
- * the two). */
-int cls_raw_exr_probe(const char *path, int *channels, long *w, long *h);
 
 /* Silences OpenEXR's default handler (which prints) while probing. */
 static void quiet(exr_const_context_t c, exr_result_t code, const char *msg) {

@@ -1,4 +1,4 @@
-/* Camera measurement sets (acquire/mset.c, hdr.c, image_cv.cpp): the HDR merge on simulated
+/* Camera measurement sets (acquire/mset.c, hdr.c, image_raw.c): the HDR merge on simulated
  * brackets with Poisson and read noise, a manifest and images written and read back, broken
  * inputs with the messages they must give, and the coverage of the sphere of directions. */
 #include "cls_acquire.h"
@@ -765,7 +765,7 @@ static void test_bad_input(const char *tmp) {
         CHECK(im.data == NULL);
         spit(p, data, 30);
         EXPECT_ERR(cls_raw_read(&im, ctx, p, 0, 0), "truncated PNG file");
-        /* a damaged image body that is complete in length: OpenCV's decoder refuses it */
+        /* a damaged image body that is complete in length: libpng's decoder refuses it */
         memset(data + len / 2, 0x55, len / 4);
         spit(p, data, len);
         cls_status st = cls_raw_read(&im, ctx, p, 0, 0);
