@@ -60,11 +60,21 @@ target_include_directories(cls PUBLIC core acquire calibrate resample export ren
 target_link_libraries(cls PUBLIC PkgConfig::OPENEXR PkgConfig::CAIRO PkgConfig::JSONC PkgConfig::PNG PkgConfig::TIFF OpenMP::OpenMP_C ${FLANN_LIB} ${EGL_LIB} ${OPENGL_LIB}
                       ${OPENCV_LIBS} Ceres::ceres ${M_LIB})
 
+# The command, built twice (cli/main.c): cls-all runs every subcommand; cls runs --help, lamps,
+# info and validate itself and hands the others to cls-all, linking only the libraries its own
+# commands use (--as-needed drops the rest), so that it starts in a few milliseconds.
 file(GLOB CLI_SRC CONFIGURE_DEPENDS cli/*.c)
-add_executable(cls_cli ${CLI_SRC})
+add_executable(cls_all ${CLI_SRC})
+set_target_properties(cls_all PROPERTIES OUTPUT_NAME cls-all)
+target_link_libraries(cls_all PRIVATE cls PkgConfig::JSONC PkgConfig::CRYPTO)
+target_compile_definitions(cls_all PRIVATE CLS_GIT_VERSION="${PROJECT_VERSION}")
+set(CLI_LIGHT_SRC cli/main.c cli/common.c cli/inputs.c cli/sources.c cli/cmd_info.c cli/cmd_validate.c cli/cmd_lamps.c)
+add_executable(cls_cli ${CLI_LIGHT_SRC})
 set_target_properties(cls_cli PROPERTIES OUTPUT_NAME cls)
-target_link_libraries(cls_cli PRIVATE cls PkgConfig::JSONC PkgConfig::CRYPTO)
-target_compile_definitions(cls_cli PRIVATE CLS_GIT_VERSION="${PROJECT_VERSION}")
+target_link_options(cls_cli PRIVATE -Wl,--as-needed)
+target_link_libraries(cls_cli PRIVATE cls PkgConfig::JSONC)
+target_compile_definitions(cls_cli PRIVATE CLS_GIT_VERSION="${PROJECT_VERSION}" CLS_LIGHT=1)
+add_dependencies(cls_cli cls_all) # every use of cls needs cls-all beside it
 
 enable_testing()
 add_subdirectory(tests)

@@ -9,3 +9,7 @@ endforeach()
 target_compile_definitions(bench_camera PRIVATE CLS_BINARY="$<TARGET_FILE:cls_cli>")
 target_link_libraries(bench_camera PRIVATE PkgConfig::JSONC)
 add_dependencies(bench_camera cls_cli)
+# bench_startup runs the cls command (and cls-all beside it) as processes.
+get_filename_component(CLS_BENCH_CORPUS "${CMAKE_SOURCE_DIR}/../shared/corpus" ABSOLUTE)
+target_compile_definitions(bench_startup PRIVATE CLS_BINARY="$<TARGET_FILE:cls_cli>" CLS_CORPUS_DEFAULT="${CLS_BENCH_CORPUS}")
+add_dependencies(bench_startup cls_cli)

@@ -61,6 +61,14 @@ cls_status cli_resample_file(cls_ctx *ctx, const char *in, const cls_resample_op
 int cli_has_suffix(const char *s, const char *suffix);
 /* Whether two paths name the same existing file (outputs must never replace inputs). */
 int cli_same_file(const char *a, const char *b);
+/* The inputs of a command that takes several (cli/inputs.c). cli_inputs_add adds `arg`: a
+ * file as given (a missing one too: the command reports it and goes on), or a folder's files
+ * below it whose names end in one of `exts` (NULL-terminated, case-insensitive), in path
+ * order. Returns -1, with "cls: CMD: ..." printed, for a folder that cannot be read or holds
+ * none. The list owns its strings; cli_inputs_free frees them. */
+typedef struct cli_inputs { char **path; size_t n, cap; } cli_inputs;
+int cli_inputs_add(cli_inputs *in, const char *cmd, const char *arg, const char *const *exts);
+void cli_inputs_free(cli_inputs *in);
 /* Progress bar on stderr when it is a terminal (fraction in [0,1]); `user` is the label. */
 void cli_progress(void *label, double fraction);
 

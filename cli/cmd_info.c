@@ -1,4 +1,5 @@
-/* cls info: what a file holds (TM-25 ray files, canned light sources). */
+/* cls info: what files hold (TM-25 ray files, canned light sources, IES and EULUMDAT), one or
+ * many in a call. */
 #include "cli.h"
 
 #include <string.h>
@@ -19,6 +20,7 @@ static int info_tm25(cls_ctx *ctx, cli_source *s, int json) {
                                                           "luminous_flux", "stokes", "tristimulus", "spectrum_index"};
     if (json) {
         json_object *o = json_object_new_object();
+        json_object_object_add(o, "file", json_object_new_string(s->spec));
         json_object_object_add(o, "format", json_object_new_string("tm25"));
         json_object_object_add(o, "version", json_object_new_int(h->version));
         json_object_object_add(o, "rays", json_object_new_int64((int64_t)sum.rays));
@@ -68,6 +70,7 @@ static int info_cls(cls_ctx *ctx, cli_source *s, int json) {
     double flux = cls_lf_flux(lf);
     if (json) {
         json_object *o = json_object_new_object();
+        json_object_object_add(o, "file", json_object_new_string(s->spec));
         json_object_object_add(o, "format", json_object_new_string("cls"));
         json_object *res = json_object_new_array();
         json_object_array_add(res, json_object_new_int(lf->nu));
@@ -134,6 +137,7 @@ static int info_farfield(cls_ctx *ctx, cli_source *s, int json) {
     static const char *const syms[] = {"none (0-360)", "rotational", "C0-C180 plane", "C90-C270 plane", "both planes"};
     if (json) {
         json_object *o = json_object_new_object();
+        json_object_object_add(o, "file", json_object_new_string(s->spec));
         json_object_object_add(o, "format", json_object_new_string(ff->format ? ff->format : ""));
         json_object_object_add(o, "version", json_object_new_string(ff->version ? ff->version : ""));
         json_object_object_add(o, "photometric_type", json_object_new_string(pt));
@@ -178,27 +182,10 @@ static int info_farfield(cls_ctx *ctx, cli_source *s, int json) {
     return 0;
 }
 
-int cmd_info(int argc, char **argv) {
-    const char *in = NULL;
-    int json = 0;
-    for (int i = 1; i < argc; i++) {
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
-            printf("usage: cls info FILE [--json]\n\nHeader, counts, flux and extents of a TM-25 ray file, a canned light\n"
-                   "source (.cls.exr), or an IES / EULUMDAT file. --json prints one object; TM-25:\n"
-                   "format, rays, flux_lm, flux_W, header_flux_lm, header_flux_W, bbox_min, bbox_max\n"
-                   "(metres), ...; cls: format, res, slabs, box_min, box_max, quantity, flux, coverage,\n"
-                   "...; IES/LDT: format, version, photometric_type, flux_lm (integrated), lamp_flux_lm,\n"
-                   "lor (as stated: EULUMDAT LORL, else integrated), lor_integrated, max_cd,\n"
-                   "beam_angle_ies_deg, field_angle_ies_deg, beam_angle_cie_deg, zonal_lm,\n"
-                   "luminous_dimensions, ...\n");
-            return 0;
-        }
-        if (!strcmp(argv[i], "--json")) json = 1;
-        else if (argv[i][0] == '-') return cli_usage_error("info", "unknown option '%s'", argv[i]);
-        else if (!in) in = argv[i];
-        else return cli_usage_error("info", "one file only ('%s' is extra)", argv[i]);
-    }
-    if (!in) return cli_usage_error("info", "needs a FILE");
+/* One input: its summary on stdout; on failure the message on stderr and, under --json, a
+ * line {"file", "error", "exit_status"} so that a reader of the lines misses no input.
+ * Returns the exit status. */
+static int info_one(const char *in, int json) {
     cls_ctx *ctx;
     if (cls_ctx_create(&ctx)) return 3;
     cli_source s;
@@ -207,7 +194,16 @@ int cmd_info(int argc, char **argv) {
     cls_status st = !strncmp(in, "lamp:", 5)
                         ? cls_error(ctx, CLS_ERR_USAGE, in, 0, "info reads files; for lamps use 'cls lamps'")
                         : cli_source_open(&s, ctx, in);
-    if (st) rc = cli_fail(ctx, st);
+    if (st) {
+        rc = cli_fail(ctx, st);
+        if (json) {
+            json_object *o = json_object_new_object();
+            json_object_object_add(o, "file", json_object_new_string(in));
+            json_object_object_add(o, "error", json_object_new_string(cls_ctx_message(ctx)));
+            json_object_object_add(o, "exit_status", json_object_new_int(rc));
+            cli_print_json(o);
+        }
+    }
     /* opening scanned the rays once; info_tm25 scans again for its summary, so the
        warnings of the first scan are dropped rather than printed twice */
     else if (s.kind == SRC_TM25) { cls_ctx_clear(ctx); rc = info_tm25(ctx, &s, json); }
@@ -215,5 +211,46 @@ int cmd_info(int argc, char **argv) {
     else rc = info_cls(ctx, &s, json);
     cli_source_close(&s);
     cls_ctx_free(ctx);
+    return rc;
+}
+
+int cmd_info(int argc, char **argv) {
+    static const char *const exts[] = {".ies", ".ldt", ".tm25ray", ".cls.exr", NULL};
+    cli_inputs in = {0};
+    int json = 0, rc = 0;
+    for (int i = 1; i < argc && rc == 0; i++) {
+        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+            printf("usage: cls info FILE|FOLDER... [--json]\n\nHeader, counts, flux and extents of TM-25 ray files, canned\n"
+                   "light sources (.cls.exr), and IES / EULUMDAT files. A FOLDER stands for its .ies,\n"
+                   ".ldt, .tm25ray and .cls.exr files, to any depth, in path order. Every input is\n"
+                   "reported, in order, even after one fails; the exit status is then the worst of\n"
+                   "them (1 bad input, 2 usage, 3 internal).\n"
+                   "--json prints one object a line, one line an input, each with its \"file\"; an input\n"
+                   "that failed gives {file, error, exit_status}. TM-25: format, rays, flux_lm, flux_W,\n"
+                   "header_flux_lm, header_flux_W, bbox_min, bbox_max (metres), ...; cls: format, res,\n"
+                   "slabs, box_min, box_max, quantity, flux, coverage, ...; IES/LDT: format, version,\n"
+                   "photometric_type, flux_lm (integrated), lamp_flux_lm, lor (as stated: EULUMDAT LORL,\n"
+                   "else integrated), lor_integrated, max_cd, beam_angle_ies_deg, field_angle_ies_deg,\n"
+                   "beam_angle_cie_deg, zonal_lm, luminous_dimensions, ...\n");
+            cli_inputs_free(&in);
+            return 0;
+        }
+        if (!strcmp(argv[i], "--json")) json = 1;
+        else if (argv[i][0] == '-') rc = cli_usage_error("info", "unknown option '%s'", argv[i]);
+        else if (cli_inputs_add(&in, "info", argv[i], exts)) rc = 2;
+    }
+    if (!rc && in.n == 0) rc = cli_usage_error("info", "needs a FILE");
+    if (rc) {
+        cli_inputs_free(&in);
+        return rc;
+    }
+    for (size_t i = 0; i < in.n; i++) {
+        if (!json && in.n > 1) printf("%s%s:\n", i ? "\n" : "", in.path[i]);
+        fflush(stdout); /* the lines of each input stay together with its messages on stderr */
+        int r = info_one(in.path[i], json);
+        if (r > rc) rc = r;
+    }
+    fflush(stdout);
+    cli_inputs_free(&in);
     return rc;
 }

@@ -1,4 +1,5 @@
-/* cls validate: errors and warnings of an IES or EULUMDAT file, with codes and lines. */
+/* cls validate: errors and warnings of IES and EULUMDAT files, with codes and lines; one or many
+ * in a call. */
 #include "cli.h"
 
 #include <errno.h>
@@ -8,25 +9,9 @@
 
 static const char *phot_name(cls_phot_type t) { return t == CLS_PHOT_A ? "A" : t == CLS_PHOT_B ? "B" : "C"; }
 
-int cmd_validate(int argc, char **argv) {
-    const char *in = NULL;
-    int json = 0;
-    for (int i = 1; i < argc; i++) {
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
-            printf("usage: cls validate FILE [--json]\n\n"
-                   "Checks an IES LM-63 or EULUMDAT file: every error and warning with a stable code,\n"
-                   "the line and a hint (docs/VALIDATE.md lists the codes). Exit status 1 when the\n"
-                   "file has errors, 0 otherwise (warnings alone pass).\n"
-                   "  --json  {file, format, ok, errors, warnings, diagnostics: [{severity, code, line,\n"
-                   "          message, hint}]}\n");
-            return 0;
-        }
-        if (!strcmp(argv[i], "--json")) json = 1;
-        else if (argv[i][0] == '-') return cli_usage_error("validate", "unknown option '%s'", argv[i]);
-        else if (!in) in = argv[i];
-        else return cli_usage_error("validate", "one file only ('%s' is extra)", argv[i]);
-    }
-    if (!in) return cli_usage_error("validate", "needs a FILE");
+/* One file: its diagnostics on stdout. Returns 0 (no errors), else the exit status (1 errors
+ * or not a photometric file, 3 internal). */
+static int validate_one(const char *in, int json) {
     cls_ctx *ctx;
     if (cls_ctx_create(&ctx)) return 3;
     cls_diags d = {0, 0, NULL};
@@ -39,6 +24,14 @@ int cmd_validate(int argc, char **argv) {
                      : cls_error(ctx, CLS_ERR_IO, in, 0, "cannot open the file: %s", cls_input_error(errno));
         if (fd >= 0) close(fd);
         int rc = cli_fail(ctx, st);
+        if (json) { /* a line for this input too, so that a reader of the lines misses none */
+            json_object *o = json_object_new_object();
+            json_object_object_add(o, "file", json_object_new_string(in));
+            json_object_object_add(o, "ok", json_object_new_boolean(0));
+            json_object_object_add(o, "error", json_object_new_string(cls_ctx_message(ctx)));
+            json_object_object_add(o, "exit_status", json_object_new_int(rc));
+            cli_print_json(o);
+        }
         cls_ctx_free(ctx);
         return rc;
     }
@@ -85,4 +78,43 @@ int cmd_validate(int argc, char **argv) {
     cls_farfield_free(ff);
     cls_ctx_free(ctx);
     return nerr ? 1 : 0;
+}
+
+
+int cmd_validate(int argc, char **argv) {
+    static const char *const exts[] = {".ies", ".ldt", NULL};
+    cli_inputs in = {0};
+    int json = 0, rc = 0;
+    for (int i = 1; i < argc && rc == 0; i++) {
+        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+            printf("usage: cls validate FILE|FOLDER... [--json]\n\n"
+                   "Checks IES LM-63 and EULUMDAT files: every error and warning with a stable code,\n"
+                   "the line and a hint (docs/VALIDATE.md lists the codes). A FOLDER stands for its\n"
+                   ".ies and .ldt files, to any depth, in path order. Exit status 1 when any file has\n"
+                   "errors, 0 otherwise (warnings alone pass); every file is checked either way.\n"
+                   "  --json  one line a file: {file, format, ok, errors, warnings, diagnostics:\n"
+                   "          [{severity, code, line, message, hint}]}\n");
+            cli_inputs_free(&in);
+            return 0;
+        }
+        if (!strcmp(argv[i], "--json")) json = 1;
+        else if (argv[i][0] == '-') rc = cli_usage_error("validate", "unknown option '%s'", argv[i]);
+        else if (cli_inputs_add(&in, "validate", argv[i], exts)) rc = 2;
+    }
+    if (!rc && in.n == 0) rc = cli_usage_error("validate", "needs a FILE");
+    if (rc) {
+        cli_inputs_free(&in);
+        return rc;
+    }
+    size_t bad = 0;
+    for (size_t i = 0; i < in.n; i++) {
+        fflush(stdout);
+        int r = validate_one(in.path[i], json);
+        if (r) bad++;
+        if (r > rc) rc = r;
+    }
+    if (!json && in.n > 1) printf("%zu files: %zu with errors, %zu without\n", in.n, bad, in.n - bad);
+    fflush(stdout);
+    cli_inputs_free(&in);
+    return rc;
 }

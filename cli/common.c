@@ -1,9 +1,9 @@
-/* Shared helpers of the cls command: messages, number and length parsing, JSON output,
- * SHA-256 of inputs, the progress bar. */
+/* Shared helpers of the cls command: messages, number and length parsing, JSON output, the
+ * progress bar. (The SHA-256 of inputs is in sha256.c, so the light command does not link
+ * libcrypto.) */
 #include "cli.h"
 
 #include <errno.h>
-#include <openssl/evp.h>
 #include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
@@ -100,30 +100,6 @@ json_object *cli_json_vec3(cls_vec3 v) {
     json_object_array_add(a, cli_json_num(v.y));
     json_object_array_add(a, cli_json_num(v.z));
     return a;
-}
-
-int cli_sha256_file(const char *path, char hex[65]) {
-    int fd = cls_open_input(path);
-    FILE *f = fd >= 0 ? fdopen(fd, "rb") : NULL;
-    if (!f) {
-        if (fd >= 0) close(fd);
-        return 0;
-    }
-    EVP_MD_CTX *md = EVP_MD_CTX_new();
-    int ok = md && EVP_DigestInit_ex(md, EVP_sha256(), NULL);
-    static unsigned char buf[1 << 20];
-    size_t n;
-    while (ok && (n = fread(buf, 1, sizeof buf, f)) > 0) ok = EVP_DigestUpdate(md, buf, n);
-    if (ferror(f)) ok = 0;
-    unsigned char d[32];
-    unsigned int dl = 0;
-    if (ok) ok = EVP_DigestFinal_ex(md, d, &dl) && dl == 32;
-    EVP_MD_CTX_free(md);
-    fclose(f);
-    if (!ok) return 0;
-    for (int i = 0; i < 32; i++) sprintf(hex + 2 * i, "%02x", d[i]);
-    hex[64] = 0;
-    return 1;
 }
 
 int cli_has_suffix(const char *s, const char *suffix) {

@@ -1,22 +1,40 @@
-/* The cls command: a table of subcommands (one file each in cli/). */
+/* The cls command: a table of subcommands (one file each in cli/).
+ *
+ * Built twice (CMakeLists.txt). `cls-all` runs every subcommand. `cls` (CLS_LIGHT) runs the
+ * light ones itself — --help, --version, lamps, info, validate — and hands every other to
+ * cls-all with the same arguments (execv), so that a command that only reads a file does not
+ * load what the others need: OpenCV and Ceres (calibrate), FLANN (resample), cairo (pictures,
+ * plots), EGL (render --gl). The light binary links only what its commands use (--as-needed),
+ * and starts in about the time of `exrheader` (bench/bench_startup.c); a heavy command pays one
+ * more exec, a few milliseconds. */
 #include "cli.h"
 
+#include <errno.h>
+#include <limits.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
+
+#ifdef CLS_LIGHT
+/* in cls-all only: the entry is handed over */
+#define HEAVY(fn) NULL
+#else
+#define HEAVY(fn) fn
+#endif
 
 static const cli_command commands[] = {
-    {"demo", "the main job on the embedded default lamp, end to end", cmd_demo},
+    {"demo", "the main job on the embedded default lamp, end to end", HEAVY(cmd_demo)},
     {"lamps", "list the built-in synthetic lamps", cmd_lamps},
-    {"synth", "synthesise measurements (synth rays | synth camera)", cmd_synth},
-    {"calibrate", "camera, goniometer and photometric calibration of a measurement set", cmd_calibrate},
-    {"resample", "rays or a calibrated measurement set -> canned light source (.cls.exr)", cmd_resample},
+    {"synth", "synthesise measurements (synth rays | synth camera)", HEAVY(cmd_synth)},
+    {"calibrate", "camera, goniometer and photometric calibration of a measurement set", HEAVY(cmd_calibrate)},
+    {"resample", "rays or a calibrated measurement set -> canned light source (.cls.exr)", HEAVY(cmd_resample)},
     {"info", "header, counts, flux and extents of any supported file", cmd_info},
-    {"render", "illuminance on a receiver plane, or an image of a scene (CPU or --gl)", cmd_render},
-    {"verify", "errors of a canned light source against a lamp or rays", cmd_verify},
+    {"render", "illuminance on a receiver plane, or an image of a scene (CPU or --gl)", HEAVY(cmd_render)},
+    {"verify", "errors of a canned light source against a lamp or rays", HEAVY(cmd_verify)},
     {"validate", "check an IES or EULUMDAT file: errors and warnings with codes and lines", cmd_validate},
-    {"export", "canned light source -> IES, EULUMDAT, TM-25, pbrt-v4; IES <-> EULUMDAT", cmd_export},
-    {"plot", "polar and Cartesian candela diagrams, isolux pictures (PNG, SVG)", cmd_plot},
-    {"compare", "relative L2 difference of two images over their lit pixels", cmd_compare},
+    {"export", "canned light source -> IES, EULUMDAT, TM-25, pbrt-v4; IES <-> EULUMDAT", HEAVY(cmd_export)},
+    {"plot", "polar and Cartesian candela diagrams, isolux pictures (PNG, SVG)", HEAVY(cmd_plot)},
+    {"compare", "relative L2 difference of two images over their lit pixels", HEAVY(cmd_compare)},
 };
 
 static void usage(FILE *f) {
@@ -43,6 +61,36 @@ static char *join_args(int argc, char **argv) {
     return s;
 }
 
+#ifdef CLS_LIGHT
+/* Runs cls-all in place of this process: beside this binary (the build tree), else in
+ * ../libexec/cls/ (an installed tree). Returns only on failure, with the exit status. */
+static int hand_over(char **argv) {
+    char self[PATH_MAX];
+    ssize_t n = readlink("/proc/self/exe", self, sizeof self - 1);
+    if (n <= 0) {
+        fprintf(stderr, "cls: cannot run '%s': cannot find this program's own path (/proc/self/exe: %s)\n", argv[1],
+                strerror(errno));
+        return 3;
+    }
+    self[n] = 0;
+    char *slash = strrchr(self, '/');
+    if (slash) *slash = 0;
+    static const char *const where[] = {"%s/cls-all", "%s/../libexec/cls/cls-all"};
+    char path[2][PATH_MAX + 32];
+    for (int i = 0; i < 2; i++) {
+        snprintf(path[i], sizeof path[i], where[i], self);
+        if (access(path[i], X_OK) == 0) {
+            execv(path[i], argv); /* argv[0] stays what the user typed */
+            fprintf(stderr, "cls: cannot run '%s': %s: %s\n", argv[1], path[i], strerror(errno));
+            return 3;
+        }
+    }
+    fprintf(stderr, "cls: cannot run '%s': the program that runs it, cls-all, is in neither %s nor %s — "
+                    "build or install cls again\n", argv[1], path[0], path[1]);
+    return 3;
+}
+#endif
+
 int main(int argc, char **argv) {
     if (argc < 2) { usage(stderr); return 2; }
     if (!strcmp(argv[1], "--help") || !strcmp(argv[1], "-h") || !strcmp(argv[1], "help")) { usage(stdout); return 0; }
@@ -51,7 +99,16 @@ int main(int argc, char **argv) {
     if (line) cli_command_line = line;
     int rc = -1;
     for (size_t i = 0; i < sizeof commands / sizeof *commands; i++)
-        if (!strcmp(argv[1], commands[i].name)) { rc = commands[i].run(argc - 1, argv + 1); break; }
+        if (!strcmp(argv[1], commands[i].name)) {
+#ifdef CLS_LIGHT
+            if (!commands[i].run) {
+                free(line);
+                return hand_over(argv);
+            }
+#endif
+            rc = commands[i].run(argc - 1, argv + 1);
+            break;
+        }
     if (rc < 0) {
         fprintf(stderr, "cls: unknown command '%s' — see 'cls --help'\n", argv[1]);
         rc = 2;

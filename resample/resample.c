@@ -970,57 +970,6 @@ done:
 
 /* ---------------------------------------------------------------- validation driver */
 
-/* Every other ray of a source: those whose index has the given parity. */
-typedef struct {
-    cls_ray_source *in;
-    int parity;
-    uint64_t index;
-    cls_ray *tmp;
-} parity_src;
-
-static cls_status parity_read(void *user, cls_ray *buf, size_t max, size_t *n) {
-    parity_src *p = user;
-    *n = 0;
-    if (max > RS_BLOCK) max = RS_BLOCK;
-    for (;;) {
-        size_t m = 0;
-        cls_status st = p->in->read(p->in->user, p->tmp, max, &m);
-        if (st) return st;
-        if (m == 0) return CLS_OK;
-        for (size_t i = 0; i < m; i++)
-            if ((int)((p->index + i) & 1u) == p->parity) buf[(*n)++] = p->tmp[i];
-        p->index += m;
-        if (*n > 0) return CLS_OK;
-    }
-}
-
-static cls_status parity_rewind(void *user) {
-    parity_src *p = user;
-    p->index = 0;
-    return p->in->rewind(p->in->user);
-}
-
-cls_status cls_ray_source_half(cls_ray_source *out, cls_ctx *ctx, cls_ray_source *in, int parity) {
-    memset(out, 0, sizeof *out);
-    parity_src *p = calloc(1, sizeof *p);
-    if (p) p->tmp = malloc(RS_BLOCK * sizeof(cls_ray));
-    if (!p || !p->tmp) {
-        free(p);
-        return cls_error(ctx, CLS_ERR_NOMEM, in->name, 0, "out of memory for a half of the rays");
-    }
-    p->in = in;
-    p->parity = parity & 1;
-    *out = (cls_ray_source){parity_read, parity_rewind, p, in->quantity, in->name};
-    return CLS_OK;
-}
-
-void cls_ray_source_half_free(cls_ray_source *out) {
-    parity_src *p = out->user;
-    if (p) free(p->tmp);
-    free(p);
-    memset(out, 0, sizeof *out);
-}
-
 /* Extent of the start points and flux per direction (largest component) of all rays. */
 typedef struct { cls_box b; double dir[6]; uint64_t n; } dir_state;
 
@@ -1064,7 +1013,7 @@ typedef struct {
 } rs_cand;
 
 /* Builds candidate c from the even rays, predicts the planes from it and scores it. */
-static cls_status score_candidate(cls_ctx *ctx, cls_ray_source *half, parity_src *ps, rs_val *v, uint64_t held,
+static cls_status score_candidate(cls_ctx *ctx, cls_ray_source *half, rs_val *v, uint64_t held,
                                   const cls_resample_opts *o, rs_cand *c, rs_work *w) {
     size_t nv = (size_t)v->n * RS_VAL_CELLS;
     c->pred = malloc(2 * nv * sizeof(double));
@@ -1076,8 +1025,7 @@ static cls_status score_candidate(cls_ctx *ctx, cls_ray_source *half, parity_src
     oc.progress_fn = NULL;
     cls_lightfield *lf = NULL;
     cls_resample_report rc;
-    ps->index = 0;
-    cls_status st = resample_once(&lf, ctx, half, &oc, &rc, 1, w);
+    cls_status st = resample_once(&lf, ctx, half, &oc, &rc, 1, w); /* each pass rewinds the half */
     if (st) return st;
     const float *G[CLS_SLABS];
     for (int k = 0; k < CLS_SLABS; k++) G[k] = w->used[k] ? w->G[k] : NULL;
@@ -1116,8 +1064,9 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
     memset(&work, 0, sizeof work);
     rs_val *v = calloc(1, sizeof *v);
     cls_ray *buf = malloc(RS_BLOCK * sizeof(cls_ray));
-    parity_src ps = {src, 0, 0, malloc(RS_BLOCK * sizeof(cls_ray))};
-    if (!v || !buf || !ps.tmp) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the validation"); goto done; }
+    cls_ray_source half = {0}; /* the even rays, from which the candidates are built */
+    if (!v || !buf) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the validation"); goto done; }
+    if ((st = cls_ray_source_half(&half, ctx, src, 0)) != CLS_OK) goto done;
 
     /* the planes, then the odd rays binned on them */
     dir_state ds = {{{INFINITY, INFINITY, INFINITY}, {-INFINITY, -INFINITY, -INFINITY}}, {0}, 0};
@@ -1141,9 +1090,8 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
         ncand++;
     }
     int nsteps = ncand + (auto_grid ? 1 : 0);
-    cls_ray_source half = {parity_read, parity_rewind, &ps, src->quantity, src->name};
     for (int c = 0; c < ncand; c++) {
-        st = score_candidate(ctx, &half, &ps, v, hs.index, &o, &cand[c], &work);
+        st = score_candidate(ctx, &half, v, hs.index, &o, &cand[c], &work);
         if (st) goto done;
         if (o.progress_fn) o.progress_fn(o.progress_user, 0.5 * (c + 1) / nsteps);
     }
@@ -1162,7 +1110,7 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
         f->thickness = cand[best].thickness;
         f->ns = RS_FINE_NS;
         f->nt = RS_FINE_NS;
-        st = score_candidate(ctx, &half, &ps, v, hs.index, &o, f, &work);
+        st = score_candidate(ctx, &half, v, hs.index, &o, f, &work);
         if (st) goto done;
         double gain = 0, sd = 0;
         size_t nv = (size_t)v->n * RS_VAL_CELLS;
@@ -1236,6 +1184,6 @@ done:
     for (int c = 0; c < RS_MAX_CAND; c++) free(cand[c].pred);
     free(v);
     free(buf);
-    free(ps.tmp);
+    cls_ray_source_half_free(&half);
     return st;
 }
