@@ -1,14 +1,18 @@
 /* cls export: a canned light source (or a far-field file) to IES, EULUMDAT, TM-25, pbrt-v4. */
 #include "cli.h"
 
+#include <errno.h>
 #include <libgen.h>
+#include <strings.h>
+#include <sys/stat.h>
 #include <stdlib.h>
 #include <string.h>
 
 static void export_help(FILE *f) {
-    fprintf(f, "usage: cls export INPUT --to ies,ldt,tm25,pbrt -o OUT [--rays N] [--seed S]\n"
+    fprintf(f, "usage: cls export INPUT... --to ies,ldt,tm25,pbrt -o OUT [--rays N] [--seed S]\n"
                "                  [--step DC,DG] [--pbrt-res R] [--pbrt-near-res Q]\n\n"
-               "INPUT: a canned light source (.cls.exr) or an IES / EULUMDAT file.\n"
+               "INPUT: a canned light source (.cls.exr) or an IES / EULUMDAT file; or several, or a\n"
+               "folder (its .cls.exr, .ies and .ldt files, to any depth, in path order).\n"
                "  ies   IES LM-63-2019 of the far-field intensity (from a .cls.exr: type C, C 0..360,\n"
                "        gamma 0..180 in steps DC, DG, default 2.5,0.5 deg; absolute photometry)\n"
                "  ldt   EULUMDAT of the same table\n"
@@ -19,8 +23,13 @@ static void export_help(FILE *f) {
                "        R x R, default 256) whose 4 pi x mean(image) is the flux; from a .cls.exr also\n"
                "        OUT-nearfield.pbrt + OUT-nearfield/: one projection light per uv sample, Q x Q\n"
                "        RGB images (default 256; pbrt looks them up nearest-pixel)\n"
-               "With one format and OUT ending in its extension, OUT is the file; otherwise OUT is a\n"
-               "prefix and each format appends .ies, .ldt, .tm25ray, .pbrt.\n");
+               "One input: with one format and OUT ending in its extension, OUT is the file; otherwise\n"
+               "OUT is a prefix and each format appends .ies, .ldt, .tm25ray, .pbrt.\n"
+               "Several inputs or a folder: OUT is a folder (created if absent), and each input's\n"
+               "outputs are OUT/NAME.EXT, NAME its file name without .cls.exr, .ies or .ldt. Every\n"
+               "input is exported even after one fails; the exit status is the worst.\n"
+               "Prints one JSON line an input: {input, written: [...], farfield_flux_lm, flux}, or\n"
+               "for a failed one of several {input, error, exit_status}.\n");
 }
 
 static void draw_lf(const void *user, uint64_t seed, uint64_t stream, uint64_t first, size_t cnt, uint64_t n_total,
@@ -39,48 +48,22 @@ static void out_name(char *buf, size_t cap, const char *out, const char *ext, in
     else snprintf(buf, cap, "%s%s", out, ext);
 }
 
-int cmd_export(int argc, char **argv) {
-    const char *in = NULL, *to = NULL, *out = NULL;
-    long rays = 1000000, seed = 1, pres = 256, nres = 256;
-    double dc = 2.5, dg = 0.5;
-    for (int i = 1; i < argc; i++) {
-        const char *a = argv[i];
-        if (!strcmp(a, "--help") || !strcmp(a, "-h")) { export_help(stdout); return 0; }
-        else if (!strcmp(a, "--to") && i + 1 < argc) to = argv[++i];
-        else if (!strcmp(a, "-o") && i + 1 < argc) out = argv[++i];
-        else if (!strcmp(a, "--rays") && i + 1 < argc) {
-            if (!cli_parse_int(argv[++i], 1, 2000000000L, &rays)) return cli_usage_error("export", "--rays wants 1..2e9, not '%s'", argv[i]);
-        } else if (!strcmp(a, "--seed") && i + 1 < argc) {
-            if (!cli_parse_int(argv[++i], 0, 0x7fffffffL, &seed)) return cli_usage_error("export", "--seed wants a non-negative integer");
-        } else if (!strcmp(a, "--pbrt-res") && i + 1 < argc) {
-            if (!cli_parse_int(argv[++i], 2, 8192, &pres)) return cli_usage_error("export", "--pbrt-res wants 2..8192");
-        } else if (!strcmp(a, "--pbrt-near-res") && i + 1 < argc) {
-            if (!cli_parse_int(argv[++i], 2, 4096, &nres)) return cli_usage_error("export", "--pbrt-near-res wants 2..4096");
-        } else if (!strcmp(a, "--step") && i + 1 < argc) {
-            const char *v = argv[++i];
-            char *comma = strchr(v, ',');
-            if (!comma) return cli_usage_error("export", "--step wants DC,DG in degrees");
-            char c1[64];
-            snprintf(c1, sizeof c1, "%.*s", (int)(comma - v), v);
-            if (!cli_parse_double(c1, &dc) || !cli_parse_double(comma + 1, &dg))
-                return cli_usage_error("export", "--step wants DC,DG in degrees, not '%s'", v);
-        } else if (a[0] == '-') return cli_usage_error("export", "unknown option '%s'", a);
-        else if (!in) in = a;
-        else return cli_usage_error("export", "one input only ('%s' is extra)", a);
-    }
-    if (!in || !to || !out) return cli_usage_error("export", "needs INPUT, --to FORMATS and -o OUT");
-    int want[4] = {0, 0, 0, 0}, nwant = 0;
-    static const char *const names[4] = {"ies", "ldt", "tm25", "pbrt"};
-    static const char *const exts[4] = {".ies", ".ldt", ".tm25ray", ".pbrt"};
-    char list[256];
-    snprintf(list, sizeof list, "%s", to);
-    for (char *save = NULL, *tok = strtok_r(list, ",", &save); tok; tok = strtok_r(NULL, ",", &save)) {
-        int k = -1;
-        for (int j = 0; j < 4; j++) if (!strcmp(tok, names[j])) k = j;
-        if (k < 0) return cli_usage_error("export", "unknown format '%s' (known: ies, ldt, tm25, pbrt)", tok);
-        if (!want[k]) nwant++;
-        want[k] = 1;
-    }
+typedef struct export_opts {
+    int want[4], nwant;
+    long rays, seed, pres, nres;
+    double dc, dg;
+} export_opts;
+
+static const char *const exts[4] = {".ies", ".ldt", ".tm25ray", ".pbrt"};
+
+/* Exports one input: `out` is the file (one format, named with its extension) or the prefix.
+ * Prints the input's JSON line {input, written, ...} — or, when it fails and is one of many,
+ * {input, error, exit_status}; returns the exit status. */
+static int export_one(const char *in, const char *out, const export_opts *eo, int many) {
+    const int *want = eo->want;
+    const int nwant = eo->nwant;
+    const long rays = eo->rays, seed = eo->seed, pres = eo->pres, nres = eo->nres;
+    const double dc = eo->dc, dg = eo->dg;
     cls_ctx *ctx;
     if (cls_ctx_create(&ctx)) return 3;
     cli_source src;
@@ -140,9 +123,19 @@ int cmd_export(int argc, char **argv) {
     }
     free(copy);
     int rc = st ? cli_fail(ctx, st) : 0;
-    if (!st) {
+    if (st) {
+        json_object_put(written);
+        if (many) {
+            json_object *o = json_object_new_object();
+            json_object_object_add(o, "input", json_object_new_string(in));
+            json_object_object_add(o, "error", json_object_new_string(cls_ctx_message(ctx)));
+            json_object_object_add(o, "exit_status", json_object_new_int(rc));
+            cli_print_json(o);
+        }
+    } else {
         cli_print_warnings(ctx);
         json_object *o = json_object_new_object();
+        json_object_object_add(o, "input", json_object_new_string(in));
         json_object_object_add(o, "written", written);
         if (ff) json_object_object_add(o, "farfield_flux_lm", cli_json_num(cls_farfield_flux(ff)));
         if (src.kind == SRC_CLS) {
@@ -150,9 +143,121 @@ int cmd_export(int argc, char **argv) {
             json_object_object_add(o, "flux", cli_json_num(cls_lf_flux(src.lf)));
         }
         cli_print_json(o);
-    } else json_object_put(written);
+    }
     if (own_ff) cls_farfield_free(ff);
     cli_source_close(&src);
     cls_ctx_free(ctx);
+    return rc;
+}
+
+/* The file name of an input without its directory and its kind's extension. */
+static void stem_of(const char *in, char *buf, size_t cap) {
+    const char *slash = strrchr(in, '/');
+    snprintf(buf, cap, "%s", slash ? slash + 1 : in);
+    static const char *const kinds[] = {".cls.exr", ".ies", ".ldt"};
+    size_t n = strlen(buf);
+    for (int k = 0; k < 3; k++) {
+        size_t e = strlen(kinds[k]);
+        if (n > e && strcasecmp(buf + n - e, kinds[k]) == 0) { buf[n - e] = 0; break; }
+    }
+}
+
+/* Several inputs: OUT is a folder (created if absent); each input's outputs are OUT/STEM.EXT.
+ * Two inputs with the same stem would write the same files: the second is refused. */
+static int export_many(const cli_inputs *in, const char *out, const export_opts *eo) {
+    struct stat sb;
+    if (stat(out, &sb) != 0 && mkdir(out, 0777) != 0 && errno != EEXIST)
+        return cli_usage_error("export", "%s: cannot create the output folder: %s", out, strerror(errno));
+    if (stat(out, &sb) != 0 || !S_ISDIR(sb.st_mode))
+        return cli_usage_error("export", "with several inputs or a folder, -o names a folder, and %s is not one", out);
+    int rc = 0;
+    char **stems = calloc(in->n, sizeof *stems);
+    if (!stems) return 3;
+    for (size_t i = 0; i < in->n; i++) {
+        char stem[1024], prefix[4096];
+        stem_of(in->path[i], stem, sizeof stem);
+        size_t j = 0;
+        while (j < i && !(stems[j] && strcmp(stems[j], stem) == 0)) j++;
+        fflush(stdout);
+        if (j < i) {
+            cli_err("%s: has the same name as %s, so its outputs would replace that one's — export it on its own",
+                    in->path[i], in->path[j]);
+            json_object *o = json_object_new_object();
+            json_object_object_add(o, "input", json_object_new_string(in->path[i]));
+            json_object_object_add(o, "error", json_object_new_string("same name as an earlier input"));
+            json_object_object_add(o, "exit_status", json_object_new_int(2));
+            cli_print_json(o);
+            if (rc < 2) rc = 2;
+            continue;
+        }
+        stems[i] = strdup(stem);
+        size_t ol = strlen(out);
+        snprintf(prefix, sizeof prefix, "%s%s%s", out, ol && out[ol - 1] == '/' ? "" : "/", stem);
+        /* the prefix form: with one format it is given its extension, as for a single input */
+        char file[4200];
+        if (eo->nwant == 1)
+            for (int k = 0; k < 4; k++)
+                if (eo->want[k]) snprintf(file, sizeof file, "%s%s", prefix, exts[k]);
+        int r = export_one(in->path[i], eo->nwant == 1 ? file : prefix, eo, 1);
+        if (r > rc) rc = r;
+    }
+    for (size_t i = 0; i < in->n; i++) free(stems[i]);
+    free(stems);
+    fflush(stdout);
+    return rc;
+}
+
+int cmd_export(int argc, char **argv) {
+    static const char *const in_exts[] = {".cls.exr", ".ies", ".ldt", NULL};
+    const char *to = NULL, *out = NULL;
+    export_opts eo = {{0, 0, 0, 0}, 0, 1000000, 1, 256, 256, 2.5, 0.5};
+    cli_inputs in = {0};
+    int folder = 0, rc = 0;
+    for (int i = 1; i < argc && !rc; i++) {
+        const char *a = argv[i];
+        if (!strcmp(a, "--help") || !strcmp(a, "-h")) { export_help(stdout); cli_inputs_free(&in); return 0; }
+        else if (!strcmp(a, "--to") && i + 1 < argc) to = argv[++i];
+        else if (!strcmp(a, "-o") && i + 1 < argc) out = argv[++i];
+        else if (!strcmp(a, "--rays") && i + 1 < argc) {
+            if (!cli_parse_int(argv[++i], 1, 2000000000L, &eo.rays)) rc = cli_usage_error("export", "--rays wants 1..2e9, not '%s'", argv[i]);
+        } else if (!strcmp(a, "--seed") && i + 1 < argc) {
+            if (!cli_parse_int(argv[++i], 0, 0x7fffffffL, &eo.seed)) rc = cli_usage_error("export", "--seed wants a non-negative integer");
+        } else if (!strcmp(a, "--pbrt-res") && i + 1 < argc) {
+            if (!cli_parse_int(argv[++i], 2, 8192, &eo.pres)) rc = cli_usage_error("export", "--pbrt-res wants 2..8192");
+        } else if (!strcmp(a, "--pbrt-near-res") && i + 1 < argc) {
+            if (!cli_parse_int(argv[++i], 2, 4096, &eo.nres)) rc = cli_usage_error("export", "--pbrt-near-res wants 2..4096");
+        } else if (!strcmp(a, "--step") && i + 1 < argc) {
+            const char *v = argv[++i];
+            char *comma = strchr(v, ',');
+            char c1[64];
+            if (!comma) rc = cli_usage_error("export", "--step wants DC,DG in degrees");
+            else {
+                snprintf(c1, sizeof c1, "%.*s", (int)(comma - v), v);
+                if (!cli_parse_double(c1, &eo.dc) || !cli_parse_double(comma + 1, &eo.dg))
+                    rc = cli_usage_error("export", "--step wants DC,DG in degrees, not '%s'", v);
+            }
+        } else if (a[0] == '-') rc = cli_usage_error("export", "unknown option '%s'", a);
+        else {
+            struct stat sb;
+            if (stat(a, &sb) == 0 && S_ISDIR(sb.st_mode)) folder = 1;
+            if (cli_inputs_add(&in, "export", a, in_exts)) rc = 2;
+        }
+    }
+    if (!rc && (in.n == 0 || !to || !out)) rc = cli_usage_error("export", "needs INPUT, --to FORMATS and -o OUT");
+    char list[256];
+    snprintf(list, sizeof list, "%s", to ? to : "");
+    for (char *save = NULL, *tok = strtok_r(list, ",", &save); tok && !rc; tok = strtok_r(NULL, ",", &save)) {
+        static const char *const names[4] = {"ies", "ldt", "tm25", "pbrt"};
+        int k = -1;
+        for (int j = 0; j < 4; j++) if (!strcmp(tok, names[j])) k = j;
+        if (k < 0) rc = cli_usage_error("export", "unknown format '%s' (known: ies, ldt, tm25, pbrt)", tok);
+        else {
+            if (!eo.want[k]) eo.nwant++;
+            eo.want[k] = 1;
+        }
+    }
+    if (!rc && in.n == 1 && !folder) rc = export_one(in.path[0], out, &eo, 0);
+    else if (!rc) rc = export_many(&in, out, &eo);
+    cli_inputs_free(&in);
     return rc;
 }

@@ -49,6 +49,24 @@ grep -q "nope.ies" "$tmp/err" || bad "the missing file is not named on stderr"
 [ $rc -eq 0 ] || bad "validate of two good files: exit status $rc"
 grep -q "^2 files: 0 with errors, 2 without" "$tmp/v.txt" || bad "validate: no summary line: $(tail -1 "$tmp/v.txt")"
 
+# export: a folder to another folder, one JSON line an input; a bad input among them and two
+# inputs of the same name (the second refused before it writes over the first's outputs)
+"$cls" export "$tmp/set" --to ldt -o "$tmp/ldt" > "$tmp/e.json" 2> "$tmp/err"; rc=$?
+cat "$tmp/e.json"
+[ $rc -eq 1 ] || bad "export with one bad input: exit status $rc, expected 1"
+[ "$(wc -l < "$tmp/e.json")" -eq 4 ] || bad "export: $(wc -l < "$tmp/e.json") JSON lines, expected 4"
+outs=$(cd "$tmp/ldt" && ls | tr '\n' ' ')
+[ "$outs" = "a.ldt b.ldt c.ldt " ] || bad "export wrote: $outs"
+grep -q '"input":"'"$tmp"'/set/sub/truncated.ies","error":' "$tmp/e.json" || bad "export: no error line for the bad input"
+"$cls" validate "$tmp/ldt" > /dev/null || bad "the exported EULUMDAT files do not validate"
+cp "$tmp/set/b.ies" "$tmp/b2.ies"
+"$cls" export "$tmp/ldt/b.ldt" "$tmp/set/b.ies" "$tmp/b2.ies" --to ies -o "$tmp/ies" > "$tmp/e2.json" 2> "$tmp/err"; rc=$?
+[ $rc -eq 2 ] || bad "export of two inputs named b: exit status $rc, expected 2"
+grep -q "b.ies: has the same name as $tmp/ldt/b.ldt" "$tmp/err" || bad "same-name message: $(cat "$tmp/err")"
+[ "$(cd "$tmp/ies" && ls | tr '\n' ' ')" = "b.ies b2.ies " ] || bad "export of the same names wrote: $(ls "$tmp/ies")"
+"$cls" export "$tmp/set/b.ies" "$tmp/set/sub/a.ies" --to ies -o "$tmp/b2.ies" > /dev/null 2> "$tmp/err"; rc=$?
+[ $rc -eq 2 ] || bad "export of two inputs to a file: exit status $rc, expected 2"
+
 # a folder with nothing of the kind: a usage error naming it
 "$cls" info "$tmp/empty" > /dev/null 2> "$tmp/err"; rc=$?
 [ $rc -eq 2 ] || bad "info of an empty folder: exit status $rc, expected 2"
