@@ -28,6 +28,7 @@ pkg_check_modules(CRYPTO REQUIRED IMPORTED_TARGET libcrypto)
 pkg_check_modules(PNG REQUIRED IMPORTED_TARGET libpng)
 pkg_check_modules(TIFF REQUIRED IMPORTED_TARGET libtiff-4>=4.5)
 find_package(OpenMP REQUIRED COMPONENTS C)
+find_package(Threads REQUIRED) # the TM-25 reader's read-ahead thread
 # FLANN's pkg-config file drags in HDF5 and MPI for its C++ I/O; the C API needs neither.
 find_library(FLANN_LIB flann REQUIRED)
 find_path(FLANN_INCLUDE flann/flann.h REQUIRED)
@@ -57,7 +58,7 @@ file(GLOB RENDER_SRC CONFIGURE_DEPENDS render/*.c)
 
 add_library(cls STATIC ${CORE_SRC} ${ACQUIRE_SRC} ${CALIBRATE_SRC} ${RESAMPLE_SRC} ${EXPORT_SRC} ${RENDER_SRC})
 target_include_directories(cls PUBLIC core acquire calibrate resample export render PRIVATE ${FLANN_INCLUDE} ${OPENCV_INCLUDE})
-target_link_libraries(cls PUBLIC PkgConfig::OPENEXR PkgConfig::CAIRO PkgConfig::JSONC PkgConfig::PNG PkgConfig::TIFF OpenMP::OpenMP_C ${FLANN_LIB} ${EGL_LIB} ${OPENGL_LIB}
+target_link_libraries(cls PUBLIC PkgConfig::OPENEXR PkgConfig::CAIRO PkgConfig::JSONC PkgConfig::PNG PkgConfig::TIFF OpenMP::OpenMP_C Threads::Threads ${FLANN_LIB} ${EGL_LIB} ${OPENGL_LIB}
                       ${OPENCV_LIBS} Ceres::ceres ${M_LIB})
 
 # The command, built twice (cli/main.c): cls-all runs every subcommand; cls runs --help, lamps,

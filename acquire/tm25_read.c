@@ -1,14 +1,17 @@
 /* IES TM-25-13 ray file reader (docs/TM25.md).
  *
  * The header region is parsed and checked in full on open; the rays are then streamed
- * through one reusable buffer, never the whole file. The ray block is located from the end
- * of the file, because real files carry bytes the header sizes do not account for. */
+ * through two reusable buffers, never the whole file: while the caller converts one, a
+ * thread reads the next (pread at the block's offset), so reading overlaps the work. The ray
+ * block is located from the end of the file, because real files carry bytes the header sizes
+ * do not account for. */
 /* 64-bit file offsets for fseeko on 32-bit hosts too. */
 #define _FILE_OFFSET_BITS 64
 #include "cls_acquire.h"
 #include "internal_tm25.h"
 
 #include <errno.h>
+#include <pthread.h>
 #include <float.h>
 #include <inttypes.h>
 #include <stdio.h>
@@ -23,7 +26,7 @@
 #define TM25_MAX_EXTRA 4096          /* additional ray items */
 #define TM25_MAX_SPECTRA 65536       /* spectral tables */
 /* Read buffer: large enough that fread cost is per block, small enough to stay in L2/L3. */
-#define TM25_BUF_BYTES ((size_t)1 << 20)
+#define TM25_BUF_BYTES ((size_t)4 << 20) /* each of the two buffers: few threads started, in L3 */
 
 #define SZ_ABSENT ((size_t)-1)
 
@@ -39,7 +42,14 @@ struct cls_tm25_reader {
     size_t off_other;            /* the other flux column (checked, not used), or SZ_ABSENT */
     size_t off_rad, off_lum;     /* SZ_ABSENT when the column is absent */
     unsigned char *buf;
-    size_t buf_cap;              /* rays the buffer holds */
+    size_t buf_cap;              /* rays a buffer holds */
+    /* the read ahead: rays [pre_first, pre_first + pre_k) into pre, by pre_thread */
+    unsigned char *pre;
+    pthread_t pre_thread;
+    int pre_running;             /* a thread was started and not yet joined */
+    uint64_t pre_first;
+    size_t pre_k, pre_got;       /* rays asked for, whole rays read */
+    int pre_errno;               /* 0, or the read error */
     size_t buf_n, buf_pos;       /* rays in the buffer, next one to convert */
     uint64_t loaded;             /* rays read from the file so far */
     uint64_t next;               /* index of the next ray to deliver */
@@ -455,7 +465,7 @@ cls_status cls_tm25_open(cls_tm25_reader **out, cls_ctx *ctx, const char *path) 
     if (cap == 0) cap = 1;
     if ((uint64_t)cap > r->h.rays) cap = (size_t)r->h.rays;
     r->buf_cap = cap;
-    if (!(r->buf = malloc(cap * r->rec_bytes))) {
+    if (!(r->buf = malloc(cap * r->rec_bytes)) || !(r->pre = malloc(cap * r->rec_bytes))) {
         s = cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory");
         goto fail;
     }
@@ -467,8 +477,11 @@ fail:
     return s;
 }
 
+static void pre_join(cls_tm25_reader *r);
+
 void cls_tm25_close(cls_tm25_reader *r) {
     if (!r) return;
+    pre_join(r);
     if (r->f) fclose(r->f);
     for (int i = 0; i < CLS_TM25_NTEXT; i++) free(r->h.text[i]);
     if (r->h.extra_names)
@@ -476,6 +489,7 @@ void cls_tm25_close(cls_tm25_reader *r) {
     free(r->h.extra_names);
     free(r->additional_text);
     free(r->buf);
+    free(r->pre);
     free(r->path);
     free(r);
 }
@@ -487,6 +501,7 @@ const char *cls_tm25_additional_text(const cls_tm25_reader *r) {
 }
 
 cls_status cls_tm25_rewind(cls_tm25_reader *r) {
+    pre_join(r); /* a read ahead of the old position is dropped */
     r->buf_n = r->buf_pos = 0;
     r->loaded = r->next = 0;
     r->sticky = CLS_OK;
@@ -498,22 +513,66 @@ cls_status cls_tm25_rewind(cls_tm25_reader *r) {
 
 /* ------------------------------------------------------------------ the rays */
 
-/* Refills the buffer with the next block of records. */
-static cls_status refill(cls_tm25_reader *r) {
+/* The read ahead: whole records of [pre_first, pre_first + pre_k) into pre, with pread, so
+ * that the stream's FILE position is never touched from two threads. */
+static void *pre_read(void *arg) {
+    cls_tm25_reader *r = arg;
+    int fd = fileno(r->f);
+    size_t want = r->pre_k * r->rec_bytes, done = 0;
+    uint64_t off = r->h.ray_offset + r->pre_first * (uint64_t)r->rec_bytes;
+    r->pre_errno = 0;
+    while (done < want) {
+        ssize_t n = pread(fd, r->pre + done, want - done, (off_t)(off + done));
+        if (n < 0 && errno == EINTR) continue;
+        if (n < 0) { r->pre_errno = errno ? errno : EIO; break; }
+        if (n == 0) break; /* the file ended early */
+        done += (size_t)n;
+    }
+    r->pre_got = done / r->rec_bytes;
+    return NULL;
+}
+
+/* Starts reading the block after what is loaded (on a thread; in this one if none starts). */
+static void pre_start(cls_tm25_reader *r) {
     uint64_t left = r->h.rays - r->loaded;
-    size_t k = left < (uint64_t)r->buf_cap ? (size_t)left : r->buf_cap;
-    size_t got = fread(r->buf, r->rec_bytes, k, r->f);
-    if (got != k) {
-        if (ferror(r->f))
+    r->pre_first = r->loaded;
+    r->pre_k = left < (uint64_t)r->buf_cap ? (size_t)left : r->buf_cap;
+    r->pre_running = pthread_create(&r->pre_thread, NULL, pre_read, r) == 0;
+    if (!r->pre_running) pre_read(r);
+}
+
+static void pre_join(cls_tm25_reader *r) {
+    if (r->pre_running) pthread_join(r->pre_thread, NULL);
+    r->pre_running = 0;
+    r->pre_k = 0;
+}
+
+/* Makes the next block of records the buffer, and starts reading the one after it. */
+static cls_status refill(cls_tm25_reader *r) {
+    if (r->pre_k == 0 || r->pre_first != r->loaded) {
+        pre_join(r);
+        pre_start(r);
+    }
+    pre_join(r);
+    size_t k = r->pre_first == r->loaded ? (size_t)(r->h.rays - r->loaded < (uint64_t)r->buf_cap
+                                                        ? r->h.rays - r->loaded : r->buf_cap) : 0;
+    size_t got = r->pre_got;
+    int err = r->pre_errno;
+    if (got != k || k == 0) {
+        if (err)
             return r->sticky = cls_error(r->ctx, CLS_ERR_IO, r->path, 0, "read error in ray %" PRIu64 ": %s",
-                                         r->loaded + got, strerror(errno));
+                                         r->loaded + got, strerror(err));
         return r->sticky = cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0,
                                      "truncated: the file ended at ray %" PRIu64 " of %" PRIu64
                                      " — did it change while being read?", r->loaded + got, r->h.rays);
     }
+    unsigned char *t = r->buf;
+    r->buf = r->pre;
+    r->pre = t;
     r->buf_n = k;
     r->buf_pos = 0;
     r->loaded += k;
+    if (r->loaded < r->h.rays) pre_start(r); /* the next block, while this one is converted */
     return CLS_OK;
 }
 
@@ -628,34 +687,49 @@ cls_status cls_tm25_read(cls_tm25_reader *r, cls_ray *out, size_t max, size_t *n
 }
 
 /* Sums and extents of one block; nonzero when a record is invalid. */
+/* One ray of scan_block into lane accumulators. */
+#define SCAN_RAY(q, SR, SL, MN0, MN1, MN2, MX0, MX1, MX2)                                                     \
+    do {                                                                                                      \
+        uint32_t ux = tm25_ld32(q), uy = tm25_ld32((q) + 4), uz = tm25_ld32((q) + 8);                            \
+        uint32_t ukx = tm25_ld32((q) + 12), uky = tm25_ld32((q) + 16), ukz = tm25_ld32((q) + 20);               \
+        uint32_t ur = has_r ? tm25_ld32((q) + ro) : 0, ul = has_l ? tm25_ld32((q) + lo) : 0;                    \
+        bad |= (unsigned)nonfinite_bits(ux) | (unsigned)nonfinite_bits(uy) | (unsigned)nonfinite_bits(uz) |   \
+               (unsigned)nonfinite_bits(ukx) | (unsigned)nonfinite_bits(uky) | (unsigned)nonfinite_bits(ukz) | \
+               (unsigned)nonfinite_bits(ur) | (unsigned)nonfinite_bits(ul);                                   \
+        float fr = tm25_bits_to_float(ur), fl = tm25_bits_to_float(ul);                                       \
+        bad |= (unsigned)(fr < 0) | (unsigned)(fl < 0);                                                       \
+        bad |= (unsigned)((ukx | uky | ukz) << 1 == 0); /* all three +-0 */                                   \
+        SR += fr;                                                                                             \
+        SL += fl;                                                                                             \
+        float x = tm25_bits_to_float(ux), y = tm25_bits_to_float(uy), z = tm25_bits_to_float(uz);             \
+        MN0 = x < MN0 ? x : MN0; MX0 = x > MX0 ? x : MX0;                                                     \
+        MN1 = y < MN1 ? y : MN1; MX1 = y > MX1 ? y : MX1;                                                     \
+        MN2 = z < MN2 ? z : MN2; MX2 = z > MX2 ? z : MX2;                                                     \
+    } while (0)
+
+/* Sums, extent and validity of n records. Two lanes (even and odd records) with their own
+ * accumulators, so that the additions of one ray need not wait for the previous ray's: twice
+ * the rate of one lane. The sums are (even lane) + (odd lane), each in record order. */
 TM25_INLINE int scan_block(const unsigned char *src, size_t n, size_t rb, size_t ro, size_t lo, int has_r,
                            int has_l, double *sum_r, double *sum_l, float mn[3], float mx[3]) {
     unsigned bad = 0;
-    double sr = 0, sl = 0;
-    float mn0 = mn[0], mn1 = mn[1], mn2 = mn[2], mx0 = mx[0], mx1 = mx[1], mx2 = mx[2];
-    for (size_t i = 0; i < n; i++) {
+    double sr0 = 0, sl0 = 0, sr1 = 0, sl1 = 0;
+    float a0 = mn[0], a1 = mn[1], a2 = mn[2], b0 = mx[0], b1 = mx[1], b2 = mx[2];
+    float c0 = a0, c1 = a1, c2 = a2, d0 = b0, d1 = b1, d2 = b2;
+    size_t i = 0;
+    for (; i + 2 <= n; i += 2) {
         const unsigned char *q = src + i * rb;
-        uint32_t ux = tm25_ld32(q), uy = tm25_ld32(q + 4), uz = tm25_ld32(q + 8);
-        uint32_t ukx = tm25_ld32(q + 12), uky = tm25_ld32(q + 16), ukz = tm25_ld32(q + 20);
-        uint32_t ur = has_r ? tm25_ld32(q + ro) : 0, ul = has_l ? tm25_ld32(q + lo) : 0;
-        bad |= (unsigned)nonfinite_bits(ux) | (unsigned)nonfinite_bits(uy) | (unsigned)nonfinite_bits(uz) |
-               (unsigned)nonfinite_bits(ukx) | (unsigned)nonfinite_bits(uky) | (unsigned)nonfinite_bits(ukz) |
-               (unsigned)nonfinite_bits(ur) | (unsigned)nonfinite_bits(ul);
-        float fr = tm25_bits_to_float(ur), fl = tm25_bits_to_float(ul);
-        bad |= (unsigned)(fr < 0) | (unsigned)(fl < 0);
-        bad |= (unsigned)((ukx | uky | ukz) << 1 == 0); /* all three +-0 */
-        sr += fr;
-        sl += fl;
-        float x = tm25_bits_to_float(ux), y = tm25_bits_to_float(uy), z = tm25_bits_to_float(uz);
-        mn0 = x < mn0 ? x : mn0; mx0 = x > mx0 ? x : mx0;
-        mn1 = y < mn1 ? y : mn1; mx1 = y > mx1 ? y : mx1;
-        mn2 = z < mn2 ? z : mn2; mx2 = z > mx2 ? z : mx2;
+        SCAN_RAY(q, sr0, sl0, a0, a1, a2, b0, b1, b2);
+        SCAN_RAY(q + rb, sr1, sl1, c0, c1, c2, d0, d1, d2);
     }
-    mn[0] = mn0; mn[1] = mn1; mn[2] = mn2; mx[0] = mx0; mx[1] = mx1; mx[2] = mx2;
-    *sum_r += sr;
-    *sum_l += sl;
+    if (i < n) SCAN_RAY(src + i * rb, sr0, sl0, a0, a1, a2, b0, b1, b2);
+    mn[0] = a0 < c0 ? a0 : c0; mn[1] = a1 < c1 ? a1 : c1; mn[2] = a2 < c2 ? a2 : c2;
+    mx[0] = b0 > d0 ? b0 : d0; mx[1] = b1 > d1 ? b1 : d1; mx[2] = b2 > d2 ? b2 : d2;
+    *sum_r += sr0 + sr1;
+    *sum_l += sl0 + sl1;
     return bad != 0;
 }
+#undef SCAN_RAY
 
 static int disagrees(double header, double sum) {
     return !isnan(header) && !isnan(sum) && fabs(header - sum) > 0.005 * fmax(fabs(header), fabs(sum));

@@ -114,6 +114,9 @@ typedef struct cli_source {
  * file (.ies / .ldt, or IES by its first line); far-field diagnostics go to diags if given. */
 cls_status cli_source_open(cli_source *s, cls_ctx *ctx, const char *spec);
 cls_status cli_source_open_diags(cli_source *s, cls_ctx *ctx, const char *spec, cls_diags *diags);
+/* As cli_source_open, but a TM-25 file's rays are not read (s->box stays empty): for a caller
+ * that makes its own pass over them (cls info), so a large file is read once. */
+cls_status cli_source_open_unscanned(cli_source *s, cls_ctx *ctx, const char *spec);
 /* Whether a path names a far-field file by its extension or first line. */
 int cli_is_farfield_file(const char *path, int *is_ldt);
 /* A ray stream that draws blocks from a far-field table's luminous opening (deterministic:

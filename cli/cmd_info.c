@@ -193,7 +193,7 @@ static int info_one(const char *in, int json) {
     int rc;
     cls_status st = !strncmp(in, "lamp:", 5)
                         ? cls_error(ctx, CLS_ERR_USAGE, in, 0, "info reads files; for lamps use 'cls lamps'")
-                        : cli_source_open(&s, ctx, in);
+                        : cli_source_open_unscanned(&s, ctx, in); /* info_tm25 makes the one pass */
     if (st) {
         rc = cli_fail(ctx, st);
         if (json) {
@@ -204,9 +204,7 @@ static int info_one(const char *in, int json) {
             cli_print_json(o);
         }
     }
-    /* opening scanned the rays once; info_tm25 scans again for its summary, so the
-       warnings of the first scan are dropped rather than printed twice */
-    else if (s.kind == SRC_TM25) { cls_ctx_clear(ctx); rc = info_tm25(ctx, &s, json); }
+    else if (s.kind == SRC_TM25) rc = info_tm25(ctx, &s, json);
     else if (s.kind == SRC_FARFIELD) rc = info_farfield(ctx, &s, json);
     else rc = info_cls(ctx, &s, json);
     cli_source_close(&s);

@@ -36,11 +36,19 @@ int cli_is_farfield_file(const char *path, int *is_ldt) {
     return strncmp(line, "IESNA", 5) == 0 || strncmp(line, "IES:", 4) == 0;
 }
 
-cls_status cli_source_open(cli_source *s, cls_ctx *ctx, const char *spec) { return cli_source_open_diags(s, ctx, spec, NULL); }
+static cls_status source_open(cli_source *s, cls_ctx *ctx, const char *spec, cls_diags *diags, int scan);
+
+cls_status cli_source_open(cli_source *s, cls_ctx *ctx, const char *spec) { return source_open(s, ctx, spec, NULL, 1); }
+cls_status cli_source_open_diags(cli_source *s, cls_ctx *ctx, const char *spec, cls_diags *diags) {
+    return source_open(s, ctx, spec, diags, 1);
+}
+cls_status cli_source_open_unscanned(cli_source *s, cls_ctx *ctx, const char *spec) {
+    return source_open(s, ctx, spec, NULL, 0);
+}
 
 cls_farfield *cli_source_farfield_table(cli_source *s) { return s->kind == SRC_FARFIELD ? s->ff : NULL; }
 
-cls_status cli_source_open_diags(cli_source *s, cls_ctx *ctx, const char *spec, cls_diags *diags) {
+static cls_status source_open(cli_source *s, cls_ctx *ctx, const char *spec, cls_diags *diags, int scan) {
     memset(s, 0, sizeof *s);
     s->spec = spec;
     if (strncmp(spec, "lamp:", 5) == 0) {
@@ -84,10 +92,12 @@ cls_status cli_source_open_diags(cli_source *s, cls_ctx *ctx, const char *spec, 
         cls_status st = cls_tm25_open(&s->tm25, ctx, spec);
         if (st) return st;
         s->quantity = cls_tm25_quantity(s->tm25);
-        cls_tm25_summary sum;
-        st = cls_tm25_scan(s->tm25, &sum);
-        if (st) return st;
-        s->box = sum.bbox;
+        if (scan) {
+            cls_tm25_summary sum;
+            st = cls_tm25_scan(s->tm25, &sum);
+            if (st) return st;
+            s->box = sum.bbox;
+        }
         cli_tm25_ray_source(&s->whole, s->tm25, spec);
         s->rays = s->whole;
         return CLS_OK;

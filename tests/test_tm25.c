@@ -6,6 +6,7 @@
 #include <dirent.h>
 #include <inttypes.h>
 #include <stdint.h>
+#include <unistd.h>
 
 #define HDR_END 36288u /* where our writer's rays start: no spectra, columns or text */
 #define REC 28u
@@ -569,6 +570,71 @@ static void test_corpus(cls_ctx *ctx, const char *dir) {
     cls_tm25_close(r);
 }
 
+/* Streams longer than the reader's buffers (two of 4 MiB, one read ahead on a thread while
+ * the other is converted): every ray in order across the buffer edges, in chunks that do
+ * not divide them; a rewind in the middle (the read ahead dropped); the scan's sums; and a
+ * file cut short after opening, reported at the ray where it ends. */
+static void test_stream_blocks(cls_ctx *ctx) {
+    enum { N = 400003, CUT = 200000 };
+    char path[4200];
+    snprintf(path, sizeof path, "%s/stream_blocks.tm25ray", g_dir);
+    cls_tm25_write_info info = {CLS_LUMINANCE, 0, "stream", NULL, NULL, NULL};
+    cls_tm25_writer *w = NULL;
+    CHECK(cls_tm25_writer_open(&w, ctx, path, &info) == CLS_OK);
+    static cls_ray rays[4096];
+    double want_flux = 0;
+    for (size_t i0 = 0; w && i0 < N; i0 += 4096) {
+        size_t k = N - i0 < 4096 ? N - i0 : 4096;
+        for (size_t j = 0; j < k; j++) {
+            size_t i = i0 + j;
+            rays[j].p = cls_v3((double)i * 1e-3, -(double)(i % 977) * 1e-3, 0); /* whole millimetres */
+            rays[j].d = cls_v3(0, 0, 1);
+            rays[j].flux = (double)(i % 1000 + 1);
+            want_flux += rays[j].flux;
+        }
+        CHECK(cls_tm25_writer_write(w, rays, k) == CLS_OK);
+    }
+    if (w) CHECK(cls_tm25_writer_finish(w) == CLS_OK);
+    cls_tm25_reader *r = NULL;
+    CHECK(cls_tm25_open(&r, ctx, path) == CLS_OK);
+    if (!r) return;
+    cls_tm25_summary sm;
+    CHECK(cls_tm25_scan(r, &sm) == CLS_OK);
+    printf("stream of %d rays: scan %llu rays, %.17g lm (written %.17g), x %g..%g mm\n", N, (unsigned long long)sm.rays,
+           sm.flux_lm, want_flux, sm.bbox.min.x * 1e3, sm.bbox.max.x * 1e3);
+    CHECK(sm.rays == N && sm.flux_lm == want_flux); /* integers: exact in any order */
+    CHECK(fabs(sm.bbox.max.x * 1e3 - (N - 1)) < 1e-6 && fabs(sm.bbox.min.y * 1e3 + 976) < 1e-6);
+    for (int pass = 0; pass < 2; pass++) {
+        CHECK(cls_tm25_rewind(r) == CLS_OK);
+        size_t got = 0, bad = 0, n = 0;
+        size_t stop = pass == 0 ? 180001 : N; /* pass 0 stops inside the second buffer */
+        cls_status st;
+        while (got < stop && (st = cls_tm25_read(r, rays, stop - got < 3001 ? stop - got : 3001, &n)) == CLS_OK && n) {
+            for (size_t j = 0; j < n; j++) {
+                size_t i = got + j;
+                if (lround(rays[j].p.x * 1e3) != (long)i || lround(-rays[j].p.y * 1e3) != (long)(i % 977) ||
+                    rays[j].flux != (double)(i % 1000 + 1))
+                    bad++;
+            }
+            got += n;
+        }
+        printf("pass %d: %zu rays read in chunks of 3001, %zu not as written\n", pass, got, bad);
+        CHECK(got == stop && bad == 0);
+    }
+    /* cut the file after it was opened: the rays stop where the file does */
+    CHECK(cls_tm25_rewind(r) == CLS_OK);
+    const cls_tm25_header *h = cls_tm25_get_header(r);
+    CHECK(truncate(path, (off_t)(h->ray_offset + (uint64_t)CUT * 28)) == 0);
+    size_t got = 0, n = 0;
+    cls_status st;
+    while ((st = cls_tm25_read(r, rays, 4096, &n)) == CLS_OK && n) got += n;
+    printf("cut at ray %d after opening: %zu rays read, then: %s\n", CUT, got, cls_ctx_message(ctx));
+    CHECK(st == CLS_ERR_INPUT && got <= CUT);
+    CHECK(strstr(cls_ctx_message(ctx), "truncated: the file ended at ray 200000 of 400003") != NULL);
+    cls_tm25_close(r);
+    unlink(path);
+}
+
 int main(void) {
     snprintf(g_dir, sizeof g_dir, "%s/tm25", t_tmpdir());
     mkdir(g_dir, 0755);
@@ -577,6 +643,7 @@ int main(void) {
     test_round_trip(ctx);
     test_bad_inputs(ctx);
     test_full_layout(ctx);
+    test_stream_blocks(ctx);
     const char *corpus = t_corpus();
     int skip = 0;
     if (corpus) test_corpus(ctx, corpus);
