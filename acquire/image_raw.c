@@ -194,8 +194,6 @@ cls_status cls_raw_write(cls_ctx *ctx, const char *path, const cls_image *im) {
     int png = strcmp(ext, ".png") == 0;
     if (!png && strcmp(ext, ".tif") != 0 && strcmp(ext, ".tiff") != 0)
         return cls_error(ctx, CLS_ERR_USAGE, path, 0, "cannot tell the image format from the name — use .png, .tif or .exr");
-    cls_status st = cls_check_output(ctx, path);
-    if (st != CLS_OK) return st;
     /* 16-bit counts: round half up, then clamp */
     uint16_t *px = malloc(npix * sizeof *px);
     if (!px) return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory for a %d x %d image", im->w, im->h);
@@ -203,22 +201,22 @@ cls_status cls_raw_write(cls_ctx *ctx, const char *path, const cls_image *im) {
         double v = floor((double)im->data[i] + 0.5);
         px[i] = (uint16_t)(v < 0 ? 0 : v > 65535 ? 65535 : v);
     }
-    char *tmp = NULL;
-    int fd = cls_open_temp(path, &tmp);
-    if (fd < 0) {
+    /* No CLS_OUT_SYNC: cls_out keeps a failing or killed run from leaving a half image;
+     * durability against a system crash is not worth a disk flush per image (a set holds
+     * thousands, written into a directory that is itself renamed into place). */
+    cls_out out;
+    cls_status st = cls_out_open(&out, ctx, path, 0);
+    if (st != CLS_OK) {
         free(px);
-        return cls_error(ctx, CLS_ERR_IO, path, 0,
-                         "cannot create a temporary file next to it: %s — check that the directory exists and is writable",
-                         strerror(errno));
+        return st;
     }
-    /* No fsync: the temporary file and rename keep a failing or killed run from leaving a half
-     * image; durability against a system crash is not worth a disk flush per image (a set
-     * holds thousands, written into a directory that is itself renamed into place). */
-    st = png ? cls_png_write(ctx, path, fd, px, im->w, im->h) : cls_tiff_write(ctx, path, fd, px, im->w, im->h);
+    int fd = dup(out.fd); /* the encoder closes its own; out.fd stays open for the commit */
+    if (fd < 0) st = cls_error(ctx, CLS_ERR_IO, path, 0, "cannot write the image: %s", strerror(errno));
+    else st = png ? cls_png_write(ctx, path, fd, px, im->w, im->h) : cls_tiff_write(ctx, path, fd, px, im->w, im->h);
     free(px);
-    if (st == CLS_OK && rename(tmp, path) != 0)
-        st = cls_error(ctx, CLS_ERR_IO, path, 0, "cannot rename %s into place: %s", tmp, strerror(errno));
-    if (st != CLS_OK) unlink(tmp);
-    free(tmp);
-    return st;
+    if (st != CLS_OK) {
+        cls_out_abort(&out);
+        return st;
+    }
+    return cls_out_commit(&out, ctx);
 }

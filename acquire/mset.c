@@ -878,35 +878,14 @@ cls_status cls_mset_write(cls_ctx *ctx, const cls_mset *set, const char *dir) {
     json_object *root = set_json(&w, set);
     st = w.st;
     if (!st && !root) st = cls_error(ctx, CLS_ERR_NOMEM, mpath, 0, "out of memory");
-    char *tmp = NULL;
-    int fd = -1;
-    if (!st) {
-        size_t n = strlen(mpath) + 16;
-        tmp = malloc(n);
-        if (!tmp) st = cls_error(ctx, CLS_ERR_NOMEM, mpath, 0, "out of memory");
-        else {
-            snprintf(tmp, n, "%s.XXXXXX", mpath);
-            fd = mkstemp(tmp);
-            if (fd < 0)
-                st = cls_error(ctx, CLS_ERR_IO, mpath, 0,
-                               "cannot create a temporary file next to it: %s — check that the directory exists and is writable",
-                               strerror(errno));
-        }
-    }
-    if (!st) {
-        (void)fchmod(fd, 0644);
-        if (json_object_to_fd(fd, root, JSON_C_TO_STRING_PRETTY | JSON_C_TO_STRING_SPACED | JSON_C_TO_STRING_NOSLASHESCAPE) != 0 ||
-            write(fd, "\n", 1) != 1)
-            st = cls_error(ctx, CLS_ERR_IO, mpath, 0, "cannot write: %s — check free space", strerror(errno));
-        else if (fsync(fd) != 0)
-            st = cls_error(ctx, CLS_ERR_IO, mpath, 0, "cannot flush the file: %s — check free space", strerror(errno));
-    }
-    if (fd >= 0 && close(fd) != 0 && !st)
-        st = cls_error(ctx, CLS_ERR_IO, mpath, 0, "cannot close the file: %s — check free space", strerror(errno));
-    if (!st && rename(tmp, mpath) != 0)
-        st = cls_error(ctx, CLS_ERR_IO, mpath, 0, "cannot rename %s into place: %s", tmp, strerror(errno));
-    if (st && fd >= 0) unlink(tmp);
-    free(tmp);
+    cls_out out = {-1, NULL, NULL, 0};
+    if (!st) st = cls_out_open(&out, ctx, mpath, CLS_OUT_SYNC);
+    if (!st && (json_object_to_fd(out.fd, root, JSON_C_TO_STRING_PRETTY | JSON_C_TO_STRING_SPACED |
+                                                     JSON_C_TO_STRING_NOSLASHESCAPE) != 0 ||
+                write(out.fd, "\n", 1) != 1))
+        st = cls_error(ctx, CLS_ERR_IO, mpath, 0, "cannot write: %s — check free space", strerror(errno));
+    if (!st) st = cls_out_commit(&out, ctx);
+    else cls_out_abort(&out);
     json_object_put(root);
     free(w.dir_real);
     free(mpath);

@@ -221,6 +221,12 @@ static void rm_tree(const char *path) {
 }
 
 /* 1 when `path` is a directory with no entries. */
+/* mkdir for cls_temp_path: a temporary folder, 0755 before the umask */
+static int make_dir(const char *name, void *user) {
+    (void)user;
+    return mkdir(name, 0755);
+}
+
 static int dir_is_empty(const char *path) {
     DIR *d = opendir(path);
     if (!d) return 0;
@@ -1150,19 +1156,15 @@ cls_status cls_synth_camera(cls_ctx *ctx, const cls_lamp *lamp, const cls_synth_
         st = cls_error(ctx, CLS_ERR_IO, J.final_dir, 0, "cannot check the output directory: %s", strerror(errno));
     }
     if (st) { free(J.final_dir); return st; }
-    static const char suffix[] = ".partial-XXXXXX";
-    J.tmp = malloc(len + sizeof suffix);
-    if (!J.tmp) { free(J.final_dir); return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); }
-    memcpy(J.tmp, J.final_dir, len);
-    memcpy(J.tmp + len, suffix, sizeof suffix);
-    if (!mkdtemp(J.tmp)) {
-        st = cls_error(ctx, CLS_ERR_IO, J.final_dir, 0, "cannot create a directory beside it: %s — does the parent exist?",
-                       strerror(errno));
-        free(J.tmp);
+    /* the set is made in `SETDIR.<6 hex>.tmp` beside it (cls's one temporary naming scheme,
+     * core/outfile.c) and renamed into place whole */
+    J.tmp = cls_temp_path(J.final_dir, make_dir, NULL);
+    if (!J.tmp) {
+        st = cls_error(ctx, errno == ENOMEM ? CLS_ERR_NOMEM : CLS_ERR_IO, J.final_dir, 0,
+                       "cannot create a directory beside it: %s — does the parent exist?", strerror(errno));
         free(J.final_dir);
         return st;
     }
-    chmod(J.tmp, 0755);
     static const char *const subs[] = {"lamp", "target", "flat", "dark"};
     for (size_t i = 0; i < 4 && !st; i++) {
         char *p = path_join(J.tmp, subs[i]);

@@ -20,8 +20,9 @@
 
 struct cls_tm25_writer {
     cls_ctx *ctx;
-    char *path, *tmp;
-    FILE *f;
+    char *path;
+    cls_out out;             /* the file in the making (whole or not at all) */
+    FILE *f;                 /* a stream on a duplicate of out.fd */
     cls_quantity quantity;
     unsigned char *buf;
     size_t buf_n;            /* rays waiting in buf */
@@ -68,7 +69,6 @@ size_t cls_tm25_utf8_to_utf32(unsigned char *out, size_t nchars, const char *in)
 
 static void free_writer(cls_tm25_writer *w) {
     free(w->buf);
-    free(w->tmp);
     free(w->path);
     free(w);
 }
@@ -81,41 +81,31 @@ cls_status cls_tm25_writer_open(cls_tm25_writer **out, cls_ctx *ctx, const char 
     if (info->quantity != CLS_LUMINANCE && info->quantity != CLS_RADIANCE)
         return cls_error(ctx, CLS_ERR_USAGE, path, 0, "cls_tm25_writer_open: unknown quantity %d",
                          (int)info->quantity);
-    cls_status cst = cls_check_output(ctx, path);
-    if (cst != CLS_OK) return cst;
     cls_tm25_writer *w = calloc(1, sizeof *w);
-    size_t plen = strlen(path), tlen;
-    if (!w || !cls_size_add(&tlen, plen, sizeof ".tmp.XXXXXX")) {
-        free(w);
-        return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory");
-    }
+    if (!w) return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory");
     w->ctx = ctx;
     w->quantity = info->quantity;
     w->path = strdup(path);
-    w->tmp = malloc(tlen);
     w->buf = malloc(TM25W_BUF_RAYS * TM25W_RECORD);
     unsigned char *hdr = calloc(1, TM25_FIXED_END);
-    if (!w->path || !w->tmp || !w->buf || !hdr) {
+    if (!w->path || !w->buf || !hdr) {
         free(hdr);
         free_writer(w);
         return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory");
     }
-    memcpy(w->tmp, path, plen);
-    memcpy(w->tmp + plen, ".tmp.XXXXXX", sizeof ".tmp.XXXXXX");
-    int fd = mkstemp(w->tmp);
-    if (fd < 0) {
-        cls_status s = cls_error(ctx, CLS_ERR_IO, path, 0, "cannot create a temporary file next to it: %s",
-                                 strerror(errno));
+    /* No CLS_OUT_SYNC (a ray file can be tens of GB; the rename already keeps a failed or
+     * killed run from leaving part of one) */
+    cls_status cst = cls_out_open(&w->out, ctx, path, 0);
+    if (cst != CLS_OK) {
         free(hdr);
         free_writer(w);
-        return s;
+        return cst;
     }
-    /* mkstemp makes the file private; a ray file is ordinary data. */
-    (void)fchmod(fd, 0644);
-    if (!(w->f = fdopen(fd, "wb"))) {
-        cls_status s = cls_error(ctx, CLS_ERR_IO, path, 0, "cannot open the temporary file: %s", strerror(errno));
-        close(fd);
-        remove(w->tmp);
+    int fd = dup(w->out.fd);
+    if (fd < 0 || !(w->f = fdopen(fd, "wb"))) {
+        cls_status s = cls_error(ctx, CLS_ERR_IO, path, 0, "cannot open a stream on the new file: %s", strerror(errno));
+        if (fd >= 0) close(fd);
+        cls_out_abort(&w->out);
         free(hdr);
         free_writer(w);
         return s;
@@ -223,9 +213,8 @@ cls_status cls_tm25_writer_finish(cls_tm25_writer *w) {
     int closed = fclose(w->f);
     w->f = NULL;
     if (!s && closed != 0) s = cls_error(w->ctx, CLS_ERR_IO, w->path, 0, "cannot close: %s", strerror(errno));
-    if (!s && rename(w->tmp, w->path) != 0)
-        s = cls_error(w->ctx, CLS_ERR_IO, w->path, 0, "cannot rename %s into place: %s", w->tmp, strerror(errno));
-    if (s) remove(w->tmp);
+    if (!s) s = cls_out_commit(&w->out, w->ctx);
+    else cls_out_abort(&w->out);
     free_writer(w);
     return s;
 }
@@ -233,6 +222,6 @@ cls_status cls_tm25_writer_finish(cls_tm25_writer *w) {
 void cls_tm25_writer_abort(cls_tm25_writer *w) {
     if (!w) return;
     if (w->f) fclose(w->f);
-    remove(w->tmp);
+    cls_out_abort(&w->out);
     free_writer(w);
 }

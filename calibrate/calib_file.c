@@ -150,16 +150,13 @@ cls_status cls_calib_write(cls_ctx *ctx, const char *path, const cls_rig *rig, c
         json_object_put(root);
         return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory while writing the calibration file");
     }
-    char *tmp = NULL;
-    int fd = cls_open_temp(path, &tmp);
-    if (fd < 0) {
+    cls_out out;
+    if ((st = cls_out_open(&out, ctx, path, CLS_OUT_SYNC)) != CLS_OK) {
         json_object_put(root);
-        return cls_error(ctx, CLS_ERR_IO, path, 0,
-                         "cannot create a temporary file next to it: %s — check that the directory exists and is writable",
-                         strerror(errno));
+        return st;
     }
+    int fd = out.fd;
     size_t len = strlen(text), done = 0;
-    st = CLS_OK;
     while (done < len) {
         ssize_t k = write(fd, text + done, len - done);
         if (k < 0 && errno == EINTR) continue;
@@ -169,16 +166,10 @@ cls_status cls_calib_write(cls_ctx *ctx, const char *path, const cls_rig *rig, c
         }
         done += (size_t)k;
     }
-    if (st == CLS_OK && (write(fd, "\n", 1) != 1 || fsync(fd) != 0))
-        st = cls_error(ctx, CLS_ERR_IO, path, 0, "cannot write or flush the file: %s — check free space", strerror(errno));
-    if (close(fd) != 0 && st == CLS_OK)
-        st = cls_error(ctx, CLS_ERR_IO, path, 0, "cannot close the file: %s — check free space", strerror(errno));
-    if (st == CLS_OK && rename(tmp, path) != 0)
-        st = cls_error(ctx, CLS_ERR_IO, path, 0,
-                       "cannot rename %s into place: %s — the destination must be a writable file path, not a directory",
-                       tmp, strerror(errno));
-    if (st != CLS_OK) unlink(tmp);
-    free(tmp);
+    if (st == CLS_OK && write(fd, "\n", 1) != 1)
+        st = cls_error(ctx, CLS_ERR_IO, path, 0, "cannot write: %s — check free space", strerror(errno));
+    if (st == CLS_OK) st = cls_out_commit(&out, ctx);
+    else cls_out_abort(&out);
     json_object_put(root);
     return st;
 }

@@ -76,14 +76,31 @@ int cls_status_exit_code(cls_status st);
 /* Overflow-checked size arithmetic: return 0 on overflow. */
 int cls_size_mul(size_t *out, size_t a, size_t b);
 int cls_size_add(size_t *out, size_t a, size_t b);
-/* Output files are written to a temporary file and renamed: this creates `<path>.<unique>.tmp`
- * beside `path` with O_EXCL (safe with concurrent writers; the umask-filtered 0666 mode) and
- * returns its descriptor, *tmp_out (malloc'd, the caller frees) its name; -1 with errno. */
-int cls_open_temp(const char *path, char **tmp_out);
+/* Output files appear whole or not at all (core/outfile.c). cls_out_open checks the
+ * destination (cls_check_output) and creates the file's data in its folder with no name
+ * (O_TMPFILE: a killed process leaves nothing), or where that is not possible as the named
+ * temporary `<path>.<6 hex>.tmp` (umask-filtered 0666 either way). Write to o->fd (for a
+ * stdio stream: fdopen(dup(o->fd)), fclose it and check its errors before committing).
+ * cls_out_commit (fsync first with CLS_OUT_SYNC) names it and renames it over the destination;
+ * cls_out_abort drops it. Both close the descriptor and free what open took; on failure
+ * commit has already aborted. The struct is the caller's; nothing is global. */
+typedef struct cls_out {
+    int fd;     /* the new file's descriptor */
+    char *path; /* the destination (a copy) */
+    char *tmp;  /* its temporary name, once it has one */
+    int flags;
+} cls_out;
+enum { CLS_OUT_SYNC = 1 };
+cls_status cls_out_open(cls_out *o, cls_ctx *ctx, const char *path, int flags);
+cls_status cls_out_commit(cls_out *o, cls_ctx *ctx);
+void cls_out_abort(cls_out *o);
+/* A new name `<path>.<6 hex>.tmp` for which create(name, user) returned 0 (it returns -1 with
+ * errno; EEXIST makes it try another name): for temporary folders (mkdir). Malloc'ed; NULL
+ * with errno on failure. */
+char *cls_temp_path(const char *path, int (*create)(const char *name, void *user), void *user);
 /* An output may replace a regular file, nothing else: CLS_OK when `path` does not exist or is
  * a regular file; CLS_ERR_USAGE, with the message, for a directory, a symlink, a device, a
- * FIFO or a socket (a rename would replace the link or the node itself). Every writer calls
- * it before it creates its temporary file. */
+ * FIFO or a socket (a rename would replace the link or the node itself). cls_out_open calls it. */
 cls_status cls_check_output(cls_ctx *ctx, const char *path);
 /* Input files are opened without waiting: read-only and non-blocking (a FIFO with no writer
  * would block open(2) otherwise), and refused unless regular. Returns the descriptor, or -1

@@ -114,44 +114,6 @@ int cls_size_add(size_t *out, size_t a, size_t b) {
     return 1;
 }
 
-/* ---------------------------------------------------------------- output files */
-
-/* Creates `<path>.<unique>.tmp` next to the destination with O_EXCL, so two writers never
- * share it and the file gets the ordinary umask-filtered mode (mkstemp would force 0600). */
-int cls_open_temp(const char *path, char **tmp_out) {
-    size_t n = strlen(path) + 64;
-    char *tmp = malloc(n);
-    if (!tmp) { errno = ENOMEM; return -1; }
-    /* No shared counter (threads may write concurrently): time, pid and the address of this
-     * call's buffer make collisions rare, and O_EXCL plus a retry makes them harmless. */
-    struct timespec ts;
-    clock_gettime(CLOCK_REALTIME, &ts);
-    uint64_t seed = ((uint64_t)ts.tv_sec * 1000000007ull) ^ (uint64_t)ts.tv_nsec ^
-                    ((uint64_t)getpid() << 32) ^ (uint64_t)(uintptr_t)tmp;
-    for (int attempt = 0; attempt < 100; attempt++) {
-        seed = seed * 6364136223846793005ull + 1442695040888963407ull;
-        snprintf(tmp, n, "%s.%06llx.tmp", path, (unsigned long long)((seed >> 20) & 0xffffff));
-        int fd = open(tmp, O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
-        if (fd >= 0) { *tmp_out = tmp; return fd; }
-        if (errno != EEXIST) break;
-    }
-    int e = errno;
-    free(tmp);
-    errno = e;
-    return -1;
-}
-
-
-cls_status cls_check_output(cls_ctx *ctx, const char *path) {
-    struct stat sb;
-    if (lstat(path, &sb) != 0 || S_ISREG(sb.st_mode)) return CLS_OK; /* absent (or unreadable: the write says why) */
-    const char *what = S_ISDIR(sb.st_mode) ? "a directory" : S_ISLNK(sb.st_mode) ? "a symbolic link"
-                       : S_ISFIFO(sb.st_mode) ? "a FIFO" : S_ISSOCK(sb.st_mode) ? "a socket" : "a device";
-    return cls_error(ctx, CLS_ERR_USAGE, path, 0,
-                     "the output exists and is %s, not a regular file — cls replaces only regular files; "
-                     "remove it or give another name", what);
-}
-
 /* ---------------------------------------------------------------- input files */
 
 int cls_open_input(const char *path) {

@@ -456,18 +456,14 @@ cls_status cls_lf_write_exr(cls_ctx *ctx, const cls_lightfield *lf, const char *
         return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "cls_lf_write_exr: NULL light field or path");
     int has_w = 0, has_s = 0;
     cls_status st = check_writable(ctx, lf, path, &has_w, &has_s);
-    if (st == CLS_OK) st = cls_check_output(ctx, path);
     if (st != CLS_OK) return st;
     raise_trim_threshold();
 
     exr_io io;
     memset(&io, 0, sizeof io);
-    char *tmp = NULL;
-    io.fd = cls_open_temp(path, &tmp);
-    if (io.fd < 0)
-        return cls_error(ctx, CLS_ERR_IO, path, 0,
-                         "cannot create a temporary file next to it: %s — check that the directory exists and is writable",
-                         strerror(errno));
+    cls_out out;
+    if ((st = cls_out_open(&out, ctx, path, CLS_OUT_SYNC)) != CLS_OK) return st;
+    io.fd = out.fd;
 
     exr_context_t ex = NULL;
     const char *stage = "creating the OpenEXR context";
@@ -518,17 +514,10 @@ cls_status cls_lf_write_exr(cls_ctx *ctx, const cls_lightfield *lf, const char *
         st = cls_error(ctx, io.io_errno ? CLS_ERR_IO : CLS_ERR_INTERNAL, path, 0,
                        "OpenEXR failed while %s: %s — %s", stage, why,
                        io.io_errno ? "check free space and permissions" : "this is a bug in cls or OpenEXR");
-    } else if (fsync(io.fd) != 0) {
-        st = cls_error(ctx, CLS_ERR_IO, path, 0, "cannot flush the file: %s — check free space", strerror(errno));
+        cls_out_abort(&out);
+        return st;
     }
-    if (close(io.fd) != 0 && st == CLS_OK)
-        st = cls_error(ctx, CLS_ERR_IO, path, 0, "cannot close the file: %s — check free space", strerror(errno));
-    if (st == CLS_OK && rename(tmp, path) != 0)
-        st = cls_error(ctx, CLS_ERR_IO, path, 0, "cannot rename %s into place: %s — the destination must be a writable file path, not a directory",
-                       tmp, strerror(errno));
-    if (st != CLS_OK) unlink(tmp);
-    free(tmp);
-    return st;
+    return cls_out_commit(&out, ctx);
 }
 
 /* ================================================================ reading */
@@ -1058,23 +1047,12 @@ static exr_result_t write_gray_chunks(exr_context_t ex, const cls_image *im) {
 }
 
 cls_status cls_image_write_exr(cls_ctx *ctx, const char *path, const cls_image *im) {
-    cls_status cst = cls_check_output(ctx, path);
+    cls_out out;
+    cls_status cst = cls_out_open(&out, ctx, path, CLS_OUT_SYNC);
     if (cst != CLS_OK) return cst;
-    size_t n = strlen(path) + 16;
-    char *tmp = malloc(n);
-    if (!tmp) return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory");
-    snprintf(tmp, n, "%s.XXXXXX", path);
     exr_io io;
     memset(&io, 0, sizeof io);
-    io.fd = mkstemp(tmp);
-    if (io.fd < 0) {
-        cls_status st = cls_error(ctx, CLS_ERR_IO, path, 0,
-                                  "cannot create a temporary file next to it: %s — check that the directory exists and is writable",
-                                  strerror(errno));
-        free(tmp);
-        return st;
-    }
-    (void)fchmod(io.fd, 0644); /* mkstemp makes 0600; an image is no secret */
+    io.fd = out.fd;
 
     exr_context_t ex = NULL;
     const char *stage = "creating the OpenEXR context";
@@ -1106,18 +1084,13 @@ cls_status cls_image_write_exr(cls_ctx *ctx, const char *path, const cls_image *
             snprintf(why, sizeof why, "%s", io.msg[0] ? io.msg : exr_get_default_error_message(fr));
         }
     }
-    cls_status st = CLS_OK;
-    if (rv != EXR_ERR_SUCCESS)
-        st = cls_error(ctx, io.io_errno ? CLS_ERR_IO : CLS_ERR_INTERNAL, path, 0, "OpenEXR failed while %s: %s — %s", stage,
-                       why, io.io_errno ? "check free space and permissions" : "this is a bug in cls or OpenEXR");
-    else if (fsync(io.fd) != 0)
-        st = cls_error(ctx, CLS_ERR_IO, path, 0, "cannot flush the file: %s — check free space", strerror(errno));
-    if (close(io.fd) != 0 && st == CLS_OK)
-        st = cls_error(ctx, CLS_ERR_IO, path, 0, "cannot close the file: %s — check free space", strerror(errno));
-    if (st == CLS_OK && rename(tmp, path) != 0)
-        st = cls_error(ctx, CLS_ERR_IO, path, 0, "cannot rename %s into place: %s", tmp, strerror(errno));
-    if (st != CLS_OK) unlink(tmp);
-    free(tmp);
-    return st;
+    if (rv != EXR_ERR_SUCCESS) {
+        cls_status st = cls_error(ctx, io.io_errno ? CLS_ERR_IO : CLS_ERR_INTERNAL, path, 0,
+                                  "OpenEXR failed while %s: %s — %s", stage, why,
+                                  io.io_errno ? "check free space and permissions" : "this is a bug in cls or OpenEXR");
+        cls_out_abort(&out);
+        return st;
+    }
+    return cls_out_commit(&out, ctx);
 }
 

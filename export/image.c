@@ -98,16 +98,16 @@ cls_status cls_export_image(cls_ctx *ctx, const char *path, int w, int h, const 
         cls_draw_text_at(cr, bx, by0 - 10, u, 0);
         cairo_destroy(cr);
     }
-    cls_export_tmp t;
-    cls_status st = cls_export_tmp_open(ctx, path, &t);
+    cls_out t;
+    cls_status st = cls_out_open(&t, ctx, path, CLS_OUT_SYNC);
     if (!st) {
         cls_draw_sink s = {t.fd, 0};
         cairo_status_t cs = cairo_surface_write_to_png_stream(surf, cls_draw_sink_write, &s);
         if (cs != CAIRO_STATUS_SUCCESS || s.err) {
-            cls_export_tmp_abort(&t);
+            cls_out_abort(&t);
             st = s.err ? cls_export_io_error(ctx, path, s.err, "cannot write")
                        : cls_draw_cairo_fail(ctx, path, cs);
-        } else st = cls_export_tmp_commit(ctx, path, &t);
+        } else st = cls_out_commit(&t, ctx);
     }
     cairo_surface_destroy(surf);
     return st;

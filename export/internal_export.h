@@ -8,20 +8,7 @@
 
 #include <cairo.h>
 
-/* An output file in the making: a mkstemp file next to the destination (same directory,
- * so the final rename is atomic), renamed over the destination on success. */
-typedef struct cls_export_tmp {
-    char *path; /* the temporary's name (owned) */
-    int fd;     /* open descriptor, or -1 once someone else (a FILE *) owns and closed it */
-} cls_export_tmp;
-
-/* Creates the temporary for `dest`; CLS_ERR_IO naming dest when the directory refuses. */
-cls_status cls_export_tmp_open(cls_ctx *ctx, const char *dest, cls_export_tmp *t);
-/* Flushes to disk, closes (if t->fd >= 0) and renames onto dest; on any failure the
- * temporary is removed and the error recorded. Always releases t. */
-cls_status cls_export_tmp_commit(cls_ctx *ctx, const char *dest, cls_export_tmp *t);
-/* Closes (if t->fd >= 0) and removes the temporary; for the error paths. */
-void cls_export_tmp_abort(cls_export_tmp *t);
+/* Every export output is a core cls_out opened with CLS_OUT_SYNC (whole or not at all). */
 /* write(2) of the whole buffer, retrying short writes and EINTR; 0 ok, -1 with errno. */
 int cls_export_write_all(int fd, const void *buf, size_t n);
 /* Records a CLS_ERR_IO for dest from errno `err`, with a hint that suits the errno. */

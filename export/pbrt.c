@@ -5,6 +5,7 @@
 
 #include <errno.h>
 #include <stdio.h>
+#include <unistd.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
@@ -55,12 +56,18 @@ cls_status cls_export_pbrt_goniometric(cls_ctx *ctx, const char *prefix, const c
     cls_status st = cls_export_exr_image(ctx, exr, res, res, 1, names, planes, NULL);
     free(val);
     if (st) return st;
-    cls_export_tmp t;
-    st = cls_export_tmp_open(ctx, scene, &t);
+    cls_out t;
+    st = cls_out_open(&t, ctx, scene, CLS_OUT_SYNC);
     if (st) { remove(exr); return st; }
-    FILE *f = fdopen(t.fd, "w");
-    if (!f) { cls_export_tmp_abort(&t); remove(exr); return cls_export_io_error(ctx, scene, errno, "cannot write"); }
-    t.fd = -1;
+    int dfd = dup(t.fd); /* the stream's own descriptor: t.fd stays open for the commit */
+    FILE *f = dfd >= 0 ? fdopen(dfd, "w") : NULL;
+    if (!f) {
+        int err = errno;
+        if (dfd >= 0) close(dfd);
+        cls_out_abort(&t);
+        remove(exr);
+        return cls_export_io_error(ctx, scene, err, "cannot write");
+    }
     const char *base = strrchr(exr, '/');
     base = base ? base + 1 : exr;
     fprintf(f,
@@ -79,8 +86,8 @@ cls_status cls_export_pbrt_goniometric(cls_ctx *ctx, const char *prefix, const c
             CLS_VERSION_STRING, comment ? " from " : "", comment ? comment : "", base, res, res, flux, flux, base);
     int bad = ferror(f);
     if (fclose(f) != 0) bad = 1;
-    if (bad) { cls_export_tmp_abort(&t); remove(exr); return cls_export_io_error(ctx, scene, EIO, "cannot write"); }
-    st = cls_export_tmp_commit(ctx, scene, &t);
+    if (bad) { cls_out_abort(&t); remove(exr); return cls_export_io_error(ctx, scene, EIO, "cannot write"); }
+    st = cls_out_commit(&t, ctx);
     if (st) remove(exr);
     return st;
 }
@@ -229,14 +236,14 @@ cls_status cls_export_pbrt_nearfield(cls_ctx *ctx, const char *prefix, cls_light
     }
     cls_pbrt_projectors_free(p, n);
     if (st) { free(text); return st; }
-    cls_export_tmp t;
-    st = cls_export_tmp_open(ctx, scene, &t);
+    cls_out t;
+    st = cls_out_open(&t, ctx, scene, CLS_OUT_SYNC);
     if (!st) {
         if (cls_export_write_all(t.fd, text, len) != 0) {
             int err = errno;
-            cls_export_tmp_abort(&t);
+            cls_out_abort(&t);
             st = cls_export_io_error(ctx, scene, err, "cannot write");
-        } else st = cls_export_tmp_commit(ctx, scene, &t);
+        } else st = cls_out_commit(&t, ctx);
     }
     free(text);
     return st;

@@ -156,15 +156,15 @@ static cls_status check_table(cls_ctx *ctx, const char *path, const cls_farfield
 
 static cls_status commit_buffer(cls_ctx *ctx, const char *path, sbuf *b) {
     if (b->oom) return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory while formatting the file — free some memory");
-    cls_export_tmp t;
-    cls_status st = cls_export_tmp_open(ctx, path, &t);
+    cls_out t;
+    cls_status st = cls_out_open(&t, ctx, path, CLS_OUT_SYNC);
     if (st) return st;
     if (cls_export_write_all(t.fd, b->p, b->len) != 0) {
         int err = errno ? errno : EIO;
-        cls_export_tmp_abort(&t);
+        cls_out_abort(&t);
         return cls_export_io_error(ctx, path, err, "cannot write");
     }
-    return cls_export_tmp_commit(ctx, path, &t);
+    return cls_out_commit(&t, ctx);
 }
 
 /* "DD-MON-YYYY" of today (LM-63-2019 writes dates like 01-JAN-2023), locale-free. */

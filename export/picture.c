@@ -452,18 +452,18 @@ cls_status cls_export_render_png(cls_ctx *ctx, const char *path, const cls_panel
     if (cs != CAIRO_STATUS_SUCCESS) { st = cls_draw_cairo_fail(ctx, path, cs); goto done; }
     cairo_surface_flush(surf);
 
-    cls_export_tmp t;
-    st = cls_export_tmp_open(ctx, path, &t);
+    cls_out t;
+    st = cls_out_open(&t, ctx, path, CLS_OUT_SYNC);
     if (st) goto done;
     cls_draw_sink sink = {t.fd, 0};
     errno = 0;
     cs = cairo_surface_write_to_png_stream(surf, cls_draw_sink_write, &sink);
     if (cs != CAIRO_STATUS_SUCCESS || sink.err) {
-        cls_export_tmp_abort(&t);
+        cls_out_abort(&t);
         st = sink.err ? cls_export_io_error(ctx, path, sink.err, "cannot write") : cls_draw_cairo_fail(ctx, path, cs);
         goto done;
     }
-    st = cls_export_tmp_commit(ctx, path, &t);
+    st = cls_out_commit(&t, ctx);
 
 done:
     for (int i = 0; i < CAPTION_MAX_LINES; i++) free(lines[i]);

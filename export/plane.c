@@ -1,6 +1,6 @@
-/* plane.c — receiver-plane grids to CSV, EXR and PNG, and the temporary-file machinery
- * every export writer goes through (docs/ARCHITECTURE.md §7: a failure never leaves a half-written
- * file). */
+/* plane.c — receiver-plane grids to CSV, EXR and PNG, and the export writers' shared I/O
+ * helpers (messages, whole writes). Every file goes through core's cls_out (whole or not at all,
+ * docs/ARCHITECTURE.md §7). */
 #include "internal_export.h"
 
 #include <errno.h>
@@ -16,24 +16,7 @@
 
 #include <openexr.h>
 
-/* ---------------------------------------------------------------- temporary files */
-
-/* mkstemp creates files 0600; outputs should get the permissions an ordinary fopen would
- * give them. umask(2) cannot be read without setting it (racy in a threaded caller), so
- * read it from /proc where there is one. */
-static mode_t file_mode(void) {
-    mode_t mask = 022;
-    FILE *f = fopen("/proc/self/status", "r");
-    if (f) {
-        char line[256];
-        while (fgets(line, sizeof line, f)) {
-            unsigned m;
-            if (sscanf(line, "Umask: %o", &m) == 1) { mask = (mode_t)m; break; }
-        }
-        fclose(f);
-    }
-    return (mode_t)(0666 & ~mask);
-}
+/* ---------------------------------------------------------------- I/O helpers */
 
 static const char *errno_hint(int err) {
     switch (err) {
@@ -65,68 +48,6 @@ int cls_export_write_all(int fd, const void *buf, size_t n) {
         n -= (size_t)w;
     }
     return 0;
-}
-
-cls_status cls_export_tmp_open(cls_ctx *ctx, const char *dest, cls_export_tmp *t) {
-    t->path = NULL;
-    t->fd = -1;
-    cls_status cst = cls_check_output(ctx, dest);
-    if (cst != CLS_OK) return cst;
-    /* "dir/name" -> "dir/.name.XXXXXX": same directory (rename stays atomic), hidden, and
-     * recognisably ours if a crash leaves it behind. */
-    const char *slash = strrchr(dest, '/');
-    size_t dirlen = slash ? (size_t)(slash - dest) + 1 : 0;
-    const char *base = dest + dirlen;
-    size_t len = strlen(dest) + 16;
-    t->path = malloc(len);
-    if (!t->path) return cls_error(ctx, CLS_ERR_NOMEM, dest, 0, "out of memory for a file name — free some memory");
-    snprintf(t->path, len, "%.*s.%s.XXXXXX", (int)dirlen, dest, base);
-    t->fd = mkstemp(t->path);
-    if (t->fd < 0) {
-        int err = errno;
-        free(t->path);
-        t->path = NULL;
-        return cls_export_io_error(ctx, dest, err, "cannot create a file in the destination directory");
-    }
-    if (fchmod(t->fd, file_mode()) != 0) {
-        /* Harmless for the content; the file just keeps mkstemp's 0600. */
-    }
-    return CLS_OK;
-}
-
-void cls_export_tmp_abort(cls_export_tmp *t) {
-    if (t->fd >= 0) close(t->fd);
-    if (t->path) unlink(t->path);
-    free(t->path);
-    t->path = NULL;
-    t->fd = -1;
-}
-
-cls_status cls_export_tmp_commit(cls_ctx *ctx, const char *dest, cls_export_tmp *t) {
-    if (t->fd >= 0) {
-        /* Without the fsync a crash after the rename can leave an empty file under the
-         * destination's name, which is exactly what the rename is meant to prevent. */
-        if (fsync(t->fd) != 0 && errno != EINVAL && errno != EROFS) {
-            int err = errno;
-            cls_export_tmp_abort(t);
-            return cls_export_io_error(ctx, dest, err, "cannot write");
-        }
-        int rc = close(t->fd);
-        t->fd = -1;
-        if (rc != 0) {
-            int err = errno;
-            cls_export_tmp_abort(t);
-            return cls_export_io_error(ctx, dest, err, "cannot write");
-        }
-    }
-    if (rename(t->path, dest) != 0) {
-        int err = errno;
-        cls_export_tmp_abort(t);
-        return cls_export_io_error(ctx, dest, err, "cannot replace the destination");
-    }
-    free(t->path);
-    t->path = NULL;
-    return CLS_OK;
 }
 
 /* ---------------------------------------------------------------- checks */
@@ -169,13 +90,15 @@ cls_status cls_export_check_grid(cls_ctx *ctx, const char *path, const cls_plane
 /* ---------------------------------------------------------------- CSV */
 
 static cls_status write_csv(cls_ctx *ctx, const char *path, const cls_plane_grid *g) {
-    cls_export_tmp t;
-    cls_status st = cls_export_tmp_open(ctx, path, &t);
+    cls_out t;
+    cls_status st = cls_out_open(&t, ctx, path, CLS_OUT_SYNC);
     if (st) return st;
-    FILE *f = fdopen(t.fd, "w");
+    int dfd = dup(t.fd); /* the stream's own descriptor: t.fd stays open for the commit */
+    FILE *f = dfd >= 0 ? fdopen(dfd, "w") : NULL;
     if (!f) {
         int err = errno;
-        cls_export_tmp_abort(&t);
+        if (dfd >= 0) close(dfd);
+        cls_out_abort(&t);
         return cls_export_io_error(ctx, path, err, "cannot write");
     }
     setvbuf(f, NULL, _IOFBF, 1 << 16);
@@ -196,14 +119,12 @@ static cls_status write_csv(cls_ctx *ctx, const char *path, const cls_plane_grid
     if (cloc) { uselocale(old); freelocale(cloc); }
     int err = errno;
     if (!bad && fflush(f) != 0) { bad = 1; err = errno; }
-    if (!bad && fsync(fileno(f)) != 0 && errno != EINVAL && errno != EROFS) { bad = 1; err = errno; }
-    if (fclose(f) != 0 && !bad) { bad = 1; err = errno; }
-    t.fd = -1; /* fclose closed it */
+    if (fclose(f) != 0 && !bad) { bad = 1; err = errno; } /* the commit flushes t.fd to disk */
     if (bad) {
-        cls_export_tmp_abort(&t);
+        cls_out_abort(&t);
         return cls_export_io_error(ctx, path, err ? err : EIO, "cannot write");
     }
-    return cls_export_tmp_commit(ctx, path, &t);
+    return cls_out_commit(&t, ctx);
 }
 
 /* ---------------------------------------------------------------- EXR */
@@ -253,8 +174,8 @@ static cls_status exr_fail(cls_ctx *ctx, const char *path, exr_sink *s, exr_resu
 
 cls_status cls_export_exr_image(cls_ctx *ctx, const char *path, int w, int h, int nch, const char *const *names,
                                 const float *const *planes, const cls_plane_grid *plane_attrs) {
-    cls_export_tmp t;
-    cls_status st = cls_export_tmp_open(ctx, path, &t);
+    cls_out t;
+    cls_status st = cls_out_open(&t, ctx, path, CLS_OUT_SYNC);
     if (st) return st;
 
     exr_sink sink = {t.fd, 0, {0}};
@@ -322,10 +243,10 @@ cls_status cls_export_exr_image(cls_ctx *ctx, const char *path, int w, int h, in
         if (rv == EXR_ERR_SUCCESS) { rv = r2; stage = "finish the file"; }
     }
     if (rv != EXR_ERR_SUCCESS || sink.err) {
-        cls_export_tmp_abort(&t);
+        cls_out_abort(&t);
         return exr_fail(ctx, path, &sink, rv, stage);
     }
-    return cls_export_tmp_commit(ctx, path, &t);
+    return cls_out_commit(&t, ctx);
 }
 
 static cls_status write_exr(cls_ctx *ctx, const char *path, const cls_plane_grid *g) {

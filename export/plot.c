@@ -106,25 +106,25 @@ static cls_status plot_write(cls_ctx *ctx, const char *path, int kind, int w, in
         if (cs != CAIRO_STATUS_SUCCESS) st = cls_draw_cairo_fail(ctx, path, cs);
         else {
             cairo_surface_flush(surf);
-            cls_export_tmp t;
-            st = cls_export_tmp_open(ctx, path, &t);
+            cls_out t;
+            st = cls_out_open(&t, ctx, path, CLS_OUT_SYNC);
             if (!st) {
                 cls_draw_sink sk = {t.fd, 0};
                 errno = 0;
                 cs = cairo_surface_write_to_png_stream(surf, cls_draw_sink_write, &sk);
                 if (cs != CAIRO_STATUS_SUCCESS || sk.err) {
-                    cls_export_tmp_abort(&t);
+                    cls_out_abort(&t);
                     st = sk.err ? cls_export_io_error(ctx, path, sk.err, "cannot write") : cls_draw_cairo_fail(ctx, path, cs);
                 } else {
-                    st = cls_export_tmp_commit(ctx, path, &t);
+                    st = cls_out_commit(&t, ctx);
                 }
             }
         }
         cairo_destroy(cr);
         cairo_surface_destroy(surf);
     } else {
-        cls_export_tmp t;
-        st = cls_export_tmp_open(ctx, path, &t);
+        cls_out t;
+        st = cls_out_open(&t, ctx, path, CLS_OUT_SYNC);
         if (!st) {
             cls_draw_sink sk = {t.fd, 0};
             cairo_surface_t *surf = cairo_svg_surface_create_for_stream(cls_draw_sink_write, &sk, w, h);
@@ -140,10 +140,10 @@ static cls_status plot_write(cls_ctx *ctx, const char *path, int kind, int w, in
             if (cs == CAIRO_STATUS_SUCCESS) cs = cairo_surface_status(surf);
             cairo_surface_destroy(surf);
             if (cs != CAIRO_STATUS_SUCCESS || sk.err) {
-                cls_export_tmp_abort(&t);
+                cls_out_abort(&t);
                 st = sk.err ? cls_export_io_error(ctx, path, sk.err, "cannot write") : cls_draw_cairo_fail(ctx, path, cs);
             } else {
-                st = cls_export_tmp_commit(ctx, path, &t);
+                st = cls_out_commit(&t, ctx);
             }
         }
     }

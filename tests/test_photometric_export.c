@@ -108,7 +108,7 @@ static int file_exists(const char *p) {
     return stat(p, &st) == 0;
 }
 
-/* No temporaries (".name.XXXXXX") left in dir. */
+/* No temporaries ("name.<hex>.tmp", or any hidden file) left in dir. */
 static int no_temporaries(const char *dir) {
     DIR *d = opendir(dir);
     if (!d) return 1;
@@ -117,7 +117,7 @@ static int no_temporaries(const char *dir) {
     while ((e = readdir(d)))
         if (e->d_name[0] == '.' && strcmp(e->d_name, ".") && strcmp(e->d_name, "..")) ok = 0;
     closedir(d);
-    return ok;
+    return ok && t_count_temporaries(dir, "") == 0;
 }
 
 static const char *fresh_dir(const char *name) {

@@ -49,18 +49,6 @@ static int count_entries(const char *path) {
     return n;
 }
 
-/* Entries of `dir` whose name starts with `prefix`. */
-static int count_prefixed(const char *dir, const char *prefix) {
-    DIR *d = opendir(dir);
-    if (!d) return -1;
-    int n = 0;
-    struct dirent *e;
-    while ((e = readdir(d)) != NULL)
-        if (!strncmp(e->d_name, prefix, strlen(prefix))) n++;
-    closedir(d);
-    return n;
-}
-
 static int exists(const char *path) {
     struct stat st;
     return stat(path, &st) == 0;
@@ -136,7 +124,7 @@ int main(void) {
     cls_status st = cls_synth_camera(ctx, lamp, &o, dir);
     CHECK_MSG(st == CLS_OK, "%s", cls_ctx_message(ctx));
     CHECK(progress_calls > 2 && progress_backwards == 0 && last_progress == 1.0);
-    CHECK(count_prefixed(tmp, "synth_disk.partial-") == 0);
+    CHECK(t_count_temporaries(tmp, "synth_disk.") == 0);
 
     /* the expected counts: Fibonacci cap and sphere */
     double cz = cos(15.0 * CLS_PI / 180.0), cs = o.cap_step_deg * CLS_PI / 180.0, ss = o.sphere_step_deg * CLS_PI / 180.0;
@@ -354,7 +342,7 @@ int main(void) {
     CHECK(st == CLS_ERR_USAGE);
     CHECK(strstr(cls_ctx_message(ctx), "not empty") != NULL);
     CHECK(count_entries(keep) == 1 && exists(path));
-    CHECK(count_prefixed(tmp, "synth_nonempty.partial-") == 0);
+    CHECK(t_count_temporaries(tmp, "synth_nonempty.") == 0);
     /* a file in the way, a missing parent, bad options */
     cls_ctx_clear(ctx);
     CHECK(cls_synth_camera(ctx, lamp, &small, path) == CLS_ERR_USAGE);
@@ -380,7 +368,7 @@ int main(void) {
     cls_ctx_limits(ctx)->max_image_pixels = saved;
     CHECK(st == CLS_ERR_LIMIT);
     CHECK(!exists(fail));
-    CHECK(count_prefixed(tmp, "synth_fail.partial-") == 0);
+    CHECK(t_count_temporaries(tmp, "synth_fail.") == 0);
 
     /* the same set whatever the thread count */
     char one[1024], two[1024];

@@ -139,15 +139,7 @@ static void e_extra_beyond(unsigned char *d, size_t *n) { (void)n; put32(d + 80,
 static void e_text_neg(unsigned char *d, size_t *n) { (void)n; put32(d + 84, 0xffffffe0u); }
 static void e_bigendian(unsigned char *d, size_t *n) { (void)n; d[4] = 0; d[5] = 0; d[6] = 0x07; d[7] = 0xdd; }
 
-static int count_tmp_files(void) {
-    DIR *dir = opendir(g_dir);
-    int n = 0;
-    struct dirent *e;
-    while (dir && (e = readdir(dir)))
-        if (strstr(e->d_name, ".tmp.")) n++;
-    if (dir) closedir(dir);
-    return n;
-}
+static int count_tmp_files(void) { return t_count_temporaries(g_dir, ""); }
 
 static void test_round_trip(cls_ctx *ctx) {
     printf("round trip\n");
@@ -249,7 +241,11 @@ static void test_round_trip(cls_ctx *ctx) {
     remove(pa);
     CHECK(cls_tm25_writer_open(&w, ctx, pa, &info) == CLS_OK);
     CHECK(cls_tm25_writer_write(w, in, 10) == CLS_OK);
-    CHECK(count_tmp_files() == 1);
+    /* while it is written the file has no name (O_TMPFILE), or the one temporary name */
+    int unnamed = t_unnamed_outputs(g_dir);
+    printf("a ray file in the making: %d temporary names in its folder (%s)\n", count_tmp_files(),
+           unnamed ? "unnamed, O_TMPFILE" : "named temporary");
+    CHECK(count_tmp_files() == (unnamed ? 0 : 1));
     cls_tm25_writer_abort(w);
     CHECK(count_tmp_files() == 0);
     struct stat st;

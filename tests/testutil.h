@@ -7,7 +7,10 @@
 #include <string.h>
 #include <math.h>
 #include <sys/stat.h>
+#include <dirent.h>
 #include <errno.h>
+#include <fcntl.h>
+#include <unistd.h>
 
 static int t_failures = 0;
 static int t_checks = 0;
@@ -33,6 +36,37 @@ static inline const char *t_corpus(void) {
     struct stat st;
     if (stat(d, &st) != 0 || !S_ISDIR(st.st_mode)) return NULL;
     return d;
+}
+/* Entries of dir whose name starts with prefix ("" for any) and ends in ".tmp": cls's one
+ * naming scheme for temporary files and folders (core/outfile.c), so what a failed or killed
+ * run would leave. -1 when dir cannot be read. */
+static inline int t_count_temporaries(const char *dir, const char *prefix) {
+    DIR *d = opendir(dir);
+    if (!d) return -1;
+    int n = 0;
+    size_t pl = strlen(prefix);
+    for (struct dirent *e; (e = readdir(d));) {
+        size_t l = strlen(e->d_name);
+        if (l > 4 && strncmp(e->d_name, prefix, pl) == 0 && strcmp(e->d_name + l - 4, ".tmp") == 0) n++;
+    }
+    closedir(d);
+    return n;
+}
+/* Whether cls makes outputs in dir without a name while writing them (O_TMPFILE; see
+ * cls_out_open), so that no entry shows until the commit. */
+static inline int t_unnamed_outputs(const char *dir) {
+#if defined(__linux__)
+    const char *named = getenv("CLS_OUT_NAMED");
+    if (named && named[0] == '1') return 0;
+    if (access("/proc/self/fd", X_OK) != 0) return 0;
+    int fd = open(dir, 020000000 | O_DIRECTORY | O_WRONLY, 0600); /* O_TMPFILE */
+    if (fd < 0) return 0;
+    close(fd);
+    return 1;
+#else
+    (void)dir;
+    return 0;
+#endif
 }
 /* A scratch directory for this test (created). */
 static inline const char *t_tmpdir(void) {

@@ -1,0 +1,172 @@
+/* outfile.c — output files that appear whole or not at all (docs/ARCHITECTURE.md §7).
+ *
+ * cls_out_open makes the file's data in the destination's folder without a name (O_TMPFILE,
+ * Linux), so a process killed at any moment — even by SIGKILL — leaves nothing behind;
+ * cls_out_commit links it under a temporary name and renames that over the destination.
+ * Where the file system has no O_TMPFILE (or /proc is missing), the data goes to a named
+ * temporary `<destination>.<6 hex digits>.tmp` from the start: the one naming scheme cls
+ * uses for temporary files and folders, so that a user (or a script) can recognise and remove
+ * what a killed run left. */
+#define _GNU_SOURCE /* O_TMPFILE, linkat's AT_EMPTY_PATH */
+#include "cls_core.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
+
+cls_status cls_check_output(cls_ctx *ctx, const char *path) {
+    struct stat sb;
+    if (lstat(path, &sb) != 0 || S_ISREG(sb.st_mode)) return CLS_OK; /* absent (or unreadable: the write says why) */
+    const char *what = S_ISDIR(sb.st_mode) ? "a directory" : S_ISLNK(sb.st_mode) ? "a symbolic link"
+                       : S_ISFIFO(sb.st_mode) ? "a FIFO" : S_ISSOCK(sb.st_mode) ? "a socket" : "a device";
+    return cls_error(ctx, CLS_ERR_USAGE, path, 0,
+                     "the output exists and is %s, not a regular file — cls replaces only regular files; "
+                     "remove it or give another name", what);
+}
+
+/* `<path>.<6 hex>.tmp` into buf (malloc'ed, n bytes). No shared counter (threads may write
+ * concurrently): time, pid and the buffer's address make collisions rare; callers create with
+ * O_EXCL (or link, or mkdir) and retry on EEXIST. */
+static void temp_name(char *buf, size_t n, const char *path, uint64_t *seed) {
+    if (*seed == 0) {
+        struct timespec ts;
+        clock_gettime(CLOCK_REALTIME, &ts);
+        *seed = ((uint64_t)ts.tv_sec * 1000000007ull) ^ (uint64_t)ts.tv_nsec ^ ((uint64_t)getpid() << 32) ^
+                (uint64_t)(uintptr_t)buf;
+    }
+    *seed = *seed * 6364136223846793005ull + 1442695040888963407ull;
+    snprintf(buf, n, "%s.%06llx.tmp", path, (unsigned long long)((*seed >> 20) & 0xffffff));
+}
+
+char *cls_temp_path(const char *path, int (*create)(const char *name, void *user), void *user) {
+    size_t n = strlen(path) + 16;
+    char *tmp = malloc(n);
+    if (!tmp) { errno = ENOMEM; return NULL; }
+    uint64_t seed = 0;
+    for (int attempt = 0; attempt < 100; attempt++) {
+        temp_name(tmp, n, path, &seed);
+        if (create(tmp, user) == 0) return tmp;
+        if (errno != EEXIST) break;
+    }
+    int e = errno;
+    free(tmp);
+    errno = e;
+    return NULL;
+}
+
+static const char *hint(int err) {
+    switch (err) {
+    case ENOENT: return "check that the directory exists";
+    case ENOTDIR: return "a component of the path is not a directory";
+    case EACCES: case EPERM: return "check the permissions of the directory";
+    case EROFS: return "the file system is read-only; choose another directory";
+    case ENOSPC: case EDQUOT: return "free some disk space or choose another directory";
+    case ENAMETOOLONG: return "choose a shorter path";
+    default: return "check the destination path";
+    }
+}
+
+static int create_file(const char *name, void *user) {
+    int fd = open(name, O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
+    if (fd < 0) return -1;
+    *(int *)user = fd;
+    return 0;
+}
+
+/* The folder of `path` ("." when it names none). */
+static char *folder_of(const char *path) {
+    const char *slash = strrchr(path, '/');
+    if (!slash) return strdup(".");
+    size_t n = slash == path ? 1 : (size_t)(slash - path);
+    char *d = malloc(n + 1);
+    if (d) { memcpy(d, path, n); d[n] = 0; }
+    return d;
+}
+
+cls_status cls_out_open(cls_out *o, cls_ctx *ctx, const char *path, int flags) {
+    memset(o, 0, sizeof *o);
+    o->fd = -1;
+    if (!path || !*path) return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "cls_out_open: no path");
+    cls_status st = cls_check_output(ctx, path);
+    if (st != CLS_OK) return st;
+    o->flags = flags;
+    if (!(o->path = strdup(path))) return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory");
+    const char *named = getenv("CLS_OUT_NAMED"); /* "1": always a named temporary (tests, odd file systems) */
+    int err = 0;
+#ifdef O_TMPFILE
+    if (!(named && named[0] == '1') && access("/proc/self/fd", X_OK) == 0) {
+        char *dir = folder_of(path);
+        if (!dir) { cls_out_abort(o); return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory"); }
+        o->fd = open(dir, O_TMPFILE | O_WRONLY | O_CLOEXEC, 0666);
+        err = errno;
+        free(dir);
+        if (o->fd >= 0) return CLS_OK;
+        /* no O_TMPFILE here (EOPNOTSUPP, EISDIR, EINVAL): a named temporary instead; a missing
+         * or unwritable folder fails the same way below and is reported there */
+    }
+#endif
+    (void)err;
+    o->tmp = cls_temp_path(path, create_file, &o->fd);
+    if (!o->tmp) {
+        int e = errno;
+        cls_out_abort(o);
+        return cls_error(ctx, CLS_ERR_IO, path, 0, "cannot create a temporary file next to it: %s — %s", strerror(e),
+                         hint(e));
+    }
+    return CLS_OK;
+}
+
+#ifdef O_TMPFILE
+static int link_fd(const char *name, void *user) {
+    int fd = *(int *)user;
+    char proc[64];
+    snprintf(proc, sizeof proc, "/proc/self/fd/%d", fd);
+    if (linkat(AT_FDCWD, proc, AT_FDCWD, name, AT_SYMLINK_FOLLOW) == 0) return 0;
+    if (errno == EEXIST) return -1;
+    return linkat(fd, "", AT_FDCWD, name, AT_EMPTY_PATH); /* needs CAP_DAC_READ_SEARCH */
+}
+#endif
+
+cls_status cls_out_commit(cls_out *o, cls_ctx *ctx) {
+    if (!o->path || o->fd < 0) {
+        cls_out_abort(o);
+        return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "cls_out_commit: no open output");
+    }
+    const char *what = NULL;
+    int err = 0;
+    /* Without the fsync a crash after the rename can leave an empty file under the name. */
+    if ((o->flags & CLS_OUT_SYNC) && fsync(o->fd) != 0 && errno != EINVAL && errno != EROFS)
+        what = "cannot flush the file", err = errno;
+#ifdef O_TMPFILE
+    if (!what && !o->tmp && !(o->tmp = cls_temp_path(o->path, link_fd, &o->fd)))
+        what = "cannot give the file a name in its folder", err = errno;
+#endif
+    if (close(o->fd) != 0 && !what) what = "cannot write the file", err = errno;
+    o->fd = -1;
+    if (!what && rename(o->tmp, o->path) != 0) what = "cannot rename the file into place", err = errno;
+    if (what) {
+        cls_status st = cls_error(ctx, CLS_ERR_IO, o->path, 0, "%s: %s — %s", what, strerror(err), hint(err));
+        cls_out_abort(o);
+        return st;
+    }
+    free(o->tmp);
+    free(o->path);
+    memset(o, 0, sizeof *o);
+    o->fd = -1;
+    return CLS_OK;
+}
+
+void cls_out_abort(cls_out *o) {
+    if (o->fd >= 0) close(o->fd);
+    if (o->tmp) unlink(o->tmp);
+    free(o->tmp);
+    free(o->path);
+    memset(o, 0, sizeof *o);
+    o->fd = -1;
+}
