@@ -78,12 +78,22 @@ static int export_one(const char *in, const char *out, const export_opts *eo, in
     }
     char *copy = strdup(in);
     const char *base = copy ? basename(copy) : in;
-    char path[4096];
+    char path[4096], final[4096];
     json_object *written = json_object_new_array();
+    /* Every file of the export is made in a temporary folder beside OUT and moved into place
+     * together at the end (a pbrt export is 20-odd files): all of them, or none. */
+    cls_out_group grp = {0};
     for (int k = 0; k < 4 && !st; k++) {
         if (!want[k]) continue;
-        out_name(path, sizeof path, out, exts[k], nwant == 1);
-        if (cli_same_file(in, path)) { st = cls_error(ctx, CLS_ERR_USAGE, path, 0, "the output is the input — choose another name"); break; }
+        out_name(final, sizeof final, out, exts[k], nwant == 1);
+        if (cli_same_file(in, final)) { st = cls_error(ctx, CLS_ERR_USAGE, final, 0, "the output is the input — choose another name"); break; }
+        if ((st = cls_check_output(ctx, final))) break;
+    }
+    if (!st) st = cls_out_group_open(&grp, ctx, out);
+    for (int k = 0; k < 4 && !st; k++) {
+        if (!want[k]) continue;
+        out_name(final, sizeof final, out, exts[k], nwant == 1);
+        out_name(path, sizeof path, grp.prefix, exts[k], nwant == 1);
         if (k == 0) st = cls_export_ies(ctx, path, ff);
         else if (k == 1) st = cls_export_ldt(ctx, path, ff);
         else if (k == 2) {
@@ -111,16 +121,42 @@ static int export_one(const char *in, const char *out, const export_opts *eo, in
                 st = cls_export_pbrt_nearfield(ctx, prefix, src.lf, (int)nres, base);
                 if (!st) {
                     char nf[4200];
-                    snprintf(nf, sizeof nf, "%s-nearfield.pbrt", prefix);
+                    snprintf(nf, sizeof nf, "%.*s-nearfield.pbrt", (int)(strlen(final) - strlen(".pbrt")), final);
                     json_object_array_add(written, json_object_new_string(nf));
                 }
             }
         }
-        if (!st) {
-            json_object_array_add(written, json_object_new_string(path));
-            fprintf(stderr, "cls: wrote %s\n", path);
+        if (!st) json_object_array_add(written, json_object_new_string(final));
+        if (!st && k == 3) { /* the pbrt scene's own files */
+            size_t stem = strlen(final) - strlen(".pbrt");
+            char more[4200];
+            snprintf(more, sizeof more, "%.*s-goniometric.exr", (int)stem, final);
+            json_object_array_add(written, json_object_new_string(more));
+            if (src.kind == SRC_CLS) {
+                snprintf(more, sizeof more, "%.*s-nearfield/", (int)stem, final);
+                json_object_array_add(written, json_object_new_string(more));
+            }
         }
     }
+    if (grp.tmp) {
+        if (!st) st = cls_out_group_commit(&grp, ctx);
+        else {
+            /* the writer named the file in the temporary folder: name it where it was going */
+            const char *m = cls_ctx_message(ctx);
+            size_t tl = strlen(grp.tmp);
+            if (strncmp(m, grp.tmp, tl) == 0 && m[tl] == '/') {
+                char *msg = malloc(strlen(m) + strlen(grp.dest_dir) + 2);
+                if (msg) {
+                    sprintf(msg, "%s/%s", grp.dest_dir, m + tl + 1);
+                    cls_error(ctx, st, NULL, 0, "%s", msg);
+                    free(msg);
+                }
+            }
+            cls_out_group_abort(&grp);
+        }
+    }
+    for (size_t i = 0; !st && i < json_object_array_length(written); i++)
+        fprintf(stderr, "cls: wrote %s\n", json_object_get_string(json_object_array_get_idx(written, i)));
     free(copy);
     int rc = st ? cli_fail(ctx, st) : 0;
     if (st) {

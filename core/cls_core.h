@@ -98,6 +98,20 @@ void cls_out_abort(cls_out *o);
  * errno; EEXIST makes it try another name): for temporary folders (mkdir). Malloc'ed; NULL
  * with errno on failure. */
 char *cls_temp_path(const char *path, int (*create)(const char *name, void *user), void *user);
+/* Several outputs that appear together or not at all (an export of 23 files). open makes the
+ * folder `<prefix>.<6 hex>.tmp` beside `prefix`; the writers write into g->prefix (that folder
+ * + "/" + prefix's last component, so names and relative references stay as they will be).
+ * commit moves every entry of the folder beside `prefix` — replacing a regular file by a file
+ * and a folder by a folder, nothing else — and, if a move fails, puts everything back as it
+ * was; abort removes the folder and all in it. Both free what open took. */
+typedef struct cls_out_group {
+    char *prefix;   /* write here: <tmp>/<last component of the prefix> */
+    char *tmp;      /* the temporary folder */
+    char *dest_dir; /* where the entries go */
+} cls_out_group;
+cls_status cls_out_group_open(cls_out_group *g, cls_ctx *ctx, const char *prefix);
+cls_status cls_out_group_commit(cls_out_group *g, cls_ctx *ctx);
+void cls_out_group_abort(cls_out_group *g);
 /* An output may replace a regular file, nothing else: CLS_OK when `path` does not exist or is
  * a regular file; CLS_ERR_USAGE, with the message, for a directory, a symlink, a device, a
  * FIFO or a socket (a rename would replace the link or the node itself). cls_out_open calls it. */

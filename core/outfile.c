@@ -170,3 +170,137 @@ void cls_out_abort(cls_out *o) {
     memset(o, 0, sizeof *o);
     o->fd = -1;
 }
+
+/* ---------------------------------------------------------------- groups of outputs */
+
+#include <dirent.h>
+#include <ftw.h>
+
+static int rm_entry(const char *p, const struct stat *sb, int flag, struct FTW *ftw) {
+    (void)sb; (void)flag; (void)ftw;
+    return remove(p) != 0 && errno != ENOENT ? -1 : 0;
+}
+
+/* Removes a file or a folder with everything in it (symbolic links are removed, not followed). */
+static void rm_tree(const char *path) { (void)nftw(path, rm_entry, 16, FTW_DEPTH | FTW_PHYS); }
+
+static int make_dir(const char *name, void *user) {
+    (void)user;
+    return mkdir(name, 0777);
+}
+
+static char *join(const char *a, const char *b) {
+    size_t n = strlen(a) + strlen(b) + 2;
+    char *p = malloc(n);
+    if (p) snprintf(p, n, "%s/%s", a, b);
+    return p;
+}
+
+void cls_out_group_abort(cls_out_group *g) {
+    if (g->tmp) rm_tree(g->tmp);
+    free(g->tmp);
+    free(g->dest_dir);
+    free(g->prefix);
+    memset(g, 0, sizeof *g);
+}
+
+cls_status cls_out_group_open(cls_out_group *g, cls_ctx *ctx, const char *prefix) {
+    memset(g, 0, sizeof *g);
+    if (!prefix || !*prefix || prefix[strlen(prefix) - 1] == '/')
+        return cls_error(ctx, CLS_ERR_USAGE, prefix, 0, "an output name is needed, not a folder");
+    const char *slash = strrchr(prefix, '/');
+    const char *base = slash ? slash + 1 : prefix;
+    g->dest_dir = folder_of(prefix);
+    g->tmp = g->dest_dir ? cls_temp_path(prefix, make_dir, NULL) : NULL;
+    int e = errno;
+    if (g->tmp) g->prefix = join(g->tmp, base);
+    if (!g->dest_dir || !g->tmp || !g->prefix) {
+        cls_out_group_abort(g);
+        if (!g->dest_dir && e == ENOMEM) return cls_error(ctx, CLS_ERR_NOMEM, prefix, 0, "out of memory");
+        return cls_error(ctx, CLS_ERR_IO, prefix, 0, "cannot create a temporary folder next to it: %s — %s", strerror(e),
+                         hint(e));
+    }
+    return CLS_OK;
+}
+
+cls_status cls_out_group_commit(cls_out_group *g, cls_ctx *ctx) {
+    if (!g->tmp) return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "cls_out_group_commit: no open group");
+    /* the names the writers made, in the temporary folder */
+    DIR *d = opendir(g->tmp);
+    char **names = NULL;
+    size_t n = 0, cap = 0;
+    cls_status st = CLS_OK;
+    for (struct dirent *e; d && (e = readdir(d));) {
+        if (!strcmp(e->d_name, ".") || !strcmp(e->d_name, "..")) continue;
+        if (n == cap) {
+            char **p = realloc(names, (cap = cap ? 2 * cap : 16) * sizeof *p);
+            if (!p) { st = cls_error(ctx, CLS_ERR_NOMEM, g->tmp, 0, "out of memory"); break; }
+            names = p;
+        }
+        if (!(names[n] = strdup(e->d_name))) { st = cls_error(ctx, CLS_ERR_NOMEM, g->tmp, 0, "out of memory"); break; }
+        n++;
+    }
+    if (d) closedir(d);
+    else st = cls_error(ctx, CLS_ERR_IO, g->tmp, 0, "cannot read the temporary folder: %s", strerror(errno));
+    char **src = calloc(n ? n : 1, sizeof *src), **dst = calloc(n ? n : 1, sizeof *dst);
+    char **aside = calloc(n ? n : 1, sizeof *aside);
+    if (!st && (!src || !dst || !aside)) st = cls_error(ctx, CLS_ERR_NOMEM, g->tmp, 0, "out of memory");
+    /* each destination may be replaced only by its own kind: a file by a file, a folder by a folder */
+    for (size_t i = 0; i < n && !st; i++) {
+        src[i] = join(g->tmp, names[i]);
+        dst[i] = join(g->dest_dir, names[i]);
+        if (!src[i] || !dst[i]) { st = cls_error(ctx, CLS_ERR_NOMEM, g->tmp, 0, "out of memory"); break; }
+        struct stat a, b;
+        if (lstat(dst[i], &b) != 0) continue;
+        if (lstat(src[i], &a) != 0 || (S_ISDIR(a.st_mode) ? !S_ISDIR(b.st_mode) : !S_ISREG(b.st_mode)))
+            st = cls_error(ctx, CLS_ERR_USAGE, dst[i], 0,
+                           "exists and is not a %s — cls replaces a file only by a file and a folder only by a folder; "
+                           "remove it or give another name", S_ISDIR(a.st_mode) ? "folder" : "regular file");
+    }
+    /* move: what is there goes aside first (into a second temporary folder), so that a failure
+     * can put everything back as it was */
+    char *old = NULL;
+    size_t done = 0;
+    for (; done < n && !st; done++) {
+        struct stat b;
+        if (lstat(dst[done], &b) == 0) {
+            if (!old && !(old = cls_temp_path(g->tmp, make_dir, NULL))) {
+                st = cls_error(ctx, CLS_ERR_IO, dst[done], 0, "cannot create a folder for the files it replaces: %s",
+                               strerror(errno));
+                break;
+            }
+            if (!(aside[done] = join(old, names[done])) || rename(dst[done], aside[done]) != 0) {
+                st = cls_error(ctx, CLS_ERR_IO, dst[done], 0, "cannot move the old file aside: %s — %s", strerror(errno),
+                               hint(errno));
+                free(aside[done]);
+                aside[done] = NULL;
+                break;
+            }
+        }
+        if (rename(src[done], dst[done]) != 0) {
+            st = cls_error(ctx, CLS_ERR_IO, dst[done], 0, "cannot rename the new file into place: %s — %s",
+                           strerror(errno), hint(errno));
+            if (aside[done]) (void)rename(aside[done], dst[done]);
+            break;
+        }
+    }
+    if (st)
+        for (size_t i = done; i-- > 0;) { /* undo, newest first */
+            (void)rename(dst[i], src[i]);
+            if (aside[i]) (void)rename(aside[i], dst[i]);
+        }
+    if (old) rm_tree(old);
+    for (size_t i = 0; i < n; i++) {
+        free(names[i]);
+        if (src) free(src[i]);
+        if (dst) free(dst[i]);
+        if (aside) free(aside[i]);
+    }
+    free(names);
+    free(src);
+    free(dst);
+    free(aside);
+    free(old);
+    cls_out_group_abort(g); /* removes the (now empty, or after a failure full) temporary folder */
+    return st;
+}
