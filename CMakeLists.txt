@@ -20,6 +20,8 @@ endif()
 
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OPENEXR REQUIRED IMPORTED_TARGET OpenEXR)
+# XXH3-64 checksums of a canned source's node values (core/lf_exr.c, clsChecksum)
+pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 pkg_check_modules(JSONC REQUIRED IMPORTED_TARGET json-c)
 pkg_check_modules(CRYPTO REQUIRED IMPORTED_TARGET libcrypto)
@@ -58,7 +60,7 @@ file(GLOB RENDER_SRC CONFIGURE_DEPENDS render/*.c)
 
 add_library(cls STATIC ${CORE_SRC} ${ACQUIRE_SRC} ${CALIBRATE_SRC} ${RESAMPLE_SRC} ${EXPORT_SRC} ${RENDER_SRC})
 target_include_directories(cls PUBLIC core acquire calibrate resample export render PRIVATE ${FLANN_INCLUDE} ${OPENCV_INCLUDE})
-target_link_libraries(cls PUBLIC PkgConfig::OPENEXR PkgConfig::CAIRO PkgConfig::JSONC PkgConfig::PNG PkgConfig::TIFF OpenMP::OpenMP_C Threads::Threads ${FLANN_LIB} ${EGL_LIB} ${OPENGL_LIB}
+target_link_libraries(cls PUBLIC PkgConfig::OPENEXR PkgConfig::XXHASH PkgConfig::CAIRO PkgConfig::JSONC PkgConfig::PNG PkgConfig::TIFF OpenMP::OpenMP_C Threads::Threads ${FLANN_LIB} ${EGL_LIB} ${OPENGL_LIB}
                       ${OPENCV_LIBS} Ceres::ceres ${M_LIB})
 
 # The command, built twice (cli/main.c): cls-all runs every subcommand; cls runs --help, lamps,

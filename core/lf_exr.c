@@ -7,6 +7,7 @@
 #include "cls_core.h"
 
 #include <openexr.h>
+#include <xxhash.h>
 
 #include <errno.h>
 #include <fcntl.h>
@@ -220,7 +221,50 @@ static exr_result_t set_string_opt(exr_context_t ex, int part, const char *name,
 }
 
 /* All header attributes of part `k`. */
-static exr_result_t write_part_attrs(exr_context_t ex, int k, const cls_lightfield *lf) {
+/* ---------------------------------------------------------------- checksum */
+
+/* The checksum of a part (clsChecksum, docs/FORMAT.md): XXH3-64 of its node values as stored —
+ * Y, then weight and sigma when the file has them — as IEEE-754 binary32 little-endian bytes,
+ * each channel in the light field's node order (tile by tile). EXR has no checksum of its
+ * own, and an uncompressed (or stored-raw) tile with a flipped bit decodes without a word. */
+#define CHECKSUM_PREFIX "xxh3-64:"
+
+static void hash_floats(XXH3_state_t *h, const float *v, size_t n) {
+    const uint32_t one = 1;
+    unsigned char le;
+    memcpy(&le, &one, 1);
+    if (le) {
+        XXH3_64bits_update(h, v, n * sizeof(float));
+        return;
+    }
+    unsigned char buf[4096];
+    for (size_t i = 0; i < n;) { /* big-endian host: the bytes as the file stores them */
+        size_t m = 0;
+        for (; m + 4 <= sizeof buf && i < n; i++, m += 4) {
+            uint32_t u;
+            memcpy(&u, v + i, 4);
+            buf[m] = (unsigned char)u; buf[m + 1] = (unsigned char)(u >> 8);
+            buf[m + 2] = (unsigned char)(u >> 16); buf[m + 3] = (unsigned char)(u >> 24);
+        }
+        XXH3_64bits_update(h, buf, m);
+    }
+}
+
+/* "xxh3-64:<16 hex digits>" of part k into out[32]; 0 when out of memory. */
+static int part_checksum(const cls_lightfield *lf, int k, int with_w, int with_s, char out[32]) {
+    XXH3_state_t *h = XXH3_createState();
+    if (!h) return 0;
+    size_t cells = cls_lf_slab_cells(lf);
+    XXH3_64bits_reset(h);
+    hash_floats(h, lf->L[k], cells);
+    if (with_w) hash_floats(h, lf->weight[k], cells);
+    if (with_s) hash_floats(h, lf->sigma[k], cells);
+    snprintf(out, 32, CHECKSUM_PREFIX "%016llx", (unsigned long long)XXH3_64bits_digest(h));
+    XXH3_freeState(h);
+    return 1;
+}
+
+static exr_result_t write_part_attrs(exr_context_t ex, int k, const cls_lightfield *lf, int has_w, int has_s) {
     const cls_slab *sl = &lf->slab[k];
     exr_result_t rv = EXR_ERR_SUCCESS;
     exr_attr_v2i_t uvres, stres;
@@ -276,6 +320,9 @@ static exr_result_t write_part_attrs(exr_context_t ex, int k, const cls_lightfie
         TRY(exr_attr_set_float_vector(ex, k, "clsValidationChecks", 5 * n, v));
         TRY(set_string_opt(ex, k, "clsValidation", lf->validation));
     }
+    char sum[32];
+    if (!part_checksum(lf, k, has_w, has_s, sum)) return EXR_ERR_OUT_OF_MEMORY;
+    TRY(exr_attr_set_string(ex, k, "clsChecksum", sum));
 #undef TRY
     return rv;
 }
@@ -486,7 +533,7 @@ cls_status cls_lf_write_exr(cls_ctx *ctx, const cls_lightfield *lf, const char *
             rv = exr_add_channel(ex, k, "sigma", EXR_PIXEL_FLOAT, EXR_PERCEPTUALLY_LINEAR, 1, 1);
         if (rv == EXR_ERR_SUCCESS) {
             stage = "setting the header attributes";
-            rv = write_part_attrs(ex, k, lf);
+            rv = write_part_attrs(ex, k, lf, has_w, has_s);
         }
     }
     if (rv == EXR_ERR_SUCCESS) {
@@ -563,6 +610,7 @@ static const attr_spec SPECS[] = {
     {"clsCommandLine", EXR_ATTR_STRING, 0, 1},
     {"clsValidation", EXR_ATTR_STRING, 0, 1},
     {"clsValidationChecks", EXR_ATTR_FLOAT_VECTOR, 0, 1},
+    {"clsChecksum", EXR_ATTR_STRING, 0, 0}, /* absent in files written before it existed */
 };
 #define NSPECS (sizeof SPECS / sizeof SPECS[0])
 
@@ -959,7 +1007,22 @@ static cls_status read_all(reader *r, cls_lightfield **out) {
     if (st == CLS_OK) st = copy_text(r, lf, get(p0, "clsCommandLine"), "command_line");
     if (st == CLS_OK) st = copy_text(r, lf, get(p0, "clsValidation"), "validation");
     if (st == CLS_OK) st = read_checks(r, lf, get(p0, "clsValidationChecks"));
-    for (int k = 0; k < CLS_SLABS && st == CLS_OK; k++) st = read_part_tiles(r, k, lf);
+    for (int k = 0; k < CLS_SLABS && st == CLS_OK; k++) {
+        st = read_part_tiles(r, k, lf);
+        const exr_attribute_t *c = get(&pa[k], "clsChecksum");
+        if (st != CLS_OK || !c) continue;
+        char want[64] = "", got[32];
+        snprintf(want, sizeof want, "%.*s", c->string->length < 63 ? (int)c->string->length : 63, c->string->str);
+        if (strncmp(want, CHECKSUM_PREFIX, strlen(CHECKSUM_PREFIX)) != 0 || strlen(want) != strlen(CHECKSUM_PREFIX) + 16)
+            st = BAD(r, "part %s: clsChecksum '%s' is not of the form " CHECKSUM_PREFIX "<16 hex digits>",
+                     cls_face_name(k), want);
+        else if (!part_checksum(lf, k, has_w, has_s, got))
+            st = cls_error(r->ctx, CLS_ERR_NOMEM, r->path, 0, "out of memory for the checksum");
+        else if (strcmp(want, got) != 0)
+            st = BAD(r, "part %s: the node values do not match the checksum stored with them (clsChecksum %s, "
+                        "computed %s) — the file is damaged; make it again from its source",
+                     cls_face_name(k), want + strlen(CHECKSUM_PREFIX), got + strlen(CHECKSUM_PREFIX));
+    }
     if (st != CLS_OK) {
         cls_lf_free(lf);
         return st;
