@@ -2,9 +2,12 @@
  *
  * The file is read whole (bounded), split into a header part (version line, keywords, free
  * text, up to the TILT= line) and a token part: everything after TILT= is numbers separated
- * by white space or commas, with line breaks anywhere, so it is tokenised once with each
- * token's line kept for messages. Counts are checked against fixed sanity bounds and the
- * context's limits, and against the tokens actually present, before any table is allocated. */
+ * by white space or commas, with line breaks anywhere. A first pass counts those tokens (and
+ * notes the last one's line); the reader then walks them one at a time, each with its line for
+ * messages, so memory is the file and its tables, nothing per token (issue 13: a token array
+ * took 14 bytes of memory per byte of input). Counts are checked against fixed sanity bounds
+ * and the context's limits, and against the tokens actually present, before any table is
+ * allocated. */
 #include "cls_acquire.h"
 
 #include <ctype.h>
@@ -25,11 +28,15 @@
 
 typedef struct tok { const char *s; size_t len; long line; } tok;
 
+/* A cursor over the tokens of [p, end): `cur` is token number `pos` of `n` (when pos < n). */
 typedef struct toks {
-    tok *t;
-    size_t n, cap, pos;
-    long last_line;   /* line number of the file's last line */
-    const char *file; /* file these tokens come from (messages) */
+    const char *p, *end; /* the text after cur */
+    long line;           /* line number at p */
+    tok cur;
+    size_t n, pos;
+    long last_tok_line;  /* line of the last token */
+    long last_line;      /* line number of the file's last line */
+    const char *file;    /* file these tokens come from (messages) */
 } toks;
 
 typedef struct reader {
@@ -107,28 +114,57 @@ static int is_sep(char c) {
     return c == ' ' || c == '\t' || c == '\n' || c == '\r' || c == '\f' || c == '\v' || c == ',';
 }
 
-/* Splits [p, end) into tokens; `line` is the line number at p. */
-static int tokenize(toks *tk, const char *p, const char *end, long line) {
+/* The next token at or after *pp (NULL at the end); *line follows the line breaks passed. */
+static const char *scan_token(const char **pp, const char *end, long *line, size_t *len) {
+    const char *p = *pp;
     while (p < end) {
-        if (*p == '\n' || (*p == '\r' && (p + 1 >= end || p[1] != '\n'))) { line++; p++; continue; }
+        if (*p == '\n' || (*p == '\r' && (p + 1 >= end || p[1] != '\n'))) { (*line)++; p++; continue; }
         if (is_sep(*p)) { p++; continue; }
         const char *s = p;
         while (p < end && !is_sep(*p)) p++;
-        if (tk->n == tk->cap) {
-            size_t cap = tk->cap ? tk->cap * 2 : 256;
-            if (cap > ((size_t)-1) / sizeof *tk->t) return 0;
-            tok *t = realloc(tk->t, cap * sizeof *t);
-            if (!t) return 0;
-            tk->t = t;
-            tk->cap = cap;
-        }
-        tk->t[tk->n].s = s;
-        tk->t[tk->n].len = (size_t)(p - s);
-        tk->t[tk->n].line = line;
-        tk->n++;
+        *len = (size_t)(p - s);
+        *pp = p;
+        return s;
     }
-    tk->last_line = line;
-    return 1;
+    *pp = p;
+    return NULL;
+}
+
+/* Moves to the next token. */
+static void tk_advance(toks *tk) {
+    tk->pos++;
+    size_t len = 0;
+    long line = tk->line;
+    const char *s = scan_token(&tk->p, tk->end, &line, &len);
+    tk->line = line;
+    tk->cur = (tok){s, len, line};
+}
+
+/* Counts the tokens of [p, end) (`line` is the line number at p) and stands on the first. */
+static void tk_init(toks *tk, const char *p, const char *end, long line, const char *file) {
+    memset(tk, 0, sizeof *tk);
+    tk->file = file;
+    const char *q = p;
+    long l = line;
+    size_t len;
+    while (scan_token(&q, end, &l, &len)) {
+        tk->n++;
+        tk->last_tok_line = l;
+    }
+    tk->last_line = l;
+    tk->p = p;
+    tk->end = end;
+    tk->line = line;
+    tk->pos = (size_t)-1;
+    tk_advance(tk); /* pos 0 */
+}
+
+/* The line of the token after cur (cur must exist and not be the last). */
+static long tk_next_line(const toks *tk) {
+    const char *q = tk->p;
+    long l = tk->line;
+    size_t len;
+    return scan_token(&q, tk->end, &l, &len) ? l : tk->last_line;
 }
 
 /* A decimal number exactly (no hex, no inf/nan, nothing after it). */
@@ -153,15 +189,15 @@ static int tok_number(const tok *t, double *v) {
 static cls_status next_num(reader *r, toks *tk, double *v, long *line, const char *what) {
     if (tk->pos >= tk->n)
         return rfail(r, CLS_ERR_INPUT, "ies.premature_eof", tk->file,
-                     tk->n ? tk->t[tk->n - 1].line : (tk->last_line > 0 ? tk->last_line : 1),
+                     tk->n ? tk->last_tok_line : (tk->last_line > 0 ? tk->last_line : 1),
                      HINT_TRUNC, "premature end of file: expected %s", what);
-    const tok *t = &tk->t[tk->pos];
+    const tok *t = &tk->cur;
     if (!tok_number(t, v))
         return rfail(r, CLS_ERR_INPUT, "ies.bad_number", tk->file, t->line,
                      "values after TILT= are decimal numbers separated by spaces, line breaks or commas",
                      "'%.*s' is not a number (expected %s)", (int)(t->len > 40 ? 40 : t->len), t->s, what);
     if (line) *line = t->line;
-    tk->pos++;
+    tk_advance(tk);
     return CLS_OK;
 }
 
@@ -322,18 +358,16 @@ static cls_status read_tilt_file(reader *r, const char *name) {
                      "put the tilt file next to the IES file, or replace the line by TILT=NONE or TILT=INCLUDE with the data",
                      "TILT=%s: tilt file %s cannot be read (%s)", name, full,
                      cls_input_error(errno));
-    toks tk = {0};
-    tk.file = full;
+    toks tk;
+    tk_init(&tk, buf, buf + len, 1, full);
     cls_status st = CLS_OK;
-    if (!tokenize(&tk, buf, buf + len, 1)) st = nomem(r);
     /* A tilt file may start with a line naming itself; skip leading non-numbers. */
     double dummy;
-    while (!st && tk.pos < tk.n && !tok_number(&tk.t[tk.pos], &dummy)) {
-        long l = tk.t[tk.pos].line;
-        while (tk.pos < tk.n && tk.t[tk.pos].line == l) tk.pos++;
+    while (tk.pos < tk.n && !tok_number(&tk.cur, &dummy)) {
+        long l = tk.cur.line;
+        while (tk.pos < tk.n && tk.cur.line == l) tk_advance(&tk);
     }
-    if (!st) st = read_tilt_block(r, &tk);
-    free(tk.t);
+    st = read_tilt_block(r, &tk);
     free(buf);
     return st;
 }
@@ -479,9 +513,8 @@ static cls_status parse(reader *r, char *buf, size_t len) {
         }
     }
 
-    toks tk = {0};
-    tk.file = r->path;
-    if (!tokenize(&tk, p, end, line + 1)) { free(tk.t); return nomem(r); }
+    toks tk;
+    tk_init(&tk, p, end, line + 1, r->path);
     tk.last_line = line; /* premature ends name the last line with a value, else the TILT line */
     st = CLS_OK;
 
@@ -553,7 +586,7 @@ static cls_status parse(reader *r, char *buf, size_t len) {
     double vlo = -90, vhi = type == CLS_PHOT_C ? 180 : 90;
     double hlo = type == CLS_PHOT_C ? 0 : -180, hhi = type == CLS_PHOT_C ? 360 : 180;
     if ((st = read_angles(r, &tk, ff->v_deg, nv, "vertical", vlo, vhi))) goto out;
-    long hline = tk.pos < tk.n ? tk.t[tk.pos].line : tk.last_line;
+    long hline = tk.pos < tk.n ? tk.cur.line : tk.last_line;
     if ((st = read_angles(r, &tk, ff->h_deg, nh, "horizontal", hlo, hhi))) goto out;
     if ((st = set_symmetry(r, hline))) goto out;
 
@@ -580,13 +613,13 @@ static cls_status parse(reader *r, char *buf, size_t len) {
     if (negatives)
         rwarn(r, "ies.negative_candela", neg_line, NULL, "%d negative candela values (first on this line)", negatives);
     if (tk.pos < tk.n) {
-        const tok *t = &tk.t[tk.pos];
+        const tok *t = &tk.cur;
         if (!(t->len == 3 && !strncasecmp(t->s, "END", 3)))
             rwarn(r, "ies.trailing_data", t->line, "nv or nh may be too small",
                   "%zu values after the candela table, starting with '%.*s'", tk.n - tk.pos,
                   (int)(t->len > 20 ? 20 : t->len), t->s);
         else if (tk.pos + 1 < tk.n)
-            rwarn(r, "ies.trailing_data", tk.t[tk.pos + 1].line, NULL, "%zu tokens after END ignored", tk.n - tk.pos - 1);
+            rwarn(r, "ies.trailing_data", tk_next_line(&tk), NULL, "%zu tokens after END ignored", tk.n - tk.pos - 1);
     }
 
     /* factors and warnings that let reading continue */
@@ -642,7 +675,6 @@ static cls_status parse(reader *r, char *buf, size_t len) {
             break;
         }
 out:
-    free(tk.t);
     return st;
 }
 

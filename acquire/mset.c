@@ -556,6 +556,17 @@ static cls_status load_manifest(cls_ctx *ctx, const char *path, char **out, size
     return CLS_OK;
 }
 
+/* Whether the text is the JSON value null (with white space around): the one document that
+ * json-c parses to NULL with success. */
+static int is_json_null(const char *buf, size_t len) {
+    size_t i = 0;
+    while (i < len && (buf[i] == ' ' || buf[i] == '\t' || buf[i] == '\n' || buf[i] == '\r')) i++;
+    if (len - i < 4 || memcmp(buf + i, "null", 4) != 0) return 0;
+    for (i += 4; i < len; i++)
+        if (!(buf[i] == ' ' || buf[i] == '\t' || buf[i] == '\n' || buf[i] == '\r')) return 0;
+    return 1;
+}
+
 /* Parses the text; a syntax error is "manifest:LINE:COL: JSON syntax error: ...". */
 static cls_status parse_json(cls_ctx *ctx, const char *path, const char *buf, size_t len, json_object **out) {
     *out = NULL;
@@ -578,6 +589,11 @@ static cls_status parse_json(cls_ctx *ctx, const char *path, const char *buf, si
         json_object_put(root);
         e = json_tokener_error_parse_unexpected;
     }
+    if (!root && e == json_tokener_success && !is_json_null(buf, len))
+        /* json-c 0.16 has no error code for a failed allocation: it stops with "success" */
+        return cls_error(ctx, CLS_ERR_NOMEM, path, 0,
+                         "out of memory while parsing the manifest (%zu MiB; json-c takes about 40 bytes of memory per "
+                         "byte of JSON) — free memory, or split the measurement set", len >> 20);
     if (end > len) end = len;
     long line, col;
     line_col(buf, end, &line, &col);

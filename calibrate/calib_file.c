@@ -270,7 +270,10 @@ cls_status cls_calib_read(cls_rig *rig, cls_ctx *ctx, const char *path) {
     json_object *root = json_tokener_parse_ex(tok, buf, (int)len);
     enum json_tokener_error jerr = json_tokener_get_error(tok);
     size_t end = json_tokener_get_parse_end(tok);
-    if (!root || jerr != json_tokener_success) {
+    if (!root && jerr == json_tokener_success && end < len) {
+        /* json-c 0.16 has no error code for a failed allocation: it stops early with "success" */
+        st = cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory while parsing the calibration file");
+    } else if (!root || jerr != json_tokener_success) {
         long line = line_of(buf, end);
         st = cls_error(ctx, CLS_ERR_INPUT, path, line, "not valid JSON: %s — the file is damaged or not a calibration file",
                        jerr == json_tokener_continue ? "unexpected end of file" : json_tokener_error_desc(jerr));

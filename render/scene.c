@@ -342,6 +342,32 @@ static cls_status parse_light(parser *p, cls_scene *s, int *cap, const char *dir
     return open_source(p, l, spec, sdir);
 }
 
+/* One line of f into *buf (grown as needed, NUL-terminated, the newline kept), reading at most
+ * max + 1 bytes of it: a longer line is not read further, so memory stays bounded by the
+ * limit (getline would read a line of any length first). Returns the length, -1 at the end of
+ * the file, -2 for a line longer than max, -3 out of memory. */
+static ssize_t read_line(FILE *f, char **buf, size_t *cap, size_t max) {
+    size_t n = 0;
+    for (;;) {
+        if (n + 2 > *cap) {
+            size_t c = *cap ? 2 * *cap : 256;
+            if (c > max + 2) c = max + 2;
+            if (c <= *cap) return -2;
+            char *b = realloc(*buf, c);
+            if (!b) return -3;
+            *buf = b;
+            *cap = c;
+        }
+        int ch = getc(f);
+        if (ch == EOF) break;
+        (*buf)[n++] = (char)ch;
+        if (ch == '\n') break;
+        if (n > max) return -2;
+    }
+    (*buf)[n] = 0;
+    return n == 0 && (feof(f) || ferror(f)) ? -1 : (ssize_t)n;
+}
+
 cls_status cls_scene_load(cls_scene **out, cls_ctx *ctx, const char *path, const char *light_override) {
     if (!out || !path) return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "cls_scene_load: NULL argument");
     *out = NULL;
@@ -365,9 +391,10 @@ cls_status cls_scene_load(cls_scene **out, cls_ctx *ctx, const char *path, const
     char *buf = NULL;
     size_t bcap = 0;
     ssize_t len;
-    while (!st && (len = getline(&buf, &bcap, f)) >= 0) {
+    while (!st && (len = read_line(f, &buf, &bcap, maxs)) != -1) {
         p.line++;
-        if ((size_t)len > maxs) { st = cls_error(ctx, CLS_ERR_LIMIT, path, p.line, "line longer than %zu bytes", maxs); break; }
+        if (len == -3) { st = cls_error(ctx, CLS_ERR_NOMEM, path, p.line, "out of memory"); break; }
+        if (len == -2) { st = cls_error(ctx, CLS_ERR_LIMIT, path, p.line, "line longer than %zu bytes", maxs); break; }
         if (memchr(buf, '\0', (size_t)len)) { st = perr(&p, "NUL byte in the line%s%s — not a text scene file", "", ""); break; }
         char *hash = strchr(buf, '#');
         if (hash) *hash = '\0';
