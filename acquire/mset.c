@@ -582,6 +582,16 @@ static cls_status parse_json(cls_ctx *ctx, const char *path, const char *buf, si
     if (root && e == json_tokener_success) {
         /* anything but white space after the value is an error too */
         while (end < len && (buf[end] == ' ' || buf[end] == '\t' || buf[end] == '\n' || buf[end] == '\r')) end++;
+        size_t at = 0, kl = 0;
+        if (end == len && cls_json_find_duplicate_key(buf, len, &at, &kl)) {
+            json_object_put(root);
+            long line, col;
+            line_col(buf, at, &line, &col);
+            return cls_error(ctx, CLS_ERR_INPUT, NULL, 0,
+                             "%s:%ld:%ld: key \"%.*s\" appears twice in the same object — keys must be unique (the "
+                             "earlier value would be ignored without a word)",
+                             path, line, col, (int)(kl > 60 ? 60 : kl), buf + at + 1);
+        }
         if (end == len) {
             *out = root;
             return CLS_OK;

@@ -281,6 +281,15 @@ cls_status cls_calib_read(cls_rig *rig, cls_ctx *ctx, const char *path) {
         for (size_t i = end; i < len && st == CLS_OK; i++)
             if (buf[i] != ' ' && buf[i] != '\n' && buf[i] != '\r' && buf[i] != '\t')
                 st = cls_error(ctx, CLS_ERR_INPUT, path, line_of(buf, i), "text after the JSON object — the file is damaged");
+        size_t at = 0, kl = 0;
+        if (st == CLS_OK && cls_json_find_duplicate_key(buf, len, &at, &kl)) {
+            size_t col = 1;
+            for (size_t i = at; i > 0 && buf[i - 1] != '\n'; i--) col++;
+            st = cls_error(ctx, CLS_ERR_INPUT, path, line_of(buf, at),
+                           "column %zu: key \"%.*s\" appears twice in the same object — keys must be unique (the "
+                           "earlier value would be ignored without a word)",
+                           col, (int)(kl > 60 ? 60 : kl), buf + at + 1);
+        }
     }
     json_tokener_free(tok);
     if (st == CLS_OK) {

@@ -128,6 +128,11 @@ const char *cls_input_error(int err);
  * caller's message: open(2)'s, EISDIR or EINVAL (not a regular file: a FIFO or device is
  * refused rather than waited on), EFBIG (more than max bytes), ENOMEM, EIO. */
 int cls_read_file(const char *path, size_t max, char **buf, size_t *len);
+/* JSON texts whose objects repeat a key (json-c keeps the last one silently): 1, with the
+ * byte offset of the repeated key's opening quote in *at and its length (between the quotes)
+ * in *key_len; 0 when no object repeats a key — also for text that is not JSON, which the
+ * parser then reports. Keys compare as written, byte for byte. core/json_keys.c. */
+int cls_json_find_duplicate_key(const char *buf, size_t len, size_t *at, size_t *key_len);
 
 /* ---------------------------------------------------------------- geometry */
 

@@ -433,6 +433,9 @@ static void test_file(void) {
         {"\"version\": 1", "\"version\": 2", "newer cls"},
         {"\"format\": \"cls-calibration\"", "\"format\": \"other\"", "\"format\""},
         {"\"sigma\": 0.00033", "\"sigma\": -0.00033", "parameters.fx_px.sigma"},
+        /* a repeated key: json-c would keep the second value without a word (issue 13, finding 8) */
+        {"\"format\": \"cls-calibration\"", "\"format\": \"other\", \"format\": \"cls-calibration\"",
+         "key \"format\" appears twice in the same object"},
     };
     for (size_t k = 0; text && k < sizeof cases / sizeof cases[0]; k++) {
         char *t2 = replace(text, cases[k].from, cases[k].to);

@@ -16,7 +16,44 @@ static void write_file(const char *path, const char *data, size_t n) {
     fclose(f);
 }
 
+/* cls_json_find_duplicate_key: where a key repeats within one object, and nothing else.
+ * `key` is the repeated key as it appears (quotes included); the answer must be its second
+ * occurrence in the text. */
+static void test_json_keys(void) {
+    struct { const char *text, *key; } cases[] = {
+        {"{\"a\": 1, \"b\": 2}", NULL},
+        {"{\"a\": 1, \"a\": 2}", "\"a\""},
+        {"{\"a\": {\"a\": 1}, \"b\": [{\"a\": 1}, {\"a\": 2}]}", NULL},     /* same key, other objects */
+        {"{\"x\": [1, {\"k\": \"a\\\"b\", \"k\": 0}]}", "\"k\""},       /* escaped quote in a value */
+        {"{\"v\": \"{\\\"v\\\": 1}\", \"w\": 2}", NULL},                   /* braces inside a string */
+        {"{\"ab\": 1, \"a\": 2, \"abc\": 3}", NULL},                          /* prefixes are other keys */
+        {"[{\"z\": 1, \"y\": 2, \"z\": 3}]", "\"z\""},
+        {"{\"a\": 1, \"a\"", "\"a\""},                                   /* unterminated: still found */
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        const char *t = cases[i].text;
+        size_t at = 0, kl = 0;
+        int f = cls_json_find_duplicate_key(t, strlen(t), &at, &kl);
+        printf("json keys %zu: %s -> %s at %zu\n", i, t, f ? "repeated" : "unique", f ? at : 0);
+        CHECK(f == (cases[i].key != NULL));
+        if (f && cases[i].key) {
+            const char *second = strstr(strstr(t, cases[i].key) + 1, cases[i].key);
+            CHECK(second && at == (size_t)(second - t) && kl == strlen(cases[i].key) - 2);
+        }
+    }
+    /* an object of 100 000 keys, the last one repeating the first: found, in O(k log k) */
+    size_t n = 100000, cap = n * 32 + 32, len = 0;
+    char *big = malloc(cap);
+    len += (size_t)snprintf(big + len, cap - len, "{");
+    for (size_t i = 0; i < n; i++) len += (size_t)snprintf(big + len, cap - len, "\"k%zu\": %zu, ", i, i);
+    len += (size_t)snprintf(big + len, cap - len, "\"k0\": 1}");
+    size_t at = 0, kl = 0;
+    CHECK(cls_json_find_duplicate_key(big, len, &at, &kl) == 1 && kl == 2 && at == len - 8); /* the last key, `"k0": 1}` */
+    free(big);
+}
+
 int main(void) {
+    test_json_keys();
     const char *dir = t_tmpdir();
     char path[512], fifo[512], sub[512];
     snprintf(path, sizeof path, "%s/files-text.txt", dir);

@@ -600,6 +600,12 @@ static void test_bad_input(const char *tmp) {
     EXPECT_ERR(read_text(ctx, dir, "{\"format\": \"cls-measurement-set\", \"version\": 1,}"), ":1:48: JSON syntax error: unexpected '}'");
     EXPECT_ERR(read_text(ctx, dir, "{} x"), ":1:4: JSON syntax error: unexpected 'x'");
     EXPECT_ERR(read_text(ctx, dir, "[1, 2]"), "expected a JSON object at the top");
+    /* a repeated key is refused where it repeats (json-c would keep the last one silently) */
+    EXPECT_ERR(read_text(ctx, dir, "{\"format\": \"nope\",\n \"format\": \"cls-measurement-set\", \"version\": 1}"),
+               "manifest.json:2:2: key \"format\" appears twice in the same object");
+    printf("repeated key: %s\n", msg_of(ctx));
+    EXPECT_ERR(read_text(ctx, dir, "{\"format\": \"cls-measurement-set\", \"frames\": [{\"a\": 1, \"b\": {\"c\": 2, \"c\": 3}}]}"),
+               "key \"c\" appears twice");
     EXPECT_ERR(read_text(ctx, dir, "{\"format\": \"something-else\"}"), "not a cls measurement set");
 
     /* unknown key: a warning naming it; the set still reads */
