@@ -346,10 +346,20 @@ static cls_status read_tilt_block(reader *r, toks *tk) {
 }
 
 static cls_status read_tilt_file(reader *r, const char *name) {
-    char full[4096];
+    char full[4096], dir[4096];
     const char *slash = strrchr(r->path, '/');
-    if (name[0] == '/' || !slash) snprintf(full, sizeof full, "%s", name);
-    else snprintf(full, sizeof full, "%.*s/%s", (int)(slash - r->path), r->path, name);
+    if (!slash) snprintf(dir, sizeof dir, ".");
+    else snprintf(dir, sizeof dir, "%.*s", slash == r->path ? 1 : (int)(slash - r->path), r->path);
+    /* the tilt file lies in the IES file's folder unless cls_limits.allow_outside */
+    char *res = NULL;
+    int where = cls_path_inside(dir, name, &res);
+    if (where < 0) { free(res); return nomem(r); }
+    snprintf(full, sizeof full, "%s", res);
+    free(res);
+    if (where == 1 && !cls_ctx_limits(r->ctx)->allow_outside)
+        return rfail(r, CLS_ERR_INPUT, "ies.tilt_file_outside", r->path, r->tilt_line,
+                     "put the tilt file next to the IES file, or pass --allow-outside",
+                     "TILT=%s leads outside the IES file's folder %s", name, dir);
     size_t len = 0;
     int too_big;
     char *buf = slurp(full, &len, &too_big);

@@ -141,9 +141,10 @@ cls_status cls_raw_read(cls_image *out, cls_ctx *ctx, const char *path, int expe
     cls_status st = CLS_OK;
     switch (k) {
     case K_UNKNOWN:
+        /* nothing of the file's content goes into the message: the path may name any file */
         st = cls_error(ctx, CLS_ERR_INPUT, path, 0,
-                       "cannot read image: not a PNG, TIFF or OpenEXR file (%lld bytes, starting %02x %02x %02x %02x)",
-                       (long long)sb.st_size, magic[0], magic[1], magic[2], magic[3]);
+                       "cannot read image: not a PNG, TIFF or OpenEXR file (%lld bytes, with none of their signatures)",
+                       (long long)sb.st_size);
         close(fd);
         return st;
     case K_PNG: {

@@ -264,17 +264,28 @@ static char *resolve(const char *dir, const char *rel) {
     return s;
 }
 
-/* An image-file member: a non-empty relative (or absolute) name of an existing regular file;
- * *out is the resolved path. */
+/* An image-file member: a non-empty name of an existing regular file inside the set's folder
+ * (relative to it; absolute, `..` or a link out only with cls_limits.allow_outside); *out is
+ * the resolved path. */
 static cls_status file_field(mparse *p, json_object *o, const char *parent, const char *key, char **out) {
     char *rel = NULL, kp[KP];
     cls_status st = str_field(p, o, parent, key, 1, &rel);
     if (st) return st;
-    *out = resolve(p->dir, rel);
-    free(rel);
-    if (!*out) return cls_error(p->ctx, CLS_ERR_NOMEM, p->mpath, 0, "out of memory");
-    struct stat sb;
     join_key(kp, parent, key);
+    int where = cls_path_inside(p->dir, rel, out);
+    if (where < 0) {
+        free(rel);
+        return cls_error(p->ctx, CLS_ERR_NOMEM, p->mpath, 0, "out of memory");
+    }
+    if (where == 1 && !cls_ctx_limits(p->ctx)->allow_outside) {
+        st = bad(p, CLS_ERR_INPUT, kp,
+                 "'%s' leads outside the set's folder %s — keep the images inside it, or pass --allow-outside to read "
+                 "files wherever the manifest names them", rel, p->dir ? p->dir : ".");
+        free(rel);
+        return st;
+    }
+    free(rel);
+    struct stat sb;
     if (stat(*out, &sb) != 0)
         return bad(p, CLS_ERR_IO, kp, "image not found: %s (%s)", *out, strerror(errno));
     if (!S_ISREG(sb.st_mode)) return bad(p, CLS_ERR_IO, kp, "not a regular file: %s", *out);

@@ -76,7 +76,7 @@ int cli_synth_camera(int argc, char **argv) {
     }
     if (!lamp_name || !out) return cli_usage_error("synth", "camera needs LAMP and -o SETDIR");
     cls_ctx *ctx;
-    if (cls_ctx_create(&ctx)) return 3;
+    if (cli_ctx_create(&ctx)) return 3;
     cls_lamp *lamp = NULL;
     double t0 = omp_get_wtime();
     o.progress_fn = cli_progress;
@@ -160,7 +160,7 @@ static cls_status calibrate_set(cls_ctx *ctx, const cls_mset *set, cli_calibrati
 #pragma omp parallel for schedule(dynamic)
     for (size_t i = 0; i < n; i++) {
         cls_ctx *tc = NULL;
-        if (cls_ctx_create(&tc)) { errs[i] = strdup("out of memory"); continue; }
+        if (cli_ctx_create(&tc)) { errs[i] = strdup("out of memory"); continue; }
         cls_hdr hdr;
         memset(&hdr, 0, sizeof hdr);
         char what[64];
@@ -293,7 +293,7 @@ int cmd_calibrate(int argc, char **argv) {
         out = def;
     }
     cls_ctx *ctx;
-    if (cls_ctx_create(&ctx)) return 3;
+    if (cli_ctx_create(&ctx)) return 3;
     cls_mset *set = NULL;
     cli_calibration c;
     cls_status st = cls_mset_read(&set, ctx, dir);

@@ -34,6 +34,10 @@ int cli_synth_camera(int argc, char **argv); /* `synth camera ...`, argv[0] = "c
 
 /* Full command line (for provenance), set by main. */
 extern const char *cli_command_line;
+/* --allow-outside, taken by main from anywhere after the subcommand. */
+extern int cli_allow_outside;
+/* A context with the command line's settings (limits.allow_outside). 0, or CLS_ERR_NOMEM. */
+int cli_ctx_create(cls_ctx **ctx);
 
 /* Messages: "cls: <what>" on stderr. cli_fail prints the context's message and warnings and
  * returns the exit status of its status code. */

@@ -26,7 +26,7 @@ int cmd_compare(int argc, char **argv) {
     }
     if (!a || !b) return cli_usage_error("compare", "needs two images");
     cls_ctx *ctx;
-    if (cls_ctx_create(&ctx)) return 3;
+    if (cli_ctx_create(&ctx)) return 3;
     float *A = NULL, *B = NULL;
     int wa, ha, wb, hb;
     cls_status st = cls_image_read_exr(&A, &wa, &ha, ctx, a);

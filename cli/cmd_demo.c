@@ -95,7 +95,7 @@ int cmd_demo(int argc, char **argv) {
     path_join(exr, sizeof exr, dir, DEMO_LAMP ".cls.exr");
     path_join(png, sizeof png, dir, DEMO_LAMP "-compare.png");
     cls_ctx *ctx;
-    if (cls_ctx_create(&ctx)) return 3;
+    if (cli_ctx_create(&ctx)) return 3;
     double t0 = omp_get_wtime(), t;
     cls_lamp *lamp = NULL;
     cls_lightfield *lf = NULL;

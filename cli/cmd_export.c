@@ -65,7 +65,7 @@ static int export_one(const char *in, const char *out, const export_opts *eo, in
     const long rays = eo->rays, seed = eo->seed, pres = eo->pres, nres = eo->nres;
     const double dc = eo->dc, dg = eo->dg;
     cls_ctx *ctx;
-    if (cls_ctx_create(&ctx)) return 3;
+    if (cli_ctx_create(&ctx)) return 3;
     cli_source src;
     cls_status st = cli_source_open(&src, ctx, in);
     if (!st && src.kind != SRC_CLS && src.kind != SRC_FARFIELD)

@@ -187,7 +187,7 @@ static int info_farfield(cls_ctx *ctx, cli_source *s, int json) {
  * Returns the exit status. */
 static int info_one(const char *in, int json) {
     cls_ctx *ctx;
-    if (cls_ctx_create(&ctx)) return 3;
+    if (cli_ctx_create(&ctx)) return 3;
     cli_source s;
     memset(&s, 0, sizeof s);
     int rc;

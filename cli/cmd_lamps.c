@@ -17,7 +17,7 @@ int cmd_lamps(int argc, char **argv) {
         else return cli_usage_error("lamps", "unknown argument '%s'", argv[i]);
     }
     cls_ctx *ctx;
-    if (cls_ctx_create(&ctx)) return 3;
+    if (cli_ctx_create(&ctx)) return 3;
     json_object *arr = json_object_new_array();
     for (size_t i = 0; i < cls_lamp_count(); i++) {
         cls_lamp *l;

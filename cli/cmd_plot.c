@@ -41,7 +41,7 @@ int cmd_plot(int argc, char **argv) {
     if (!cli_has_suffix(out, ".png") && !cli_has_suffix(out, ".svg")) return cli_usage_error("plot", "OUT must end in .png or .svg");
     if (cli_same_file(in, out)) return cli_usage_error("plot", "the output '%s' is the input — choose another name", out);
     cls_ctx *ctx;
-    if (cls_ctx_create(&ctx)) return 3;
+    if (cli_ctx_create(&ctx)) return 3;
     cli_source s;
     cls_status st = cli_source_open(&s, ctx, in);
     char title[512];

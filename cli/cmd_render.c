@@ -60,7 +60,7 @@ static int render_scene(int argc, char **argv) {
     if (!(cli_has_suffix(out, ".exr") || cli_has_suffix(out, ".png"))) return cli_usage_error("render", "IMG must end in .exr or .png");
     if (cli_same_file(scene, out) || (light && cli_same_file(light, out))) return cli_usage_error("render", "the output '%s' is an input", out);
     cls_ctx *ctx;
-    if (cls_ctx_create(&ctx)) return 3;
+    if (cli_ctx_create(&ctx)) return 3;
     cls_scene *sc = NULL;
     float *img = NULL;
     int w = 0, h = 0;
@@ -142,7 +142,7 @@ int cmd_render(int argc, char **argv) {
     if (!(cli_has_suffix(out, ".csv") || cli_has_suffix(out, ".png") || cli_has_suffix(out, ".exr")))
         return cli_usage_error("render", "the output's extension picks the format: .csv, .png or .exr ('%s')", out);
     cls_ctx *ctx;
-    if (cls_ctx_create(&ctx)) return 3;
+    if (cli_ctx_create(&ctx)) return 3;
     cli_source s;
     cls_status st = cli_source_open(&s, ctx, in);
     double *E = NULL;

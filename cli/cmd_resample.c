@@ -259,7 +259,7 @@ int cmd_resample(int argc, char **argv) {
     if (!in || !out) return cli_usage_error("resample", "needs INPUT and -o F.cls.exr");
     if (cli_same_file(in, out)) return cli_usage_error("resample", "the output '%s' is the input — choose another name", out);
     cls_ctx *ctx;
-    if (cls_ctx_create(&ctx)) return 3;
+    if (cli_ctx_create(&ctx)) return 3;
     cls_lightfield *lf = NULL;
     cls_resample_report rep;
     int is_set = cli_is_measurement_set(in);

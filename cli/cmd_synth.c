@@ -84,7 +84,7 @@ int cmd_synth(int argc, char **argv) {
     if (!lamp_name || n < 0 || !out) return cli_usage_error("synth", "needs LAMP, -n N and -o F.tm25ray");
     if (!strncmp(lamp_name, "lamp:", 5)) lamp_name += 5;
     cls_ctx *ctx;
-    if (cls_ctx_create(&ctx)) return 3;
+    if (cli_ctx_create(&ctx)) return 3;
     cls_lamp *lamp = NULL;
     cls_status st = cls_lamp_create(&lamp, ctx, lamp_name);
     if (!st) st = cli_synth_rays(ctx, lamp, (uint64_t)n, (uint64_t)seed, out);

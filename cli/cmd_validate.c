@@ -13,7 +13,7 @@ static const char *phot_name(cls_phot_type t) { return t == CLS_PHOT_A ? "A" : t
  * or not a photometric file, 3 internal). */
 static int validate_one(const char *in, int json) {
     cls_ctx *ctx;
-    if (cls_ctx_create(&ctx)) return 3;
+    if (cli_ctx_create(&ctx)) return 3;
     cls_diags d = {0, 0, NULL};
     int is_ldt = 0;
     cls_farfield *ff = NULL;

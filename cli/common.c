@@ -11,6 +11,13 @@
 #include <unistd.h>
 
 const char *cli_command_line = "";
+int cli_allow_outside = 0;
+
+int cli_ctx_create(cls_ctx **ctx) {
+    cls_status st = cls_ctx_create(ctx);
+    if (st == CLS_OK && cli_allow_outside) cls_ctx_limits(*ctx)->allow_outside = 1;
+    return (int)st;
+}
 
 void cli_err(const char *fmt, ...) {
     va_list ap;

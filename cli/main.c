@@ -44,7 +44,10 @@ static void usage(FILE *f) {
                "commands:\n", CLS_VERSION_STRING);
     for (size_t i = 0; i < sizeof commands / sizeof *commands; i++)
         fprintf(f, "  %-10s %s\n", commands[i].name, commands[i].summary);
-    fprintf(f, "\nExit status: 0 ok, 1 bad input, 2 usage, 3 internal error.\n"
+    fprintf(f, "\nEvery command also takes --allow-outside: files named inside other files (a manifest's\n"
+               "images, a scene's light, an IES file's TILT=) may then lie outside that file's folder;\n"
+               "by default they must lie inside it.\n"
+               "Exit status: 0 ok, 1 bad input, 2 usage, 3 internal error.\n"
                "Lengths accept units (5mm, 0.3m); bare numbers are metres.\n");
 }
 
@@ -97,15 +100,24 @@ int main(int argc, char **argv) {
     if (!strcmp(argv[1], "--version")) { printf("cls %s\n", CLS_VERSION_STRING); return 0; }
     char *line = join_args(argc, argv);
     if (line) cli_command_line = line;
+#ifdef CLS_LIGHT
+    for (size_t i = 0; i < sizeof commands / sizeof *commands; i++)
+        if (!strcmp(argv[1], commands[i].name) && !commands[i].run) {
+            free(line);
+            return hand_over(argv); /* with every argument, --allow-outside too */
+        }
+#endif
+    /* the global option, wherever it stands after the subcommand */
+    int kept = 2;
+    for (int i = 2; i < argc; i++) {
+        if (!strcmp(argv[i], "--allow-outside")) cli_allow_outside = 1;
+        else argv[kept++] = argv[i];
+    }
+    argc = kept;
+    argv[argc] = NULL;
     int rc = -1;
     for (size_t i = 0; i < sizeof commands / sizeof *commands; i++)
         if (!strcmp(argv[1], commands[i].name)) {
-#ifdef CLS_LIGHT
-            if (!commands[i].run) {
-                free(line);
-                return hand_over(argv);
-            }
-#endif
             rc = commands[i].run(argc - 1, argv + 1);
             break;
         }

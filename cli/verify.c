@@ -267,7 +267,7 @@ int cmd_verify(int argc, char **argv) {
     if (!in || !against) return cli_usage_error("verify", "needs F.cls.exr and --against REF");
     if (nz) vo.nplanes = nz;
     cls_ctx *ctx;
-    if (cls_ctx_create(&ctx)) { cli_err("out of memory"); return 3; }
+    if (cli_ctx_create(&ctx)) { cli_err("out of memory"); return 3; }
     cli_source src, ref, raw;
     memset(&ref, 0, sizeof ref);
     memset(&raw, 0, sizeof raw);

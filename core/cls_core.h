@@ -42,6 +42,9 @@ typedef struct cls_limits {
     size_t max_grid_cells;    /* nu*nv*ns*nt of one slab (default 2^26) */
     size_t max_image_pixels;  /* pixels of one image or receiver grid (default 2^28) */
     size_t max_string;        /* bytes of one text field (default 1 MiB) */
+    int allow_outside;        /* 0 (default): a file named inside another (a manifest's images, a
+                                 scene's light, an IES file's TILT=) must lie in that file's folder
+                                 (cls_path_inside); 1: anywhere (`--allow-outside`) */
 } cls_limits;
 
 typedef struct cls_ctx cls_ctx;
@@ -128,6 +131,13 @@ const char *cls_input_error(int err);
  * caller's message: open(2)'s, EISDIR or EINVAL (not a regular file: a FIFO or device is
  * refused rather than waited on), EFBIG (more than max bytes), ENOMEM, EIO. */
 int cls_read_file(const char *path, size_t max, char **buf, size_t *len);
+/* Where a name found inside a file leads (docs/ARCHITECTURE.md §7): `name` resolved against
+ * `dir`, the naming file's folder (an absolute name as it is), into *resolved (malloc'd).
+ * Returns 0 when it lies inside `dir` — after `..` and symbolic links are resolved, for the
+ * parts of the path that exist; a name that does not exist is judged by its existing folder,
+ * or, failing that, by its text (no absolute name, no `..` climbing above `dir`) — 1 when it
+ * leads outside, -1 out of memory. The caller refuses 1 unless cls_limits.allow_outside. */
+int cls_path_inside(const char *dir, const char *name, char **resolved);
 /* JSON texts whose objects repeat a key (json-c keeps the last one silently): 1, with the
  * byte offset of the repeated key's opening quote in *at and its length (between the quotes)
  * in *key_len; 0 when no object repeats a key — also for text that is not JSON, which the

@@ -304,3 +304,59 @@ cls_status cls_out_group_commit(cls_out_group *g, cls_ctx *ctx) {
     cls_out_group_abort(g); /* removes the (now empty, or after a failure full) temporary folder */
     return st;
 }
+
+/* ---------------------------------------------------------------- names inside files */
+
+#include <limits.h>
+
+/* Whether the real path `p` is `root` or lies below it. */
+static int below(const char *root, const char *p) {
+    size_t n = strlen(root);
+    if (n == 1 && root[0] == '/') return 1;
+    return strncmp(p, root, n) == 0 && (p[n] == 0 || p[n] == '/');
+}
+
+/* Whether `name` (relative) climbs above its starting folder by its text alone. */
+static int climbs(const char *name) {
+    long depth = 0;
+    for (const char *s = name; *s;) {
+        while (*s == '/') s++;
+        const char *e = s;
+        while (*e && *e != '/') e++;
+        size_t len = (size_t)(e - s);
+        if (len == 2 && s[0] == '.' && s[1] == '.') {
+            if (--depth < 0) return 1;
+        } else if (len && !(len == 1 && s[0] == '.')) depth++;
+        s = e;
+    }
+    return 0;
+}
+
+int cls_path_inside(const char *dir, const char *name, char **resolved) {
+    *resolved = NULL;
+    if (!dir || !*dir) dir = ".";
+    size_t n = strlen(dir) + strlen(name) + 2;
+    char *full = malloc(n);
+    if (!full) return -1;
+    if (name[0] == '/') snprintf(full, n, "%s", name);
+    else snprintf(full, n, "%s/%s", dir, name);
+    *resolved = full;
+    char *root = realpath(dir, NULL);
+    if (!root) return name[0] == '/' || climbs(name); /* the folder itself is gone: judge the text */
+    int inside;
+    char *real = realpath(full, NULL);
+    if (real) {
+        inside = below(root, real);
+    } else {
+        /* not there (yet): its folder decides, if that exists */
+        char *parent = folder_of(full);
+        char *rp = parent ? realpath(parent, NULL) : NULL;
+        if (rp) inside = below(root, rp);
+        else inside = name[0] != '/' && !climbs(name);
+        free(rp);
+        free(parent);
+    }
+    free(real);
+    free(root);
+    return inside ? 0 : 1;
+}

@@ -233,8 +233,9 @@ static int make_pose(cls_scene_light *l, cls_vec3 aim, cls_vec3 up, int have_up)
     return 0;
 }
 
-/* Opens the source of a light: lamp:NAME or a .cls.exr path (relative to `dir` unless
- * absolute; `dir` NULL: as given). */
+/* Opens the source of a light: lamp:NAME or a .cls.exr path (relative to `dir`, the scene's
+ * folder, and inside it unless cls_limits.allow_outside; `dir` NULL — a light given on the
+ * command line — as given). */
 static cls_status open_source(parser *p, cls_scene_light *l, const char *spec, const char *dir) {
     cls_status st;
     if (!strncmp(spec, "lamp:", 5)) {
@@ -249,11 +250,15 @@ static cls_status open_source(parser *p, cls_scene_light *l, const char *spec, c
         return CLS_OK;
     }
     char *full;
-    if (dir && spec[0] != '/') {
-        size_t n = strlen(dir) + strlen(spec) + 2;
-        full = malloc(n);
-        if (!full) return cls_error(p->ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
-        snprintf(full, n, "%s/%s", dir, spec);
+    if (dir) {
+        int where = cls_path_inside(dir, spec, &full);
+        if (where < 0) { free(full); return cls_error(p->ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); }
+        if (where == 1 && !cls_ctx_limits(p->ctx)->allow_outside) {
+            free(full);
+            return cls_error(p->ctx, CLS_ERR_INPUT, p->path, p->line,
+                             "light '%s' leads outside the scene's folder %s — keep the canned source beside the scene, "
+                             "or pass --allow-outside", spec, dir);
+        }
     } else {
         full = dup_str(spec);
         if (!full) return cls_error(p->ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");

@@ -209,6 +209,18 @@ static void test_handmade(void) {
     cls_farfield_free(g); g = NULL;
     char *tm = replace(BASE, "TILT=NONE\n", "TILT=nosuch.tlt\n");
     expect_fail("tilt_missing.ies", tm, CLS_ERR_INPUT, "ies.tilt_file_missing", "nosuch.tlt");
+    /* a tilt file outside the IES file's folder (issue 13, finding 7): refused, unless allowed */
+    {
+        char *to = replace(BASE, "TILT=NONE\n", "TILT=../ies_outside.tlt\n");
+        spit("../ies_outside.tlt", "1\n2\n0 90\n1 0.5\n");
+        expect_fail("tilt_outside.ies", to, CLS_ERR_INPUT, "ies.tilt_file_outside", "leads outside the IES file's folder");
+        cls_ctx_limits(g_ctx)->allow_outside = 1;
+        st = read_text("tilt_outside.ies", to, &g, &d);
+        CHECK_MSG(st == CLS_OK && g && g->ntilt == 2, "allowed outside: %s", cls_ctx_message(g_ctx));
+        cls_farfield_free(g); g = NULL;
+        cls_ctx_limits(g_ctx)->allow_outside = 0;
+        remove(tpath("../ies_outside.tlt"));
+    }
 
     /* broken files */
     char *t;

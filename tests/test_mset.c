@@ -1,6 +1,7 @@
 /* Camera measurement sets (acquire/mset.c, hdr.c, image_raw.c): the HDR merge on simulated
  * brackets with Poisson and read noise, a manifest and images written and read back, broken
  * inputs with the messages they must give, and the coverage of the sphere of directions. */
+#define _DEFAULT_SOURCE /* realpath, symlink */
 #include "cls_acquire.h"
 #include "testutil.h"
 
@@ -626,6 +627,45 @@ static void test_bad_input(const char *tmp) {
     CHECK(strstr(msg_of(ctx), "mset_bad/nope.png") != NULL);
     printf("missing image: %s\n", msg_of(ctx));
     json_object_put(doc);
+    /* names that lead outside the set's folder (issue 13, finding 7): `..`, an absolute name,
+     * a symbolic link inside that points out — refused unless allow_outside */
+    {
+        const char *img = json_object_get_string(json_object_object_get(path_get(base, "frames", 0, "exposures", 0), "file"));
+        char *src = join(dir, img), *outside = join(dir, "../mset_outside.png"), *link = join(dir, "link_out.png");
+        size_t n = 0;
+        unsigned char *bytes = slurp(src, &n);
+        spit(outside, bytes, n);
+        free(bytes);
+        unlink(link);
+        CHECK(symlink("../mset_outside.png", link) == 0);
+        char *abs_out = realpath(outside, NULL);
+        const char *names[] = {"../mset_outside.png", abs_out ? abs_out : "/", "link_out.png", "darks/../../mset_outside.png"};
+        for (int k = 0; k < 4; k++) {
+            doc = dup_doc(base);
+            json_object_object_add(path_get(doc, "frames", 0, "exposures", 0), "file", json_object_new_string(names[k]));
+            EXPECT_ERR(read_with(ctx, dir, doc, &set), "frames[0].exposures[0].file: ");
+            CHECK(strstr(msg_of(ctx), "leads outside the set's folder") != NULL);
+            if (k == 0) printf("outside: %s\n", msg_of(ctx));
+            cls_ctx_limits(ctx)->allow_outside = 1;
+            cls_status st = read_with(ctx, dir, doc, &set);
+            CHECK_MSG(st == CLS_OK, "allow_outside, %s: %s", names[k], msg_of(ctx));
+            cls_mset_free(set); set = NULL;
+            cls_ctx_limits(ctx)->allow_outside = 0;
+            json_object_put(doc);
+        }
+        /* a link that stays inside is fine */
+        unlink(link);
+        CHECK(symlink(img, link) == 0);
+        doc = dup_doc(base);
+        json_object_object_add(path_get(doc, "frames", 0, "exposures", 0), "file", json_object_new_string("link_out.png"));
+        CHECK_MSG(read_with(ctx, dir, doc, &set) == CLS_OK, "%s", msg_of(ctx));
+        cls_mset_free(set); set = NULL;
+        json_object_put(doc);
+        unlink(link);
+        unlink(outside);
+        free(abs_out);
+        free(src); free(outside); free(link);
+    }
     /* missing dark */
     doc = dup_doc(base);
     json_object_object_add(path_get(doc, "photometric_reference", -1, "frames", 0), "dark", json_object_new_string("darks/none.exr"));
@@ -784,6 +824,7 @@ static void test_bad_input(const char *tmp) {
         p = join(dir, "text.png");
         spit(p, "hello, world\n", 13);
         EXPECT_ERR(cls_raw_read(&im, ctx, p, 0, 0), "text.png: cannot read image: not a PNG, TIFF or OpenEXR file");
+        CHECK(strstr(msg_of(ctx), "68 65 6c") == NULL && strstr(msg_of(ctx), "starting") == NULL); /* no content echoed */
         free(p);
         p = join(dir, "absent.png");
         EXPECT_ERR(cls_raw_read(&im, ctx, p, 0, 0), "absent.png: cannot read image: No such file or directory");
