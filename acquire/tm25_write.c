@@ -101,10 +101,8 @@ cls_status cls_tm25_writer_open(cls_tm25_writer **out, cls_ctx *ctx, const char 
         free_writer(w);
         return cst;
     }
-    int fd = dup(w->out.fd);
-    if (fd < 0 || !(w->f = fdopen(fd, "wb"))) {
+    if (!(w->f = cls_out_stream(&w->out))) {
         cls_status s = cls_error(ctx, CLS_ERR_IO, path, 0, "cannot open a stream on the new file: %s", strerror(errno));
-        if (fd >= 0) close(fd);
         cls_out_abort(&w->out);
         free(hdr);
         free_writer(w);

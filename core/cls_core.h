@@ -13,6 +13,7 @@
 
 #include <stddef.h>
 #include <stdint.h>
+#include <stdio.h>
 #include <stdarg.h>
 #include <math.h>
 
@@ -97,6 +98,12 @@ enum { CLS_OUT_SYNC = 1 };
 cls_status cls_out_open(cls_out *o, cls_ctx *ctx, const char *path, int flags);
 cls_status cls_out_commit(cls_out *o, cls_ctx *ctx);
 void cls_out_abort(cls_out *o);
+/* A stdio stream on a duplicate of o->fd (o->fd stays open for the commit): fclose it, and
+ * check its errors, before cls_out_commit. NULL with errno on failure. */
+FILE *cls_out_stream(cls_out *o);
+/* A hint for an errno met while writing an output ("check that the directory exists", "free
+ * some disk space ...") for messages of the form "what: strerror — hint". */
+const char *cls_output_hint(int err);
 /* A new name `<path>.<6 hex>.tmp` for which create(name, user) returned 0 (it returns -1 with
  * errno; EEXIST makes it try another name): for temporary folders (mkdir). Malloc'ed; NULL
  * with errno on failure. */

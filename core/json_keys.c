@@ -39,6 +39,16 @@ static size_t repeated(frame *f) {
     return best;
 }
 
+/* An object ends: 1, with the repeated key's offset and length, when it repeats one. */
+static int closed(frame *f, size_t *at, size_t *len) {
+    size_t r = repeated(f);
+    if (r == (size_t)-1) return 0;
+    *at = r;
+    for (size_t j = 0; j < f->n; j++)
+        if (f->keys[j].at == r) *len = f->keys[j].len;
+    return 1;
+}
+
 int cls_json_find_duplicate_key(const char *buf, size_t len, size_t *at, size_t *key_len) {
     frame *st = NULL;
     size_t depth = 0, cap = 0;
@@ -74,15 +84,7 @@ int cls_json_find_duplicate_key(const char *buf, size_t len, size_t *at, size_t 
         } else if (c == '}' || c == ']') {
             if (!depth) break;
             frame *f = &st[--depth];
-            if (f->object) {
-                size_t r = repeated(f);
-                if (r != (size_t)-1) {
-                    found = 1;
-                    first = r;
-                    for (size_t j = 0; j < f->n; j++)
-                        if (f->keys[j].at == r) first_len = f->keys[j].len;
-                }
-            }
+            if (f->object) found = closed(f, &first, &first_len);
             free(f->keys);
         } else if (c == ',' && depth && st[depth - 1].object) {
             st[depth - 1].want_key = 1;
@@ -91,15 +93,7 @@ int cls_json_find_duplicate_key(const char *buf, size_t len, size_t *at, size_t 
     /* objects still open at the end (or after a break): check them too, innermost first */
     while (depth) {
         frame *f = &st[--depth];
-        if (!found && f->object) {
-            size_t r = repeated(f);
-            if (r != (size_t)-1) {
-                found = 1;
-                first = r;
-                for (size_t j = 0; j < f->n; j++)
-                    if (f->keys[j].at == r) first_len = f->keys[j].len;
-            }
-        }
+        if (!found && f->object) found = closed(f, &first, &first_len);
         free(f->keys);
     }
     free(st);

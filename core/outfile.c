@@ -60,16 +60,29 @@ char *cls_temp_path(const char *path, int (*create)(const char *name, void *user
     return NULL;
 }
 
-static const char *hint(int err) {
+const char *cls_output_hint(int err) {
     switch (err) {
     case ENOENT: return "check that the directory exists";
     case ENOTDIR: return "a component of the path is not a directory";
     case EACCES: case EPERM: return "check the permissions of the directory";
     case EROFS: return "the file system is read-only; choose another directory";
     case ENOSPC: case EDQUOT: return "free some disk space or choose another directory";
+    case EISDIR: return "the destination is a directory; give a file name";
+    case EFBIG: return "the file is larger than the file system or a limit (ulimit -f) allows";
     case ENAMETOOLONG: return "choose a shorter path";
     default: return "check the destination path";
     }
+}
+
+FILE *cls_out_stream(cls_out *o) {
+    int fd = o->fd >= 0 ? dup(o->fd) : -1;
+    FILE *f = fd >= 0 ? fdopen(fd, "wb") : NULL;
+    if (!f && fd >= 0) {
+        int e = errno;
+        close(fd);
+        errno = e;
+    }
+    return f;
 }
 
 static int create_file(const char *name, void *user) {
@@ -117,7 +130,7 @@ cls_status cls_out_open(cls_out *o, cls_ctx *ctx, const char *path, int flags) {
         int e = errno;
         cls_out_abort(o);
         return cls_error(ctx, CLS_ERR_IO, path, 0, "cannot create a temporary file next to it: %s — %s", strerror(e),
-                         hint(e));
+                         cls_output_hint(e));
     }
     return CLS_OK;
 }
@@ -151,7 +164,7 @@ cls_status cls_out_commit(cls_out *o, cls_ctx *ctx) {
     o->fd = -1;
     if (!what && rename(o->tmp, o->path) != 0) what = "cannot rename the file into place", err = errno;
     if (what) {
-        cls_status st = cls_error(ctx, CLS_ERR_IO, o->path, 0, "%s: %s — %s", what, strerror(err), hint(err));
+        cls_status st = cls_error(ctx, CLS_ERR_IO, o->path, 0, "%s: %s — %s", what, strerror(err), cls_output_hint(err));
         cls_out_abort(o);
         return st;
     }
@@ -218,7 +231,7 @@ cls_status cls_out_group_open(cls_out_group *g, cls_ctx *ctx, const char *prefix
         cls_out_group_abort(g);
         if (!g->dest_dir && e == ENOMEM) return cls_error(ctx, CLS_ERR_NOMEM, prefix, 0, "out of memory");
         return cls_error(ctx, CLS_ERR_IO, prefix, 0, "cannot create a temporary folder next to it: %s — %s", strerror(e),
-                         hint(e));
+                         cls_output_hint(e));
     }
     return CLS_OK;
 }
@@ -271,7 +284,7 @@ cls_status cls_out_group_commit(cls_out_group *g, cls_ctx *ctx) {
             }
             if (!(aside[done] = join(old, names[done])) || rename(dst[done], aside[done]) != 0) {
                 st = cls_error(ctx, CLS_ERR_IO, dst[done], 0, "cannot move the old file aside: %s — %s", strerror(errno),
-                               hint(errno));
+                               cls_output_hint(errno));
                 free(aside[done]);
                 aside[done] = NULL;
                 break;
@@ -279,7 +292,7 @@ cls_status cls_out_group_commit(cls_out_group *g, cls_ctx *ctx) {
         }
         if (rename(src[done], dst[done]) != 0) {
             st = cls_error(ctx, CLS_ERR_IO, dst[done], 0, "cannot rename the new file into place: %s — %s",
-                           strerror(errno), hint(errno));
+                           strerror(errno), cls_output_hint(errno));
             if (aside[done]) (void)rename(aside[done], dst[done]);
             break;
         }

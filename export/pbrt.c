@@ -59,11 +59,9 @@ cls_status cls_export_pbrt_goniometric(cls_ctx *ctx, const char *prefix, const c
     cls_out t;
     st = cls_out_open(&t, ctx, scene, CLS_OUT_SYNC);
     if (st) { remove(exr); return st; }
-    int dfd = dup(t.fd); /* the stream's own descriptor: t.fd stays open for the commit */
-    FILE *f = dfd >= 0 ? fdopen(dfd, "w") : NULL;
+    FILE *f = cls_out_stream(&t);
     if (!f) {
         int err = errno;
-        if (dfd >= 0) close(dfd);
         cls_out_abort(&t);
         remove(exr);
         return cls_export_io_error(ctx, scene, err, "cannot write");

@@ -18,21 +18,8 @@
 
 /* ---------------------------------------------------------------- I/O helpers */
 
-static const char *errno_hint(int err) {
-    switch (err) {
-    case ENOENT: return "check that the directory exists";
-    case ENOTDIR: return "a component of the path is not a directory";
-    case EACCES: case EPERM: return "check the permissions of the directory";
-    case EROFS: return "the file system is read-only; choose another directory";
-    case ENOSPC: case EDQUOT: return "free some disk space or choose another directory";
-    case EISDIR: return "the destination is a directory; give a file name";
-    case ENAMETOOLONG: return "choose a shorter path";
-    default: return "check the destination path";
-    }
-}
-
 cls_status cls_export_io_error(cls_ctx *ctx, const char *dest, int err, const char *what) {
-    return cls_error(ctx, CLS_ERR_IO, dest, 0, "%s: %s — %s", what, strerror(err), errno_hint(err));
+    return cls_error(ctx, CLS_ERR_IO, dest, 0, "%s: %s — %s", what, strerror(err), cls_output_hint(err));
 }
 
 int cls_export_write_all(int fd, const void *buf, size_t n) {
@@ -93,11 +80,9 @@ static cls_status write_csv(cls_ctx *ctx, const char *path, const cls_plane_grid
     cls_out t;
     cls_status st = cls_out_open(&t, ctx, path, CLS_OUT_SYNC);
     if (st) return st;
-    int dfd = dup(t.fd); /* the stream's own descriptor: t.fd stays open for the commit */
-    FILE *f = dfd >= 0 ? fdopen(dfd, "w") : NULL;
+    FILE *f = cls_out_stream(&t);
     if (!f) {
         int err = errno;
-        if (dfd >= 0) close(dfd);
         cls_out_abort(&t);
         return cls_export_io_error(ctx, path, err, "cannot write");
     }
