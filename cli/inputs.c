@@ -60,7 +60,7 @@ static int walk(cli_inputs *in, const char *cmd, const char *dir, const char *co
     }
     closedir(d);
     if (rc) cli_err("%s: %s: out of memory for the folder's list", cmd, dir);
-    if (!rc) qsort(names, n, sizeof *names, by_name);
+    if (!rc && n > 1) qsort(names, n, sizeof *names, by_name);
     size_t dl = strlen(dir);
     int slash = dl > 0 && dir[dl - 1] == '/';
     for (size_t i = 0; i < n && !rc; i++) {
