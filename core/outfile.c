@@ -3,6 +3,8 @@
  * cls_out_open makes the file's data in the destination's folder without a name (O_TMPFILE,
  * Linux), so a process killed at any moment — even by SIGKILL — leaves nothing behind;
  * cls_out_commit links it under a temporary name and renames that over the destination.
+ * cls_out_open first names and removes an empty unnamed file in the same folder, so that a
+ * sandbox that allows O_TMPFILE but not the link never loses the data at commit time.
  * Where the file system has no O_TMPFILE (or /proc is missing), the data goes to a named
  * temporary `<destination>.<6 hex digits>.tmp` from the start: the one naming scheme cls
  * uses for temporary files and folders, so that a user (or a script) can recognise and remove
@@ -102,6 +104,17 @@ static char *folder_of(const char *path) {
     return d;
 }
 
+#ifdef O_TMPFILE
+static int link_fd(const char *name, void *user) {
+    int fd = *(int *)user;
+    char proc[64];
+    snprintf(proc, sizeof proc, "/proc/self/fd/%d", fd);
+    if (linkat(AT_FDCWD, proc, AT_FDCWD, name, AT_SYMLINK_FOLLOW) == 0) return 0;
+    if (errno == EEXIST) return -1;
+    return linkat(fd, "", AT_FDCWD, name, AT_EMPTY_PATH); /* needs CAP_DAC_READ_SEARCH */
+}
+#endif
+
 cls_status cls_out_open(cls_out *o, cls_ctx *ctx, const char *path, int flags) {
     memset(o, 0, sizeof *o);
     o->fd = -1;
@@ -118,6 +131,19 @@ cls_status cls_out_open(cls_out *o, cls_ctx *ctx, const char *path, int flags) {
         if (!dir) { cls_out_abort(o); return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory"); }
         o->fd = open(dir, O_TMPFILE | O_WRONLY | O_CLOEXEC, 0666);
         err = errno;
+        /* The commit must be able to name it: try on an empty unnamed file first (linking
+         * needs /proc's magic links or CAP_DAC_READ_SEARCH; some sandboxes allow neither). */
+        if (o->fd >= 0) {
+            int probe = open(dir, O_TMPFILE | O_WRONLY | O_CLOEXEC, 0666);
+            char *name = probe >= 0 ? cls_temp_path(path, link_fd, &probe) : NULL;
+            if (name) unlink(name);
+            if (probe >= 0) close(probe);
+            if (!name) {
+                close(o->fd);
+                o->fd = -1;
+            }
+            free(name);
+        }
         free(dir);
         if (o->fd >= 0) return CLS_OK;
         /* no O_TMPFILE here (EOPNOTSUPP, EISDIR, EINVAL): a named temporary instead; a missing
@@ -135,16 +161,6 @@ cls_status cls_out_open(cls_out *o, cls_ctx *ctx, const char *path, int flags) {
     return CLS_OK;
 }
 
-#ifdef O_TMPFILE
-static int link_fd(const char *name, void *user) {
-    int fd = *(int *)user;
-    char proc[64];
-    snprintf(proc, sizeof proc, "/proc/self/fd/%d", fd);
-    if (linkat(AT_FDCWD, proc, AT_FDCWD, name, AT_SYMLINK_FOLLOW) == 0) return 0;
-    if (errno == EEXIST) return -1;
-    return linkat(fd, "", AT_FDCWD, name, AT_EMPTY_PATH); /* needs CAP_DAC_READ_SEARCH */
-}
-#endif
 
 cls_status cls_out_commit(cls_out *o, cls_ctx *ctx) {
     if (!o->path || o->fd < 0) {
