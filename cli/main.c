@@ -16,7 +16,7 @@
 #include <unistd.h>
 
 #ifdef CLS_LIGHT
-/* in cls-all only: the entry is handed over */
+/* in cls: no entry of its own; main hands the command to cls-all */
 #define HEAVY(fn) NULL
 #else
 #define HEAVY(fn) fn
