@@ -3,8 +3,9 @@
  * cls_out_open makes the file's data in the destination's folder without a name (O_TMPFILE,
  * Linux), so a process killed at any moment — even by SIGKILL — leaves nothing behind;
  * cls_out_commit links it under a temporary name and renames that over the destination.
- * cls_out_open first names and removes an empty unnamed file in the same folder, so that a
- * sandbox that allows O_TMPFILE but not the link never loses the data at commit time.
+ * Where the link is not allowed (a sandbox without /proc's magic links or the capability),
+ * the commit copies the data, which it can read back (the file is opened read-write), into a
+ * named temporary instead, so it is never lost.
  * Where the file system has no O_TMPFILE (or /proc is missing), the data goes to a named
  * temporary `<destination>.<6 hex digits>.tmp` from the start: the one naming scheme cls
  * uses for temporary files and folders, so that a user (or a script) can recognise and remove
@@ -107,6 +108,8 @@ static char *folder_of(const char *path) {
 #ifdef O_TMPFILE
 static int link_fd(const char *name, void *user) {
     int fd = *(int *)user;
+    const char *nolink = getenv("CLS_OUT_NOLINK"); /* "1": act as a sandbox that forbids it (tests) */
+    if (nolink && nolink[0] == '1') { errno = EPERM; return -1; }
     char proc[64];
     snprintf(proc, sizeof proc, "/proc/self/fd/%d", fd);
     if (linkat(AT_FDCWD, proc, AT_FDCWD, name, AT_SYMLINK_FOLLOW) == 0) return 0;
@@ -129,21 +132,8 @@ cls_status cls_out_open(cls_out *o, cls_ctx *ctx, const char *path, int flags) {
     if (!(named && named[0] == '1') && access("/proc/self/fd", X_OK) == 0) {
         char *dir = folder_of(path);
         if (!dir) { cls_out_abort(o); return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory"); }
-        o->fd = open(dir, O_TMPFILE | O_WRONLY | O_CLOEXEC, 0666);
+        o->fd = open(dir, O_TMPFILE | O_RDWR | O_CLOEXEC, 0666); /* read-write: see copy_named */
         err = errno;
-        /* The commit must be able to name it: try on an empty unnamed file first (linking
-         * needs /proc's magic links or CAP_DAC_READ_SEARCH; some sandboxes allow neither). */
-        if (o->fd >= 0) {
-            int probe = open(dir, O_TMPFILE | O_WRONLY | O_CLOEXEC, 0666);
-            char *name = probe >= 0 ? cls_temp_path(path, link_fd, &probe) : NULL;
-            if (name) unlink(name);
-            if (probe >= 0) close(probe);
-            if (!name) {
-                close(o->fd);
-                o->fd = -1;
-            }
-            free(name);
-        }
         free(dir);
         if (o->fd >= 0) return CLS_OK;
         /* no O_TMPFILE here (EOPNOTSUPP, EISDIR, EINVAL): a named temporary instead; a missing
@@ -162,6 +152,43 @@ cls_status cls_out_open(cls_out *o, cls_ctx *ctx, const char *path, int flags) {
 }
 
 
+#ifdef O_TMPFILE
+/* The unnamed file could not be linked: its bytes into a new named temporary (o->tmp), whose
+ * descriptor replaces o->fd. 0, or -1 with errno. */
+static int copy_named(cls_out *o) {
+    int fd = -1;
+    char *tmp = cls_temp_path(o->path, create_file, &fd);
+    if (!tmp) return -1;
+    static const size_t B = 1 << 16;
+    char *buf = malloc(B);
+    off_t off = 0;
+    int rc = buf ? 0 : -1;
+    for (ssize_t n; rc == 0 && (n = pread(o->fd, buf, B, off)) != 0;) {
+        if (n < 0) { if (errno != EINTR) rc = -1; continue; }
+        for (ssize_t done = 0; rc == 0 && done < n;) {
+            ssize_t w = write(fd, buf + done, (size_t)(n - done));
+            if (w < 0 && errno != EINTR) rc = -1;
+            else if (w > 0) done += w;
+        }
+        off += n;
+    }
+    int e = errno;
+    free(buf);
+    if (rc != 0 || ((o->flags & CLS_OUT_SYNC) && fsync(fd) != 0 && errno != EINVAL && errno != EROFS)) {
+        e = rc ? e : errno;
+        close(fd);
+        unlink(tmp);
+        free(tmp);
+        errno = e;
+        return -1;
+    }
+    close(o->fd);
+    o->fd = fd;
+    o->tmp = tmp;
+    return 0;
+}
+#endif
+
 cls_status cls_out_commit(cls_out *o, cls_ctx *ctx) {
     if (!o->path || o->fd < 0) {
         cls_out_abort(o);
@@ -173,7 +200,7 @@ cls_status cls_out_commit(cls_out *o, cls_ctx *ctx) {
     if ((o->flags & CLS_OUT_SYNC) && fsync(o->fd) != 0 && errno != EINVAL && errno != EROFS)
         what = "cannot flush the file", err = errno;
 #ifdef O_TMPFILE
-    if (!what && !o->tmp && !(o->tmp = cls_temp_path(o->path, link_fd, &o->fd)))
+    if (!what && !o->tmp && !(o->tmp = cls_temp_path(o->path, link_fd, &o->fd)) && copy_named(o) != 0)
         what = "cannot give the file a name in its folder", err = errno;
 #endif
     if (close(o->fd) != 0 && !what) what = "cannot write the file", err = errno;

@@ -111,6 +111,27 @@ static void run(cls_ctx *ctx, const char *dir, int named) {
            scheme);
     CHECK(left == (unnamed ? 0 : 3) && scheme == left);
 
+    /* a folder where an unnamed file cannot be linked (a sandbox; CLS_OUT_NOLINK=1 acts as
+     * one): the commit copies the data into a named temporary and renames that instead */
+    {
+        setenv("CLS_OUT_NOLINK", "1", 1);
+        int before = entries(dir);
+        CHECK(cls_out_open(&o, ctx, path, CLS_OUT_SYNC) == CLS_OK);
+        static char big[3 << 20];
+        for (size_t i = 0; i < sizeof big; i++) big[i] = (char)(i * 7 + i / 4099);
+        CHECK(write(o.fd, big, sizeof big) == (ssize_t)sizeof big);
+        CHECK(cls_out_commit(&o, ctx) == CLS_OK);
+        FILE *f = fopen(path, "rb");
+        static char back[(3 << 20) + 1];
+        size_t got = f ? fread(back, 1, sizeof back, f) : 0;
+        if (f) fclose(f);
+        printf("link refused: %zu bytes committed through a copy, entries %d before, %d after\n", got, before,
+               entries(dir));
+        CHECK(got == sizeof big && memcmp(back, big, sizeof big) == 0);
+        CHECK(entries(dir) == before);
+        unsetenv("CLS_OUT_NOLINK");
+    }
+
     /* refusals: a folder that does not exist; a directory as the destination */
     char bad[1200];
     snprintf(bad, sizeof bad, "%s/no_such_folder/x.bin", dir);

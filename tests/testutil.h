@@ -59,16 +59,10 @@ static inline int t_unnamed_outputs(const char *dir) {
     const char *named = getenv("CLS_OUT_NAMED");
     if (named && named[0] == '1') return 0;
     if (access("/proc/self/fd", X_OK) != 0) return 0;
-    int fd = open(dir, 020000000 | O_DIRECTORY | O_WRONLY, 0600); /* O_TMPFILE */
+    int fd = open(dir, 020000000 | O_DIRECTORY | O_RDWR, 0600); /* O_TMPFILE, as cls_out_open */
     if (fd < 0) return 0;
-    /* and it can be named there (cls_out_open makes the same probe) */
-    char proc[64], name[4200];
-    snprintf(proc, sizeof proc, "/proc/self/fd/%d", fd);
-    snprintf(name, sizeof name, "%s/.t_unnamed_probe.%ld", dir, (long)getpid());
-    int ok = linkat(AT_FDCWD, proc, AT_FDCWD, name, AT_SYMLINK_FOLLOW) == 0;
-    if (ok) unlink(name);
     close(fd);
-    return ok;
+    return 1;
 #else
     (void)dir;
     return 0;
