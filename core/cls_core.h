@@ -273,7 +273,16 @@ typedef struct cls_lf_params {
                                         t1 = v1 + h*tan[3]; all zero: +-2.5 */
     cls_quantity quantity;
     int with_stats;                  /* allocate weight and sigma arrays */
+    int geometry_only;               /* no arrays at all: slabs, box and h (L[k] etc. NULL).
+                                        A caller that points L[k] at arrays it owns sets
+                                        them back to NULL before cls_lf_free. */
 } cls_lf_params;
+
+/* Asks the kernel to back [p, p + bytes) with huge pages where it can (transparent huge
+ * pages in "madvise" mode; a no-op elsewhere). For the resampler's large grids, written
+ * sparsely but in clusters: one fault per 2 MiB instead of per 4 KiB page. Pages already
+ * touched are unaffected; the hint never fails. */
+void cls_mem_hint_huge(void *p, size_t bytes);
 
 /* Allocates a zeroed light field (checks the grid against the context's limits). */
 cls_status cls_lf_create(cls_lightfield **out, cls_ctx *ctx, const cls_lf_params *p);

@@ -63,11 +63,15 @@ cls_status cls_lf_create(cls_lightfield **out, cls_ctx *ctx, const cls_lf_params
             cls_lf_free(lf);
             return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "st window of slab %s is empty", cls_face_name(k));
         }
+        if (p->geometry_only) continue;
         lf->L[k] = calloc(cells, sizeof(float));
         if (p->with_stats) {
             lf->weight[k] = calloc(cells, sizeof(float));
             lf->sigma[k] = calloc(cells, sizeof(float));
         }
+        cls_mem_hint_huge(lf->L[k], cells * sizeof(float));
+        cls_mem_hint_huge(lf->weight[k], cells * sizeof(float));
+        cls_mem_hint_huge(lf->sigma[k], cells * sizeof(float));
         if (!lf->L[k] || (p->with_stats && (!lf->weight[k] || !lf->sigma[k]))) {
             cls_lf_free(lf);
             return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0,

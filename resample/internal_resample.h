@@ -72,7 +72,8 @@ typedef struct kde_scratch { struct kde_node *a, *b; double *w; } kde_scratch;
 kde_scratch *rs_kde_scratch_new(void);
 void rs_kde_scratch_free(kde_scratch *s);
 
-/* Scatters one ray (slab k, coordinates c, flux) onto phi / phi2 / cnt of that slab. */
+/* Scatters one ray (slab k, coordinates c, flux) onto phi / phi2 / cnt of that slab (phi2
+ * NULL: the squares are not kept). */
 void rs_kde_scatter(const cls_lightfield *lf, int k, const rs_kde_params *kp, const double c[4], double flux,
                     double *phi, double *phi2, float *cnt, kde_scratch *scr);
 
@@ -102,10 +103,15 @@ typedef struct rs_val { int n; rs_val_plane p[RS_VAL_MAX]; } rs_val;
  * by each ray's largest direction component); returns their number. */
 int rs_val_planes(rs_val *v, cls_box extent, const double dir_flux[6]);
 void rs_val_add_ray(rs_val *v, const cls_ray *r);
-/* The light field's flux per cell of every plane (n x RS_VAL_CELLS) from `lines` lines of
- * equal flux drawn from it, and the lines' sum of squared flux per cell; 0 when out of memory.
- * G[k]: slab k's node etendues, needed only where L > 0 (NULL: the slab holds no flux). */
-int rs_val_predict(rs_val *v, const cls_lightfield *lf, const float *const G[CLS_SLABS], uint64_t lines,
+/* The flux per cell of every plane (n x RS_VAL_CELLS) from `lines` lines of equal flux drawn
+ * from a light field, and the lines' sum of squared flux per cell; 0 when out of memory.
+ * lf: the geometry (its arrays are not read). The radiance of node i of slab k is
+ * L = (float)(phi[k][i] / G[k][i]) (0 where G is 0), as the build stores it: phi the spread
+ * deposit, G the node etendues, both needed only at the listed nodes (G[k] NULL: the slab
+ * holds no flux). list[k]: slab k's nlist[k] nodes in a fixed order, every node with L > 0
+ * among them (the build's touched nodes): only those are visited. */
+int rs_val_predict(rs_val *v, const cls_lightfield *lf, const double *const phi[CLS_SLABS], const float *const G[CLS_SLABS],
+                   const size_t *const list[CLS_SLABS], const size_t nlist[CLS_SLABS], uint64_t lines,
                    double *pred, double *pred2);
 /* Per-plane error and noise (NaN where a plane has too few held-out rays); returns the RMS
  * error over the scored planes (NaN when none). */

@@ -87,7 +87,7 @@ void rs_kde_scatter(const cls_lightfield *lf, int k, const rs_kde_params *kp, co
         int is = rs_cell_of(c[2], sl->s0, sl->s1, lf->ns), it = rs_cell_of(c[3], sl->t0, sl->t1, lf->nt);
         size_t idx = cls_lf_index(lf, iu, iv, is, it);
         phi[idx] += flux;
-        phi2[idx] += flux * flux;
+        if (phi2) phi2[idx] += flux * flux;
         cnt[idx] += 1.0f;
         return;
     }
@@ -112,7 +112,7 @@ void rs_kde_scatter(const cls_lightfield *lf, int k, const rs_kde_params *kp, co
             size_t idx = cls_lf_index(lf, scr->a[i].iu, scr->b[j].iu, scr->a[i].is, scr->b[j].is);
             double f = share * flux;
             phi[idx] += f;
-            phi2[idx] += f * f;
+            if (phi2) phi2[idx] += f * f;
             cnt[idx] += (float)share;
         }
     }

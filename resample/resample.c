@@ -133,6 +133,9 @@ static cls_status window_fn(void *user, const cls_ray *r, size_t n) {
  * those, whatever the grids' sizes. */
 typedef struct {
     size_t cap[CLS_SLABS];     /* cells per slab the buffers hold */
+    size_t reserve;            /* cells per slab to allocate at least (the largest build's):
+                                  pages one build touched serve the next, however their
+                                  layouts differ, instead of new ones faulted in */
     double *phi[CLS_SLABS], *phi2[CLS_SLABS];
     float *cnt[CLS_SLABS], *G[CLS_SLABS];
     unsigned char *need[CLS_SLABS];
@@ -142,7 +145,8 @@ typedef struct {
 } rs_work;
 
 static void work_free_slab(rs_work *w, int k) {
-    free(w->phi[k]); free(w->phi2[k]); free(w->cnt[k]); free(w->G[k]); free(w->need[k]); free(w->touched[k]);
+    free(w->phi[k]); free(w->phi2[k]); free(w->cnt[k]); free(w->G[k]); free(w->need[k]);
+    free(w->touched[k]);
     w->phi[k] = w->phi2[k] = NULL;
     w->cnt[k] = w->G[k] = NULL;
     w->need[k] = NULL;
@@ -155,25 +159,38 @@ static void work_free(rs_work *w) {
     for (int k = 0; k < CLS_SLABS; k++) work_free_slab(w, k);
 }
 
-/* Slab k's zeroed buffers for `cells` nodes; 0 when out of memory. */
-static int work_slab(rs_work *w, int k, size_t cells) {
+static void *work_alloc(size_t n, size_t size) {
+    void *p = calloc(n, size);
+    cls_mem_hint_huge(p, n * size);
+    return p;
+}
+
+/* Slab k's zeroed buffers for `cells` nodes; 0 when out of memory. Only a final build needs
+ * phi2 (for sigma): it is allocated when first needed. The buffers are touched sparsely but in clusters (the nodes
+ * near the rays), so they get huge pages (docs/RESAMPLING.md, "Speed"). */
+static int work_slab(rs_work *w, int k, size_t cells, int scoring) {
     if (w->cap[k] < cells) {
         work_free_slab(w, k);
-        w->phi[k] = calloc(cells, sizeof(double));
-        w->phi2[k] = calloc(cells, sizeof(double));
-        w->cnt[k] = calloc(cells, sizeof(float));
-        w->G[k] = calloc(cells, sizeof(float));
-        w->need[k] = calloc(cells, 1);
-        if (!w->phi[k] || !w->phi2[k] || !w->cnt[k] || !w->G[k] || !w->need[k]) { work_free_slab(w, k); return 0; }
+        if (cells < w->reserve) cells = w->reserve;
+        w->phi[k] = work_alloc(cells, sizeof(double));
+        w->cnt[k] = work_alloc(cells, sizeof(float));
+        w->G[k] = work_alloc(cells, sizeof(float));
+        w->need[k] = work_alloc(cells, 1);
+        if (!w->phi[k] || !w->cnt[k] || !w->G[k] || !w->need[k]) {
+            work_free_slab(w, k);
+            return 0;
+        }
         w->cap[k] = cells;
     } else {
         for (size_t j = 0; j < w->ntouched[k]; j++) {
             size_t i = w->touched[k][j];
-            w->phi[k][i] = w->phi2[k][i] = 0;
+            w->phi[k][i] = 0;
+            if (w->phi2[k]) w->phi2[k][i] = 0;
             w->cnt[k][i] = w->G[k][i] = 0;
             w->need[k][i] = 0;
         }
     }
+    if (!scoring && !w->phi2[k] && !(w->phi2[k] = work_alloc(w->cap[k], sizeof(double)))) return 0;
     w->ntouched[k] = 0;
     return 1;
 }
@@ -258,7 +275,7 @@ static cls_status deposit_nearest_fn(void *user, const cls_ray *r, size_t n) {
                                   rs_cell_of(c[2], sl->s0, sl->s1, lf->ns), rs_cell_of(c[3], sl->t0, sl->t1, lf->nt));
         if (!d->w->need[k][idx] && !work_need(d->w, k, idx)) { d->oom = 1; return CLS_ERR_NOMEM; }
         d->phi[k][idx] += f;
-        d->phi2[k][idx] += f * f;
+        if (d->phi2[k]) d->phi2[k][idx] += f * f;
         d->cnt[k][idx] += 1.0f;
     }
     return CLS_OK;
@@ -354,7 +371,7 @@ static cls_status deposit_fn(void *user, const cls_ray *r, size_t n) {
                             }
                             double wf = w * f;
                             phi[idx] += wf;
-                            phi2[idx] += wf * wf;
+                            if (phi2) phi2[idx] += wf * wf;
                             cnt[idx] += (float)w;
                         }
                     }
@@ -379,8 +396,10 @@ static cls_status deposit_fn(void *user, const cls_ray *r, size_t n) {
  * docs/RESAMPLING.md, "Adaptive smoothing"). The deposit is then spread over the ball's
  * nodes (offsets with |o|^2 <= r^2 inside the grid: a prefix of the same list) in
  * proportion to their etendue, which is computed only on the nodes that hold flux (the
- * occupied ones and the balls: 5-15 % of a large grid). Radii are found in parallel, the
- * spreading runs in node order, so the result does not depend on the number of threads. */
+ * occupied ones and the balls: 5-15 % of a large grid). Radii are found in parallel; the
+ * balls are marked and spread stripe by stripe of the t index (R_STRIPE below: the even
+ * stripes side by side, then the odd ones, each in node order), so the result does not
+ * depend on the number of threads. */
 enum { R_MAX = 3, R_SIDE = 2 * R_MAX + 1, R_CUBE = R_SIDE * R_SIDE * R_SIDE * R_SIDE };
 typedef struct { signed char o[4]; int d2; } rs_offset;
 
@@ -438,16 +457,53 @@ typedef struct {
      * to ball[start[r2 + 1]] (cache-friendly spreading) */
     rs_offset *ball;
     int start[R_MAX * R_MAX + 2];
+    /* the sparse nodes by stripe of the t index (R_STRIPE wide): stripe i holds
+     * node[sorder[sstart[i]]] .. node[sorder[sstart[i + 1] - 1]], in node order */
+    int nstripe;
+    size_t *sorder, *sstart;
 } rs_balls;
+
+/* Stripes of the t index R_STRIPE wide: a ball reaches R_MAX either side, so the balls of
+ * stripes i and i + 2 never share a node (R_STRIPE > 2 R_MAX - 1), and the even stripes can
+ * be worked on concurrently, then the odd ones. The stripes are fixed by the grid, so the
+ * numbers do not depend on the number of threads. */
+enum { R_STRIPE = 8 };
 
 static void balls_free(rs_balls *b) {
     free(b->node);
     free(b->reach);
     free(b->ball);
+    free(b->sorder);
+    free(b->sstart);
     b->ball = NULL;
     b->node = NULL;
     b->reach = NULL;
+    b->sorder = b->sstart = NULL;
     b->n = 0;
+}
+
+/* Groups the sparse nodes by stripe (b->sorder, b->sstart); 0 when out of memory. */
+static int balls_stripes(const cls_lightfield *lf, rs_balls *b) {
+    b->nstripe = (lf->nt + R_STRIPE - 1) / R_STRIPE;
+    b->sorder = malloc((b->n ? b->n : 1) * sizeof(size_t));
+    b->sstart = calloc((size_t)b->nstripe + 1, sizeof(size_t));
+    if (!b->sorder || !b->sstart) return 0;
+    for (size_t j = 0; j < b->n; j++) {
+        int q[4];
+        rs_unindex(lf, b->node[j], q);
+        b->sstart[q[3] / R_STRIPE + 1]++;
+    }
+    for (int i = 0; i < b->nstripe; i++) b->sstart[i + 1] += b->sstart[i];
+    size_t *fill = malloc(((size_t)b->nstripe + 1) * sizeof(size_t));
+    if (!fill) return 0;
+    memcpy(fill, b->sstart, ((size_t)b->nstripe + 1) * sizeof(size_t));
+    for (size_t j = 0; j < b->n; j++) {
+        int q[4];
+        rs_unindex(lf, b->node[j], q);
+        b->sorder[fill[q[3] / R_STRIPE]++] = j;
+    }
+    free(fill);
+    return 1;
 }
 
 /* Step 1: the sparse nodes (0 < cnt < k) among the listed ones (every node with cnt > 0, in
@@ -512,7 +568,8 @@ static cls_status balls_find(cls_ctx *ctx, const cls_lightfield *lf, int k, cons
 
 
 /* Step 3: each sparse node's deposit spread over its ball in proportion to the etendue G
- * (known on every ball node). Returns the nodes spread. */
+ * (known on every ball node); phi2 NULL where the squares are not kept. Returns the nodes
+ * spread. */
 static cls_status balls_spread(cls_ctx *ctx, const cls_lightfield *lf, const rs_balls *b, const float *G,
                                double *phi, double *phi2, size_t *n_spread) {
     *n_spread = 0;
@@ -530,26 +587,38 @@ static cls_status balls_spread(cls_ctx *ctx, const cls_lightfield *lf, const rs_
         }
         src[3 * j + 2] = g;
     }
-    for (size_t j = 0; j < b->n; j++) {
+#pragma omp parallel for schedule(static)
+    for (long j = 0; j < (long)b->n; j++) {
         src[3 * j] = phi[b->node[j]];
-        src[3 * j + 1] = phi2[b->node[j]];
-        if (src[3 * j + 2] > 0) phi[b->node[j]] = phi2[b->node[j]] = 0;
-    }
-    for (size_t j = 0; j < b->n; j++) {
-        double gsum = src[3 * j + 2];
-        if (!(gsum > 0)) continue; /* no etendue around it: the node keeps its deposit */
-        int q[4];
-        rs_unindex(lf, b->node[j], q);
-        double f = src[3 * j] / gsum, f2 = src[3 * j + 1] / (gsum * gsum);
-        for (int m = b->start[b->reach[j]]; m < b->start[b->reach[j] + 1]; m++) {
-            long nb = offset_node(lf, q, &b->ball[m]);
-            if (nb < 0) continue;
-            double g = G[nb];
-            phi[nb] += f * g;
-            phi2[nb] += f2 * g * g;
+        src[3 * j + 1] = phi2 ? phi2[b->node[j]] : 0;
+        if (src[3 * j + 2] > 0) {
+            phi[b->node[j]] = 0;
+            if (phi2) phi2[b->node[j]] = 0;
         }
-        (*n_spread)++;
     }
+    size_t spread = 0;
+    /* the even stripes side by side, then the odd ones; each stripe in node order */
+    for (int parity = 0; parity < 2; parity++) {
+#pragma omp parallel for schedule(dynamic, 1) reduction(+ : spread)
+        for (int i = parity; i < b->nstripe; i += 2)
+            for (size_t jj = b->sstart[i]; jj < b->sstart[i + 1]; jj++) {
+                size_t j = b->sorder[jj];
+                double gsum = src[3 * j + 2];
+                if (!(gsum > 0)) continue; /* no etendue around it: the node keeps its deposit */
+                int q[4];
+                rs_unindex(lf, b->node[j], q);
+                double f = src[3 * j] / gsum, f2 = src[3 * j + 1] / (gsum * gsum);
+                for (int m = b->start[b->reach[j]]; m < b->start[b->reach[j] + 1]; m++) {
+                    long nb = offset_node(lf, q, &b->ball[m]);
+                    if (nb < 0) continue;
+                    double g = G[nb];
+                    phi[nb] += f * g;
+                    if (phi2) phi2[nb] += f2 * g * g;
+                }
+                spread++;
+            }
+    }
+    *n_spread = spread;
     free(src);
     return CLS_OK;
 }
@@ -681,17 +750,51 @@ static void resolve_opts(cls_resample_opts *out, const cls_resample_opts *opts_i
     *out = o;
 }
 
-/* Step 2: marks the nodes of every ball of slab k in need; 0 when out of memory. */
-static int balls_mark(const cls_lightfield *lf, const rs_balls *b, rs_work *w, int k) {
-    for (size_t j = 0; j < b->n; j++) {
-        int q[4];
-        rs_unindex(lf, b->node[j], q);
-        for (int m = b->start[b->reach[j]]; m < b->start[b->reach[j] + 1]; m++) {
-            long nb = offset_node(lf, q, &b->ball[m]);
-            if (nb >= 0 && !work_need(w, k, (size_t)nb)) return 0;
+/* Step 2: marks the nodes of every ball of slab k in need and lists them (the even stripes
+ * side by side, each into its own list, then the odd ones; the lists appended in that
+ * order); 0 when out of memory. */
+static int balls_mark(const cls_lightfield *lf, rs_balls *b, rs_work *w, int k) {
+    if (b->n == 0) return 1;
+    if (!balls_stripes(lf, b)) return 0;
+    typedef struct { size_t *v, n, cap; } list_t;
+    list_t *lists = calloc((size_t)b->nstripe, sizeof *lists);
+    if (!lists) return 0;
+    unsigned char *need = w->need[k];
+    int ok = 1;
+    for (int parity = 0; parity < 2; parity++) {
+#pragma omp parallel for schedule(dynamic, 1)
+        for (int i = parity; i < b->nstripe; i += 2) {
+            list_t *l = &lists[i];
+            for (size_t jj = b->sstart[i]; jj < b->sstart[i + 1]; jj++) {
+                size_t j = b->sorder[jj];
+                int q[4];
+                rs_unindex(lf, b->node[j], q);
+                for (int m = b->start[b->reach[j]]; m < b->start[b->reach[j] + 1]; m++) {
+                    long nb = offset_node(lf, q, &b->ball[m]);
+                    if (nb < 0 || need[nb]) continue;
+                    if (l->n == l->cap) {
+                        size_t cap = l->cap ? 2 * l->cap : 4096;
+                        size_t *v = realloc(l->v, cap * sizeof(size_t));
+                        if (!v) {
+#pragma omp atomic write
+                            ok = 0;
+                            break;
+                        }
+                        l->v = v;
+                        l->cap = cap;
+                    }
+                    need[nb] = 1;
+                    l->v[l->n++] = (size_t)nb;
+                }
+            }
         }
     }
-    return 1;
+    for (int parity = 0; parity < 2 && ok; parity++)
+        for (int i = parity; i < b->nstripe && ok; i += 2)
+            for (size_t j = 0; j < lists[i].n && ok; j++) ok = work_list(w, k, lists[i].v[j]);
+    for (int i = 0; i < b->nstripe; i++) free(lists[i].v);
+    free(lists);
+    return ok;
 }
 
 /* What finishing a slab gave. */
@@ -729,17 +832,19 @@ static cls_status finish_slab(cls_lightfield *lf, rs_work *w, const deposit_stat
     balls_free(&balls);
     if (st) return st;
     /* the light field's arrays are zero (cls_lf_create): only the listed nodes can hold flux
-     * or rays, and untouched pages stay unallocated */
+     * or rays, and untouched pages stay unallocated. A scoring build's light field has no
+     * arrays (its radiance is read as phi / G, rs_val_predict). */
     double sum = 0;
     size_t nonzero = 0;
     for (size_t j = 0; j < w->ntouched[k]; j++) {
         size_t i = w->touched[k][j];
         double g = G[i];
-        lf->L[k][i] = g > 0 ? (float)(dep->phi[k][i] / g) : 0.0f;
+        float L = g > 0 ? (float)(dep->phi[k][i] / g) : 0.0f;
+        if (lf->L[k]) lf->L[k][i] = L;
         if (lf->weight[k]) lf->weight[k][i] = dep->cnt[k][i];
         if (lf->sigma[k]) lf->sigma[k][i] = g > 0 ? (float)(sqrt(dep->phi2[k][i]) / g) : 0.0f;
-        sum += (double)lf->L[k][i] * G[i];
-        nonzero += lf->L[k][i] != 0;
+        sum += (double)L * g;
+        nonzero += L != 0;
     }
     r->flux = sum;
     r->nonzero = nonzero;
@@ -803,7 +908,7 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
     cls_lf_params gp;
     memset(&gp, 0, sizeof gp);
     gp.nu = gp.nv = 1; gp.ns = gp.nt = 2;
-    gp.box = box; gp.h = o.h; gp.quantity = src->quantity;
+    gp.box = box; gp.h = o.h; gp.quantity = src->quantity; gp.geometry_only = 1;
     st = cls_lf_create(&geo, ctx, &gp);
     if (st) goto done;
     ws = calloc(1, sizeof *ws);
@@ -816,6 +921,10 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
     memset(&p, 0, sizeof p);
     p.nu = o.nu; p.nv = o.nv; p.ns = o.ns; p.nt = o.nt;
     p.box = box; p.h = o.h; p.quantity = src->quantity; p.with_stats = !scoring;
+    /* a scoring build's light field has no arrays: its radiance is phi / G in the work
+     * (fresh arrays would be faulted in again by every build) */
+    int borrow = scoring && o.method != CLS_RESAMPLE_NODE_KNN;
+    p.geometry_only = borrow;
     double allow = o.window_quantile * ex.flux;
     for (int k = 0; k < CLS_SLABS; k++) {
         double t[4];
@@ -868,13 +977,13 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
         }
         for (int k = 0; k < CLS_SLABS; k++) {
             if (ws->face_flux[k] <= 0) continue;
-            if (!work_slab(w, k, cells)) {
+            if (!work_slab(w, k, cells, borrow)) {
                 st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the deposit grid (%zu cells per slab)", cells);
                 goto done;
             }
             w->used[k] = 1;
             dep.phi[k] = w->phi[k];
-            dep.phi2[k] = w->phi2[k];
+            dep.phi2[k] = borrow ? NULL : w->phi2[k];
             dep.cnt[k] = w->cnt[k];
         }
         rs_kde_params kp;
@@ -1028,13 +1137,19 @@ static cls_status score_candidate(cls_ctx *ctx, cls_ray_source *half, rs_val *v,
     cls_status st = resample_once(&lf, ctx, half, &oc, &rc, 1, w); /* each pass rewinds the half */
     if (st) return st;
     const float *G[CLS_SLABS];
-    for (int k = 0; k < CLS_SLABS; k++) G[k] = w->used[k] ? w->G[k] : NULL;
+    const size_t *list[CLS_SLABS];
+    size_t nlist[CLS_SLABS];
+    for (int k = 0; k < CLS_SLABS; k++) {
+        G[k] = w->used[k] ? w->G[k] : NULL;
+        list[k] = w->touched[k];
+        nlist[k] = w->used[k] ? w->ntouched[k] : 0;
+    }
     /* 20 lines per held-out ray (held counts both halves), at least 10^6, at most 8 10^6:
      * their noise is subtracted */
     uint64_t lines = held * 10;
     if (lines < 1000000) lines = 1000000;
     if (lines > 8000000) lines = 8000000;
-    int ok = rs_val_predict(v, lf, G, lines, c->pred, c->pred + nv);
+    int ok = rs_val_predict(v, lf, (const double *const *)w->phi, G, list, nlist, lines, c->pred, c->pred + nv);
     cls_lf_free(lf);
     if (!ok) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the validation");
     c->score = rs_val_score(v, c->pred, c->pred + nv, c->err, c->noise);
@@ -1062,6 +1177,7 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
     memset(cand, 0, sizeof cand);
     rs_work work; /* the deposit grids, shared by the candidates and the final build */
     memset(&work, 0, sizeof work);
+    if (auto_grid) work.reserve = (size_t)o.nu * (size_t)o.nv * RS_FINE_NS * RS_FINE_NS;
     rs_val *v = calloc(1, sizeof *v);
     cls_ray *buf = malloc(RS_BLOCK * sizeof(cls_ray));
     cls_ray_source half = {0}; /* the even rays, from which the candidates are built */

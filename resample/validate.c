@@ -87,7 +87,13 @@ static inline double fold(double x, double lo, double hi) {
     return x < lo ? lo : x > hi ? hi : x;
 }
 
-int rs_val_predict(rs_val *v, const cls_lightfield *lf, const float *const Gk[CLS_SLABS], uint64_t lines,
+/* The node's radiance as the build stores it (resample.c, finish_slab). */
+static inline float node_L(const double *phi, const float *G, size_t i) {
+    return G[i] > 0 ? (float)(phi[i] / G[i]) : 0.0f;
+}
+
+int rs_val_predict(rs_val *v, const cls_lightfield *lf, const double *const phi[CLS_SLABS], const float *const Gk[CLS_SLABS],
+                   const size_t *const list[CLS_SLABS], const size_t nlist[CLS_SLABS], uint64_t lines,
                    double *pred, double *pred2) {
     memset(pred, 0, (size_t)v->n * RS_VAL_CELLS * sizeof(double));
     memset(pred2, 0, (size_t)v->n * RS_VAL_CELLS * sizeof(double));
@@ -95,16 +101,17 @@ int rs_val_predict(rs_val *v, const cls_lightfield *lf, const float *const Gk[CL
     double total = 0;
     for (int k = 0; k < CLS_SLABS; k++) {
         if (!Gk[k]) continue;
-        const float *L = lf->L[k], *G = Gk[k];
-        size_t cells = cls_lf_slab_cells(lf);
-        for (size_t i = 0; i < cells; i++)
-            if (L[i] > 0) total += (double)L[i] * G[i];
+        const float *G = Gk[k];
+        for (size_t j = 0; j < nlist[k]; j++) {
+            size_t i = list[k][j];
+            float L = node_L(phi[k], G, i);
+            if (L > 0) total += (double)L * G[i];
+        }
     }
     if (!(total > 0) || lines == 0) return 1;
     /* lines of equal flux, as many per node as its flux share (rounded at random, so the
      * expected flux of every node is kept) */
     double per_line = total / (double)lines;
-    size_t cells = cls_lf_slab_cells(lf);
     int nthreads = omp_get_max_threads();
     size_t nv = (size_t)v->n * RS_VAL_CELLS;
     double *acc = calloc((size_t)nthreads * nv, sizeof(double));
@@ -115,16 +122,20 @@ int rs_val_predict(rs_val *v, const cls_lightfield *lf, const float *const Gk[CL
         for (int k = 0; k < CLS_SLABS; k++) {
             if (!Gk[k]) continue;
             const cls_slab *sl = &lf->slab[k];
-            const float *L = lf->L[k], *G = Gk[k];
+            const float *G = Gk[k];
+            const double *ph = phi[k];
             double du = (sl->u1 - sl->u0) / lf->nu, dv = (sl->v1 - sl->v0) / lf->nv;
             double ds = (sl->s1 - sl->s0) / lf->ns, dt = (sl->t1 - sl->t0) / lf->nt;
             int a1 = (sl->axis + 1) % 3, a2 = (sl->axis + 2) % 3;
-#pragma omp for schedule(dynamic, 4096)
-            for (size_t idx = 0; idx < cells; idx++) {
-                if (!(L[idx] > 0)) continue;
+            const size_t *lk = list[k];
+#pragma omp for schedule(dynamic, 256)
+            for (size_t j = 0; j < nlist[k]; j++) {
+                size_t idx = lk[j];
+                float L = node_L(ph, G, idx);
+                if (!(L > 0)) continue;
                 cls_rng g;
                 cls_rng_stream(&g, 0x5EEDull + (uint64_t)k, idx);
-                double e = (double)L[idx] * G[idx] / per_line;
+                double e = (double)L * G[idx] / per_line;
                 uint64_t m = (uint64_t)e;
                 if (cls_rng_uniform(&g) < e - (double)m) m++;
                 if (m == 0) continue;
