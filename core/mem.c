@@ -1,4 +1,4 @@
-/* mem.c — a hint for the large grids (docs/ARCHITECTURE.md, "Conventions": memory). */
+/* mem.c — a hint for the large grids (docs/ARCHITECTURE.md §9, Conventions). */
 #define _DEFAULT_SOURCE /* madvise, MADV_HUGEPAGE */
 #include "cls_core.h"
 
