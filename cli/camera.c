@@ -43,37 +43,58 @@ int cli_synth_camera(int argc, char **argv) {
     int json = 0;
     cls_synth_camera_opts o;
     cls_synth_camera_opts_default(&o);
-    for (int i = 1; i < argc; i++) {
-        const char *a = argv[i];
+    enum { O_HELP, O_OUT, O_JSON, O_SEED, O_DIST, O_CAP, O_SPHERE, O_SURVEY, O_POSES, O_EXPO };
+    static const cli_opt opts[] = {[O_HELP] = {"help", 'h', 0},           [O_OUT] = {NULL, 'o', 1},
+                                   [O_JSON] = {"json", 0, 0},             [O_SEED] = {"seed", 0, 1},
+                                   [O_DIST] = {"distance", 0, 1},         [O_CAP] = {"cap-step", 0, 1},
+                                   [O_SPHERE] = {"sphere-step", 0, 1},    [O_SURVEY] = {"survey-step", 0, 1},
+                                   [O_POSES] = {"target-poses", 0, 1},    [O_EXPO] = {"exposures", 0, 1},
+                                   {NULL, 0, 0}};
+    cli_args args;
+    int rc = cli_args_init(&args, "synth", opts, argc, argv);
+    if (rc) return rc;
+    for (int opt; rc == 0 && (opt = cli_args_next(&args)) != CLI_ARGS_END;) {
+        const char *a = args.value;
         long v;
-        if (!strcmp(a, "--help") || !strcmp(a, "-h")) { synth_camera_help(stdout); return 0; }
-        else if (!strcmp(a, "-o") && i + 1 < argc) out = argv[++i];
-        else if (!strcmp(a, "--json")) json = 1;
-        else if (!strcmp(a, "--seed") && i + 1 < argc) {
-            if (!cli_parse_int(argv[++i], 1, 0x7fffffffL, &v)) return cli_usage_error("synth", "--seed wants a positive integer, not '%s'", argv[i]);
-            o.seed = (uint64_t)v;
-        } else if (!strcmp(a, "--distance") && i + 1 < argc) {
-            if (!cli_parse_length(argv[++i], &o.distance_m) || !(o.distance_m >= 0.2 && o.distance_m <= 20))
-                return cli_usage_error("synth", "--distance wants 0.2 m .. 20 m, not '%s'", argv[i]);
-        } else if (!strcmp(a, "--cap-step") && i + 1 < argc) {
-            if (!cli_parse_double(argv[++i], &o.cap_step_deg) || !(o.cap_step_deg >= 0.25 && o.cap_step_deg <= 30))
-                return cli_usage_error("synth", "--cap-step wants 0.25 .. 30 degrees, not '%s'", argv[i]);
-        } else if (!strcmp(a, "--sphere-step") && i + 1 < argc) {
-            if (!cli_parse_double(argv[++i], &o.sphere_step_deg) || !(o.sphere_step_deg >= 0.5 && o.sphere_step_deg <= 90))
-                return cli_usage_error("synth", "--sphere-step wants 0.5 .. 90 degrees, not '%s'", argv[i]);
-        } else if (!strcmp(a, "--survey-step") && i + 1 < argc) {
-            if (!cli_parse_double(argv[++i], &o.survey_step_deg) || !(o.survey_step_deg >= 0.5 && o.survey_step_deg <= 90))
-                return cli_usage_error("synth", "--survey-step wants 0.5 .. 90 degrees, not '%s'", argv[i]);
-        } else if (!strcmp(a, "--target-poses") && i + 1 < argc) {
-            if (!cli_parse_int(argv[++i], 1, 1000, &v)) return cli_usage_error("synth", "--target-poses wants 1..1000, not '%s'", argv[i]);
-            o.n_target = (int)v;
-        } else if (!strcmp(a, "--exposures") && i + 1 < argc) {
-            if (!cli_parse_int(argv[++i], 3, 8, &v)) return cli_usage_error("synth", "--exposures wants 3..8, not '%s'", argv[i]);
-            o.n_exposures = (int)v;
-        } else if (a[0] == '-') return cli_usage_error("synth", "unknown option '%s'", a);
-        else if (!lamp_name) lamp_name = a;
-        else return cli_usage_error("synth", "one lamp only ('%s' is extra)", a);
+        switch (opt) {
+        case CLI_ARGS_ERROR: rc = 2; break;
+        case O_HELP: synth_camera_help(stdout); cli_args_free(&args); return 0;
+        case O_OUT: out = a; break;
+        case O_JSON: json = 1; break;
+        case O_SEED:
+            if (!cli_parse_int(a, 1, 0x7fffffffL, &v)) rc = cli_usage_error("synth", "--seed wants a positive integer, not '%s'", a);
+            else o.seed = (uint64_t)v;
+            break;
+        case O_DIST:
+            if (!cli_parse_length(a, &o.distance_m) || !(o.distance_m >= 0.2 && o.distance_m <= 20))
+                rc = cli_usage_error("synth", "--distance wants 0.2 m .. 20 m, not '%s'", a);
+            break;
+        case O_CAP:
+            if (!cli_parse_double(a, &o.cap_step_deg) || !(o.cap_step_deg >= 0.25 && o.cap_step_deg <= 30))
+                rc = cli_usage_error("synth", "--cap-step wants 0.25 .. 30 degrees, not '%s'", a);
+            break;
+        case O_SPHERE:
+            if (!cli_parse_double(a, &o.sphere_step_deg) || !(o.sphere_step_deg >= 0.5 && o.sphere_step_deg <= 90))
+                rc = cli_usage_error("synth", "--sphere-step wants 0.5 .. 90 degrees, not '%s'", a);
+            break;
+        case O_SURVEY:
+            if (!cli_parse_double(a, &o.survey_step_deg) || !(o.survey_step_deg >= 0.5 && o.survey_step_deg <= 90))
+                rc = cli_usage_error("synth", "--survey-step wants 0.5 .. 90 degrees, not '%s'", a);
+            break;
+        case O_POSES:
+            if (!cli_parse_int(a, 1, 1000, &v)) rc = cli_usage_error("synth", "--target-poses wants 1..1000, not '%s'", a);
+            else o.n_target = (int)v;
+            break;
+        case O_EXPO:
+            if (!cli_parse_int(a, 3, 8, &v)) rc = cli_usage_error("synth", "--exposures wants 3..8, not '%s'", a);
+            else o.n_exposures = (int)v;
+            break;
+        }
     }
+    if (!rc && args.npos > 1) rc = cli_usage_error("synth", "one lamp only ('%s' is extra)", args.pos[1]);
+    if (!rc && args.npos == 1) lamp_name = args.pos[0];
+    cli_args_free(&args);
+    if (rc) return rc;
     if (!lamp_name || !out) return cli_usage_error("synth", "camera needs LAMP and -o SETDIR");
     cls_ctx *ctx;
     if (cli_ctx_create(&ctx)) return 3;
@@ -83,7 +104,7 @@ int cli_synth_camera(int argc, char **argv) {
     o.progress_user = (void *)"synth camera";
     cls_status st = cls_lamp_create(&lamp, ctx, lamp_name);
     if (!st) st = cls_synth_camera(ctx, lamp, &o, out);
-    int rc = 0;
+    rc = 0;
     if (st) rc = cli_fail(ctx, st);
     else {
         cli_print_warnings(ctx);
@@ -277,19 +298,33 @@ static cls_status write_calibration(cls_ctx *ctx, const cls_mset *set, const cli
 int cmd_calibrate(int argc, char **argv) {
     const char *dir = NULL, *out = NULL;
     int json = 0;
-    for (int i = 1; i < argc; i++) {
-        const char *a = argv[i];
-        if (!strcmp(a, "--help") || !strcmp(a, "-h")) { calibrate_help(stdout); return 0; }
-        else if (!strcmp(a, "--json")) json = 1;
-        else if (!strcmp(a, "-o") && i + 1 < argc) out = argv[++i];
-        else if (a[0] == '-') return cli_usage_error("calibrate", "unknown option '%s'", a);
-        else if (!dir) dir = a;
-        else return cli_usage_error("calibrate", "one set only ('%s' is extra)", a);
+    enum { O_HELP, O_JSON, O_OUT };
+    static const cli_opt opts[] = {[O_HELP] = {"help", 'h', 0}, [O_JSON] = {"json", 0, 0}, [O_OUT] = {NULL, 'o', 1},
+                                   {NULL, 0, 0}};
+    cli_args args;
+    int rc = cli_args_init(&args, "calibrate", opts, argc, argv);
+    if (rc) return rc;
+    for (int opt; rc == 0 && (opt = cli_args_next(&args)) != CLI_ARGS_END;) {
+        if (opt == CLI_ARGS_ERROR) rc = 2;
+        else if (opt == O_HELP) { calibrate_help(stdout); cli_args_free(&args); return 0; }
+        else if (opt == O_JSON) json = 1;
+        else if (opt == O_OUT) out = args.value;
     }
+    if (!rc && args.npos > 1) rc = cli_usage_error("calibrate", "one set only ('%s' is extra)", args.pos[1]);
+    if (!rc && args.npos == 1) dir = args.pos[0];
+    cli_args_free(&args);
+    if (rc) return rc;
     if (!dir) return cli_usage_error("calibrate", "needs SETDIR");
     char def[4096];
     if (!out) {
         snprintf(def, sizeof def, "%s/calibration.json", dir);
+        out = def;
+    } else {
+        char outbuf[4096];
+        if ((rc = cli_output_file("calibrate", out, "calibration", ".json", (const char *const[]){".json", NULL}, outbuf,
+                                  sizeof outbuf)))
+            return rc;
+        snprintf(def, sizeof def, "%s", outbuf);
         out = def;
     }
     cls_ctx *ctx;
@@ -300,7 +335,7 @@ int cmd_calibrate(int argc, char **argv) {
     if (!st && cli_same_file(out, set->manifest_path)) st = cls_error(ctx, CLS_ERR_USAGE, out, 0, "the output is the set's manifest — choose another name");
     if (!st) st = calibrate_set(ctx, set, &c);
     if (!st) st = write_calibration(ctx, set, &c, out);
-    int rc = 0;
+    rc = 0;
     if (st) rc = cli_fail(ctx, st);
     else {
         cli_print_warnings(ctx);

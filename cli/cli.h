@@ -73,6 +73,51 @@ int cli_same_file(const char *a, const char *b);
 typedef struct cli_inputs { char **path; size_t n, cap; } cli_inputs;
 int cli_inputs_add(cli_inputs *in, const char *cmd, const char *arg, const char *const *exts);
 void cli_inputs_free(cli_inputs *in);
+/* Output names (cli/common.c). cli_known_ext: the extension of a file kind cls knows that
+ * the file name part of `path` ends in (".cls.exr" before ".exr"), or NULL. cli_is_folder_arg:
+ * `out` ends in '/' or names a directory. cli_stem: the file name of `in` (a set's folder
+ * too) without its known extension. cli_output_file: the file a command that writes one
+ * `ext` file writes for "-o out": out as given, or FOLDER/STEM`ext` when out is a folder
+ * (created if absent), STEM from `input`; a name ending in a known extension that is none of
+ * `ok` (NULL-terminated) is refused. 0, or the exit status of the usage error printed. */
+const char *cli_known_ext(const char *path);
+int cli_is_folder_arg(const char *out);
+void cli_stem(const char *in, char *buf, size_t cap);
+int cli_output_file(const char *cmd, const char *out, const char *input, const char *ext, const char *const *ok, char *buf,
+                    size_t cap);
+
+/* Options of a subcommand (cli/args.c, getopt_long underneath): a table ended by an entry
+ * with neither name nor letter. `name` is the long name without "--" (NULL: short only),
+ * `letter` the short form (0: long only), `value` 1 when it takes one ("--res V",
+ * "--res=V", "-o V", "-oV"). The loop:
+ *     cli_args a;  int rc = cli_args_init(&a, "resample", opts, argc, argv);  if (rc) return rc;
+ *     for (int o; (o = cli_args_next(&a)) != CLI_ARGS_END; ) {
+ *         if (o == CLI_ARGS_ERROR) { rc = 2; break; }   // printed, with "did you mean"
+ *         switch (o) { case O_RES: ... a.value ... }
+ *     }
+ *     ... a.pos[0 .. a.npos - 1]: the positional arguments, in order ("--" ends options) ...
+ *     cli_args_free(&a);
+ * cli_args_init returns 0, 2 (a usage error, printed: "-res" for "--res") or 3 (no memory);
+ * cli_args_next returns the option's index in the table. argv is permuted in place. */
+typedef struct cli_opt { const char *name; char letter; int value; } cli_opt;
+typedef struct cli_args {
+    const char *cmd;
+    const cli_opt *opts;
+    int nopts, argc;
+    char **argv;
+    struct option *lo;
+    char *so;
+    const char *value;     /* the value of the option just returned, or NULL */
+    char **pos;            /* the positional arguments (npos of them, NULL-terminated) */
+    int npos;
+} cli_args;
+enum { CLI_ARGS_END = -1, CLI_ARGS_ERROR = -2 };
+int cli_args_init(cli_args *a, const char *cmd, const cli_opt *opts, int argc, char **argv);
+int cli_args_next(cli_args *a);
+void cli_args_free(cli_args *a);
+/* The name of `names` nearest to `word` if it is close enough to be a typo, else NULL. */
+const char *cli_nearest(const char *word, const char *const *names, size_t n);
+
 /* Progress bar on stderr when it is a terminal (fraction in [0,1]); `user` is the label. */
 void cli_progress(void *label, double fraction);
 

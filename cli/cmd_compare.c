@@ -5,26 +5,35 @@
 #include <string.h>
 
 int cmd_compare(int argc, char **argv) {
+    enum { O_HELP, O_JSON, O_LIT };
+    static const cli_opt opts[] = {[O_HELP] = {"help", 'h', 0}, [O_JSON] = {"json", 0, 0}, [O_LIT] = {"lit", 0, 1},
+                                   {NULL, 0, 0}};
     const char *a = NULL, *b = NULL;
     int json = 0;
     double thresh = 0.0;
-    for (int i = 1; i < argc; i++) {
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+    cli_args args;
+    int rc = cli_args_init(&args, "compare", opts, argc, argv);
+    if (rc) return rc;
+    for (int o; rc == 0 && (o = cli_args_next(&args)) != CLI_ARGS_END;) {
+        if (o == CLI_ARGS_ERROR) rc = 2;
+        else if (o == O_JSON) json = 1;
+        else if (o == O_LIT) {
+            if (!cli_parse_double(args.value, &thresh) || thresh < 0 || thresh >= 1)
+                rc = cli_usage_error("compare", "--lit wants a fraction in [0, 1)");
+        } else if (o == O_HELP) {
             printf("usage: cls compare A.exr B.exr [--lit F] [--json]\n\n"
                    "Relative L2 difference |A - B| / |B| of two luminance images (EXR, Y or RGB) over the\n"
                    "pixels where either is lit: above F times the larger image maximum (default 0,\n"
                    "i.e. non-zero). Prints rel_l2, the pixel count used and both maxima.\n");
+            cli_args_free(&args);
             return 0;
         }
-        if (!strcmp(argv[i], "--json")) json = 1;
-        else if (!strcmp(argv[i], "--lit") && i + 1 < argc) {
-            if (!cli_parse_double(argv[++i], &thresh) || thresh < 0 || thresh >= 1) return cli_usage_error("compare", "--lit wants a fraction in [0, 1)");
-        } else if (argv[i][0] == '-') return cli_usage_error("compare", "unknown option '%s'", argv[i]);
-        else if (!a) a = argv[i];
-        else if (!b) b = argv[i];
-        else return cli_usage_error("compare", "two images only ('%s' is extra)", argv[i]);
     }
-    if (!a || !b) return cli_usage_error("compare", "needs two images");
+    if (!rc && args.npos > 2) rc = cli_usage_error("compare", "two images only ('%s' is extra)", args.pos[2]);
+    if (!rc && args.npos < 2) rc = cli_usage_error("compare", "needs two images");
+    if (!rc) { a = args.pos[0]; b = args.pos[1]; }
+    cli_args_free(&args);
+    if (rc) return rc;
     cls_ctx *ctx;
     if (cli_ctx_create(&ctx)) return 3;
     float *A = NULL, *B = NULL;
@@ -33,7 +42,6 @@ int cmd_compare(int argc, char **argv) {
     if (!st) st = cls_image_read_exr(&B, &wb, &hb, ctx, b);
     if (!st && (wa != wb || ha != hb))
         st = cls_error(ctx, CLS_ERR_INPUT, b, 0, "is %d x %d but %s is %d x %d — render both at one size", wb, hb, a, wa, ha);
-    int rc = 0;
     if (st) rc = cli_fail(ctx, st);
     else {
         size_t n = (size_t)wa * ha, used = 0;

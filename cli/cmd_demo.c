@@ -59,8 +59,20 @@ static void path_join(char *buf, size_t cap, const char *dir, const char *name) 
 int cmd_demo(int argc, char **argv) {
     const char *dir = "cls-demo";
     int from_rays = 0;
-    for (int i = 1; i < argc; i++) {
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+    enum { O_HELP, O_OUT, O_FROM };
+    static const cli_opt opts[] = {[O_HELP] = {"help", 'h', 0}, [O_OUT] = {"out", 0, 1}, [O_FROM] = {"from", 0, 1},
+                                   {NULL, 0, 0}};
+    cli_args a;
+    int rc = cli_args_init(&a, "demo", opts, argc, argv);
+    if (rc) return rc;
+    for (int o; rc == 0 && (o = cli_args_next(&a)) != CLI_ARGS_END;) {
+        if (o == CLI_ARGS_ERROR) rc = 2;
+        else if (o == O_OUT) dir = a.value;
+        else if (o == O_FROM) {
+            if (!strcmp(a.value, "rays")) from_rays = 1;
+            else if (!strcmp(a.value, "camera")) from_rays = 0;
+            else rc = cli_usage_error("demo", "--from is camera or rays, not '%s'", a.value);
+        } else if (o == O_HELP) {
             printf("usage: cls demo [--out DIR] [--from camera|rays]\n\n"
                    "The main job on the embedded default, the synthetic '%s' lamp (a small emitter\n"
                    "in the focus of a parabolic mirror):\n"
@@ -72,16 +84,13 @@ int cmd_demo(int argc, char **argv) {
                    "a picture comparing truth, canned light source and point source on one scale ->\n"
                    "IES and EULUMDAT exports. Writes into DIR (default cls-demo) and prints a summary.\n",
                    DEMO_LAMP, DEMO_RAYS);
+            cli_args_free(&a);
             return 0;
         }
-        if (!strcmp(argv[i], "--out") && i + 1 < argc) dir = argv[++i];
-        else if (!strcmp(argv[i], "--from") && i + 1 < argc) {
-            i++;
-            if (!strcmp(argv[i], "rays")) from_rays = 1;
-            else if (!strcmp(argv[i], "camera")) from_rays = 0;
-            else return cli_usage_error("demo", "--from is camera or rays, not '%s'", argv[i]);
-        } else return cli_usage_error("demo", "unknown argument '%s'", argv[i]);
     }
+    if (!rc && a.npos) rc = cli_usage_error("demo", "unknown argument '%s'", a.pos[0]);
+    cli_args_free(&a);
+    if (rc) return rc;
     if (mkdir(dir, 0755) != 0 && errno != EEXIST) {
         cli_err("%s: cannot create the output directory: %s", dir, strerror(errno));
         return 1;
@@ -220,7 +229,7 @@ int cmd_demo(int argc, char **argv) {
            ok ? "at least 5x better than" : "NOT 5x better than", 100 * vr.planes[0].E_rel_l2, 100 * vr.planes[0].E_rel_l2_ps,
            100 * fabs(vr.flux_rel_err), omp_get_wtime() - t0);
 done:;
-    int rc = st ? cli_fail(ctx, st) : 0;
+    rc = st ? cli_fail(ctx, st) : 0;
     if (!st) cli_print_warnings(ctx);
     for (int i = 0; i < 3; i++) free(E[i]);
     cli_source_close(&ref);

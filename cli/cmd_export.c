@@ -3,7 +3,6 @@
 
 #include <errno.h>
 #include <libgen.h>
-#include <strings.h>
 #include <sys/stat.h>
 #include <stdlib.h>
 #include <string.h>
@@ -23,8 +22,11 @@ static void export_help(FILE *f) {
                "        R x R, default 256) whose 4 pi x mean(image) is the flux; from a .cls.exr also\n"
                "        OUT-nearfield.pbrt + OUT-nearfield/: one projection light per uv sample, Q x Q\n"
                "        RGB images (default 256; pbrt looks them up nearest-pixel)\n"
-               "One input: with one format and OUT ending in its extension, OUT is the file; otherwise\n"
-               "OUT is a prefix and each format appends .ies, .ldt, .tm25ray, .pbrt.\n"
+               "One input: with one format and OUT ending in its extension, OUT is the file; with\n"
+               "several, OUT ending in one of theirs stands for its name without it; otherwise OUT is\n"
+               "a prefix and each format appends .ies, .ldt, .tm25ray, .pbrt. OUT ending in '/' or\n"
+               "naming a folder: FOLDER/NAME.EXT (created if absent). OUT ending in the extension of\n"
+               "a format not asked for (x.ldt with --to ies) is refused.\n"
                "Several inputs or a folder: OUT is a folder (created if absent), and each input's\n"
                "outputs are OUT/NAME.EXT, NAME its file name without .cls.exr, .ies or .ldt. Every\n"
                "input is exported even after one fails; the exit status is the worst.\n"
@@ -138,7 +140,10 @@ static int export_one(const char *in, const char *out, const export_opts *eo, in
             }
         }
     }
+    char tmp_dir[4096] = "", dest_dir[4096] = "";
     if (grp.tmp) {
+        snprintf(tmp_dir, sizeof tmp_dir, "%s", grp.tmp);
+        snprintf(dest_dir, sizeof dest_dir, "%s", grp.dest_dir);
         if (!st) st = cls_out_group_commit(&grp, ctx);
         else {
             /* the writer named the file in the temporary folder: name it where it was going */
@@ -169,7 +174,13 @@ static int export_one(const char *in, const char *out, const export_opts *eo, in
             cli_print_json(o);
         }
     } else {
-        cli_print_warnings(ctx);
+        /* the writers warned about the file in the temporary folder: name it where it went */
+        size_t tl = strlen(tmp_dir);
+        for (size_t i = 0; i < cls_ctx_warning_count(ctx); i++) {
+            const char *w = cls_ctx_warning(ctx, i);
+            if (tl && strncmp(w, tmp_dir, tl) == 0 && w[tl] == '/') fprintf(stderr, "cls: warning: %s/%s\n", dest_dir, w + tl + 1);
+            else fprintf(stderr, "cls: warning: %s\n", w);
+        }
         json_object *o = json_object_new_object();
         json_object_object_add(o, "input", json_object_new_string(in));
         json_object_object_add(o, "written", written);
@@ -186,18 +197,6 @@ static int export_one(const char *in, const char *out, const export_opts *eo, in
     return rc;
 }
 
-/* The file name of an input without its directory and its kind's extension. */
-static void stem_of(const char *in, char *buf, size_t cap) {
-    const char *slash = strrchr(in, '/');
-    snprintf(buf, cap, "%s", slash ? slash + 1 : in);
-    static const char *const kinds[] = {".cls.exr", ".ies", ".ldt"};
-    size_t n = strlen(buf);
-    for (int k = 0; k < 3; k++) {
-        size_t e = strlen(kinds[k]);
-        if (n > e && strcasecmp(buf + n - e, kinds[k]) == 0) { buf[n - e] = 0; break; }
-    }
-}
-
 /* Several inputs: OUT is a folder (created if absent); each input's outputs are OUT/STEM.EXT.
  * Two inputs with the same stem would write the same files: the second is refused. */
 static int export_many(const cli_inputs *in, const char *out, const export_opts *eo) {
@@ -211,7 +210,7 @@ static int export_many(const cli_inputs *in, const char *out, const export_opts 
     if (!stems) return 3;
     for (size_t i = 0; i < in->n; i++) {
         char stem[1024], prefix[4096];
-        stem_of(in->path[i], stem, sizeof stem);
+        cli_stem(in->path[i], stem, sizeof stem);
         size_t j = 0;
         while (j < i && !(stems[j] && strcmp(stems[j], stem) == 0)) j++;
         fflush(stdout);
@@ -243,28 +242,63 @@ static int export_many(const cli_inputs *in, const char *out, const export_opts 
     return rc;
 }
 
+/* One input's OUT: a folder (FOLDER/STEM), a name ending in a requested format's extension
+ * (with one format the file itself; with several that name without it: `--to ies,ldt -o
+ * x.ies` writes x.ies and x.ldt), or a prefix. A name ending in another format's extension is
+ * refused. 0, or the exit status of the usage error printed. */
+static int export_target(const char *in, const char *out, const char *to, const export_opts *eo, char *buf, size_t cap) {
+    if (cli_is_folder_arg(out)) {
+        struct stat sb;
+        if (stat(out, &sb) != 0 && mkdir(out, 0777) != 0 && errno != EEXIST)
+            return cli_usage_error("export", "%s: cannot create the output folder: %s", out, strerror(errno));
+        char stem[1024];
+        cli_stem(in, stem, sizeof stem);
+        size_t n = strlen(out);
+        snprintf(buf, cap, "%s%s%s", out, out[n - 1] == '/' ? "" : "/", stem);
+        return 0;
+    }
+    const char *e = cli_known_ext(out);
+    snprintf(buf, cap, "%s", out);
+    if (!e) return 0;
+    for (int k = 0; k < 4; k++)
+        if (eo->want[k] && cli_has_suffix(out, exts[k])) {
+            if (eo->nwant > 1) buf[strlen(buf) - strlen(exts[k])] = 0;
+            return 0;
+        }
+    return cli_usage_error("export", "-o %s ends in %s, which is none of the formats asked for (--to %s)", out, e, to);
+}
+
 int cmd_export(int argc, char **argv) {
     static const char *const in_exts[] = {".cls.exr", ".ies", ".ldt", NULL};
     const char *to = NULL, *out = NULL;
     export_opts eo = {{0, 0, 0, 0}, 0, 1000000, 1, 256, 256, 2.5, 0.5};
     cli_inputs in = {0};
-    int folder = 0, rc = 0;
-    for (int i = 1; i < argc && !rc; i++) {
-        const char *a = argv[i];
-        if (!strcmp(a, "--help") || !strcmp(a, "-h")) { export_help(stdout); cli_inputs_free(&in); return 0; }
-        else if (!strcmp(a, "--to") && i + 1 < argc) to = argv[++i];
-        else if (!strcmp(a, "-o") && i + 1 < argc) out = argv[++i];
-        else if (!strcmp(a, "--rays") && i + 1 < argc) {
-            if (!cli_parse_int(argv[++i], 1, 2000000000L, &eo.rays)) rc = cli_usage_error("export", "--rays wants 1..2e9, not '%s'", argv[i]);
-        } else if (!strcmp(a, "--seed") && i + 1 < argc) {
-            if (!cli_parse_int(argv[++i], 0, 0x7fffffffL, &eo.seed)) rc = cli_usage_error("export", "--seed wants a non-negative integer");
-        } else if (!strcmp(a, "--pbrt-res") && i + 1 < argc) {
-            if (!cli_parse_int(argv[++i], 2, 8192, &eo.pres)) rc = cli_usage_error("export", "--pbrt-res wants 2..8192");
-        } else if (!strcmp(a, "--pbrt-near-res") && i + 1 < argc) {
-            if (!cli_parse_int(argv[++i], 2, 4096, &eo.nres)) rc = cli_usage_error("export", "--pbrt-near-res wants 2..4096");
-        } else if (!strcmp(a, "--step") && i + 1 < argc) {
-            const char *v = argv[++i];
-            char *comma = strchr(v, ',');
+    int folder = 0;
+    enum { O_HELP, O_TO, O_OUT, O_RAYS, O_SEED, O_PRES, O_NRES, O_STEP };
+    static const cli_opt opts[] = {[O_HELP] = {"help", 'h', 0},        [O_TO] = {"to", 0, 1},
+                                   [O_OUT] = {NULL, 'o', 1},           [O_RAYS] = {"rays", 0, 1},
+                                   [O_SEED] = {"seed", 0, 1},          [O_PRES] = {"pbrt-res", 0, 1},
+                                   [O_NRES] = {"pbrt-near-res", 0, 1}, [O_STEP] = {"step", 0, 1},
+                                   {NULL, 0, 0}};
+    cli_args a;
+    int rc = cli_args_init(&a, "export", opts, argc, argv);
+    if (rc) return rc;
+    for (int o; !rc && (o = cli_args_next(&a)) != CLI_ARGS_END;) {
+        const char *v = a.value;
+        if (o == CLI_ARGS_ERROR) rc = 2;
+        else if (o == O_HELP) { export_help(stdout); cli_args_free(&a); return 0; }
+        else if (o == O_TO) to = v;
+        else if (o == O_OUT) out = v;
+        else if (o == O_RAYS) {
+            if (!cli_parse_int(v, 1, 2000000000L, &eo.rays)) rc = cli_usage_error("export", "--rays wants 1..2e9, not '%s'", v);
+        } else if (o == O_SEED) {
+            if (!cli_parse_int(v, 0, 0x7fffffffL, &eo.seed)) rc = cli_usage_error("export", "--seed wants a non-negative integer");
+        } else if (o == O_PRES) {
+            if (!cli_parse_int(v, 2, 8192, &eo.pres)) rc = cli_usage_error("export", "--pbrt-res wants 2..8192");
+        } else if (o == O_NRES) {
+            if (!cli_parse_int(v, 2, 4096, &eo.nres)) rc = cli_usage_error("export", "--pbrt-near-res wants 2..4096");
+        } else if (o == O_STEP) {
+            const char *comma = strchr(v, ',');
             char c1[64];
             if (!comma) rc = cli_usage_error("export", "--step wants DC,DG in degrees");
             else {
@@ -272,13 +306,14 @@ int cmd_export(int argc, char **argv) {
                 if (!cli_parse_double(c1, &eo.dc) || !cli_parse_double(comma + 1, &eo.dg))
                     rc = cli_usage_error("export", "--step wants DC,DG in degrees, not '%s'", v);
             }
-        } else if (a[0] == '-') rc = cli_usage_error("export", "unknown option '%s'", a);
-        else {
-            struct stat sb;
-            if (stat(a, &sb) == 0 && S_ISDIR(sb.st_mode)) folder = 1;
-            if (cli_inputs_add(&in, "export", a, in_exts)) rc = 2;
         }
     }
+    for (int i = 0; !rc && i < a.npos; i++) {
+        struct stat sb;
+        if (stat(a.pos[i], &sb) == 0 && S_ISDIR(sb.st_mode)) folder = 1;
+        if (cli_inputs_add(&in, "export", a.pos[i], in_exts)) rc = 2;
+    }
+    cli_args_free(&a);
     if (!rc && (in.n == 0 || !to || !out)) rc = cli_usage_error("export", "needs INPUT, --to FORMATS and -o OUT");
     char list[256];
     snprintf(list, sizeof list, "%s", to ? to : "");
@@ -292,8 +327,11 @@ int cmd_export(int argc, char **argv) {
             eo.want[k] = 1;
         }
     }
-    if (!rc && in.n == 1 && !folder) rc = export_one(in.path[0], out, &eo, 0);
-    else if (!rc) rc = export_many(&in, out, &eo);
+    char target[4096];
+    if (!rc && in.n == 1 && !folder) {
+        rc = export_target(in.path[0], out, to, &eo, target, sizeof target);
+        if (!rc) rc = export_one(in.path[0], target, &eo, 0);
+    } else if (!rc) rc = export_many(&in, out, &eo);
     cli_inputs_free(&in);
     return rc;
 }

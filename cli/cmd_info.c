@@ -214,10 +214,17 @@ static int info_one(const char *in, int json) {
 
 int cmd_info(int argc, char **argv) {
     static const char *const exts[] = {".ies", ".ldt", ".tm25ray", ".cls.exr", NULL};
+    enum { O_HELP, O_JSON };
+    static const cli_opt opts[] = {[O_HELP] = {"help", 'h', 0}, [O_JSON] = {"json", 0, 0}, {NULL, 0, 0}};
     cli_inputs in = {0};
-    int json = 0, rc = 0;
-    for (int i = 1; i < argc && rc == 0; i++) {
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+    int json = 0;
+    cli_args a;
+    int rc = cli_args_init(&a, "info", opts, argc, argv);
+    if (rc) return rc;
+    for (int o; rc == 0 && (o = cli_args_next(&a)) != CLI_ARGS_END;) {
+        if (o == CLI_ARGS_ERROR) rc = 2;
+        else if (o == O_JSON) json = 1;
+        else if (o == O_HELP) {
             printf("usage: cls info FILE|FOLDER... [--json]\n\nHeader, counts, flux and extents of TM-25 ray files, canned\n"
                    "light sources (.cls.exr), and IES / EULUMDAT files. A FOLDER stands for its .ies,\n"
                    ".ldt, .tm25ray and .cls.exr files, to any depth, in path order. Every input is\n"
@@ -230,13 +237,13 @@ int cmd_info(int argc, char **argv) {
                    "photometric_type, flux_lm (integrated), lamp_flux_lm, lor (as stated: EULUMDAT LORL,\n"
                    "else integrated), lor_integrated, max_cd, beam_angle_ies_deg, field_angle_ies_deg,\n"
                    "beam_angle_cie_deg, zonal_lm, luminous_dimensions, ...\n");
-            cli_inputs_free(&in);
+            cli_args_free(&a);
             return 0;
         }
-        if (!strcmp(argv[i], "--json")) json = 1;
-        else if (argv[i][0] == '-') rc = cli_usage_error("info", "unknown option '%s'", argv[i]);
-        else if (cli_inputs_add(&in, "info", argv[i], exts)) rc = 2;
     }
+    for (int i = 0; rc == 0 && i < a.npos; i++)
+        if (cli_inputs_add(&in, "info", a.pos[i], exts)) rc = 2;
+    cli_args_free(&a);
     if (!rc && in.n == 0) rc = cli_usage_error("info", "needs a FILE");
     if (rc) {
         cli_inputs_free(&in);

@@ -4,18 +4,27 @@
 #include <string.h>
 
 int cmd_lamps(int argc, char **argv) {
+    enum { O_HELP, O_JSON };
+    static const cli_opt opts[] = {[O_HELP] = {"help", 'h', 0}, [O_JSON] = {"json", 0, 0}, {NULL, 0, 0}};
     int json = 0;
-    for (int i = 1; i < argc; i++) {
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+    cli_args a;
+    int rc = cli_args_init(&a, "lamps", opts, argc, argv);
+    if (rc) return rc;
+    for (int o; rc == 0 && (o = cli_args_next(&a)) != CLI_ARGS_END;) {
+        if (o == CLI_ARGS_ERROR) rc = 2;
+        else if (o == O_JSON) json = 1;
+        else if (o == O_HELP) {
             printf("usage: cls lamps [--json]\n\nLists the synthetic lamps with exact light fields: name, box, flux and\n"
                    "parameters. Use them as lamp:NAME wherever a source is expected.\n"
                    "  --json  {\"lamps\": [{name, description, box_min, box_max, flux, flux_rel_error,\n"
                    "          illuminance_rel_error, params}]}\n");
+            cli_args_free(&a);
             return 0;
         }
-        if (!strcmp(argv[i], "--json")) json = 1;
-        else return cli_usage_error("lamps", "unknown argument '%s'", argv[i]);
     }
+    if (!rc && a.npos) rc = cli_usage_error("lamps", "unknown argument '%s'", a.pos[0]);
+    cli_args_free(&a);
+    if (rc) return rc;
     cls_ctx *ctx;
     if (cli_ctx_create(&ctx)) return 3;
     json_object *arr = json_object_new_array();

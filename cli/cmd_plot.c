@@ -20,23 +20,37 @@ int cmd_plot(int argc, char **argv) {
     double z = NAN, size = NAN;
     long res = 128;
     int k = !strcmp(kind, "polar") ? 0 : !strcmp(kind, "cartesian") ? 1 : !strcmp(kind, "isolux") ? 2 : -1;
-    if (k < 0) return cli_usage_error("plot", "unknown plot '%s' (polar, cartesian, isolux)", kind);
-    for (int i = 2; i < argc; i++) {
-        const char *a = argv[i];
-        if (!strcmp(a, "--help") || !strcmp(a, "-h")) { plot_help(stdout); return 0; }
-        else if (!strcmp(a, "-o") && i + 1 < argc) out = argv[++i];
-        else if (k == 2 && !strcmp(a, "--plane") && i + 1 < argc) {
-            const char *p = argv[++i];
-            if (strncmp(p, "z=", 2) || !cli_parse_length(p + 2, &z) || !(z > 0))
-                return cli_usage_error("plot", "--plane wants z=D with D > 0, not '%s'", p);
-        } else if (k == 2 && !strcmp(a, "--size") && i + 1 < argc) {
-            if (!cli_parse_length(argv[++i], &size) || !(size > 0)) return cli_usage_error("plot", "--size wants a positive length");
-        } else if (k == 2 && !strcmp(a, "--res") && i + 1 < argc) {
-            if (!cli_parse_int(argv[++i], 4, 4096, &res)) return cli_usage_error("plot", "--res wants 4..4096");
-        } else if (a[0] == '-') return cli_usage_error("plot", "unknown option '%s'", a);
-        else if (!in) in = a;
-        else return cli_usage_error("plot", "one input only ('%s' is extra)", a);
+    if (k < 0) {
+        static const char *const kinds[] = {"polar", "cartesian", "isolux"};
+        const char *near = cli_nearest(kind, kinds, 3);
+        if (near) return cli_usage_error("plot", "unknown plot '%s' — did you mean '%s'?", kind, near);
+        return cli_usage_error("plot", "unknown plot '%s' (polar, cartesian, isolux)", kind);
     }
+    enum { O_HELP, O_OUT, O_PLANE, O_SIZE, O_RES };
+    static const cli_opt all[] = {[O_HELP] = {"help", 'h', 0}, [O_OUT] = {NULL, 'o', 1}, [O_PLANE] = {"plane", 0, 1},
+                                  [O_SIZE] = {"size", 0, 1},   [O_RES] = {"res", 0, 1},   {NULL, 0, 0}};
+    static const cli_opt diagram[] = {[O_HELP] = {"help", 'h', 0}, [O_OUT] = {NULL, 'o', 1}, {NULL, 0, 0}};
+    cli_args args;
+    int rc = cli_args_init(&args, "plot", k == 2 ? all : diagram, argc - 1, argv + 1);
+    if (rc) return rc;
+    for (int o; rc == 0 && (o = cli_args_next(&args)) != CLI_ARGS_END;) {
+        const char *v = args.value;
+        if (o == CLI_ARGS_ERROR) rc = 2;
+        else if (o == O_HELP) { plot_help(stdout); cli_args_free(&args); return 0; }
+        else if (o == O_OUT) out = v;
+        else if (o == O_PLANE) {
+            if (strncmp(v, "z=", 2) || !cli_parse_length(v + 2, &z) || !(z > 0))
+                rc = cli_usage_error("plot", "--plane wants z=D with D > 0, not '%s'", v);
+        } else if (o == O_SIZE) {
+            if (!cli_parse_length(v, &size) || !(size > 0)) rc = cli_usage_error("plot", "--size wants a positive length");
+        } else if (o == O_RES) {
+            if (!cli_parse_int(v, 4, 4096, &res)) rc = cli_usage_error("plot", "--res wants 4..4096");
+        }
+    }
+    if (!rc && args.npos > 1) rc = cli_usage_error("plot", "one input only ('%s' is extra)", args.pos[1]);
+    if (!rc && args.npos == 1) in = args.pos[0];
+    cli_args_free(&args);
+    if (rc) return rc;
     if (!in || !out || (k == 2 && !isfinite(z))) return cli_usage_error("plot", "needs FILE and -o OUT%s", k == 2 ? " and --plane z=D" : "");
     if (!cli_has_suffix(out, ".png") && !cli_has_suffix(out, ".svg")) return cli_usage_error("plot", "OUT must end in .png or .svg");
     if (cli_same_file(in, out)) return cli_usage_error("plot", "the output '%s' is the input — choose another name", out);
@@ -65,7 +79,7 @@ int cmd_plot(int argc, char **argv) {
         if (!st) st = cls_plot_isolux(ctx, out, &g, title);
         free(E);
     }
-    int rc = st ? cli_fail(ctx, st) : 0;
+    rc = st ? cli_fail(ctx, st) : 0;
     if (!st) { cli_print_warnings(ctx); fprintf(stderr, "cls: wrote %s\n", out); }
     cli_source_close(&s);
     cls_ctx_free(ctx);

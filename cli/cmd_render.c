@@ -31,30 +31,41 @@ static void render_help(FILE *f) {
                "linear luminance; PNG: tone-mapped, or false colour with a scale bar.\n");
 }
 
+/* The options of both forms, as given (interpreted by the form the first argument picks). */
+enum { O_HELP, O_JSON, O_OUT, O_POINT, O_CELLPTS, O_PLANE, O_SIZE, O_RES, O_GL, O_FC, O_FC_US, O_LIGHT, O_SUB, O_N };
+static const cli_opt render_opts[] = {
+    [O_HELP] = {"help", 'h', 0},           [O_JSON] = {"json", 0, 0},          [O_OUT] = {NULL, 'o', 1},
+    [O_POINT] = {"point", 0, 0},           [O_CELLPTS] = {"cell-points", 0, 1}, [O_PLANE] = {"plane", 0, 1},
+    [O_SIZE] = {"size", 0, 1},             [O_RES] = {"res", 0, 1},            [O_GL] = {"gl", 0, 0},
+    [O_FC] = {"false-colour", 0, 0},       [O_FC_US] = {"false-color", 0, 0},  [O_LIGHT] = {"light", 0, 1},
+    [O_SUB] = {"sub", 0, 1},               {NULL, 0, 0}};
+typedef struct { int given[O_N]; const char *v[O_N]; char **pos; int npos; } render_args;
+
+/* "unknown option" for one given in the other form's options. */
+static int render_misplaced(const render_args *r, const int *bad, int nbad, const char *form) {
+    for (int i = 0; i < nbad; i++)
+        if (r->given[bad[i]])
+            return cli_usage_error("render", "option '--%s' is not for %s", render_opts[bad[i]].name, form);
+    return 0;
+}
+
 /* cls render SCENE -o IMG [--gl] [--light F] [--size WxH] [--false-colour] [--json] */
-static int render_scene(int argc, char **argv) {
-    const char *scene = NULL, *out = NULL, *light = NULL;
-    int gl = 0, fc = 0, json = 0;
+static int render_scene(const render_args *r) {
+    static const int bad[] = {O_POINT, O_CELLPTS, O_PLANE, O_RES};
+    int rc = render_misplaced(r, bad, 4, "a scene");
+    if (rc) return rc;
+    if (r->npos > 1) return cli_usage_error("render", "one scene only ('%s' is extra)", r->pos[1]);
+    const char *scene = r->pos[0], *out = r->v[O_OUT], *light = r->v[O_LIGHT];
+    int gl = r->given[O_GL], fc = r->given[O_FC] || r->given[O_FC_US], json = r->given[O_JSON];
     long W = 0, H = 0, sub = 0;
-    for (int i = 1; i < argc; i++) {
-        const char *a = argv[i];
-        if (!strcmp(a, "--gl")) gl = 1;
-        else if (!strcmp(a, "--false-colour") || !strcmp(a, "--false-color")) fc = 1;
-        else if (!strcmp(a, "--json")) json = 1;
-        else if (!strcmp(a, "-o") && i + 1 < argc) out = argv[++i];
-        else if (!strcmp(a, "--light") && i + 1 < argc) light = argv[++i];
-        else if (!strcmp(a, "--sub") && i + 1 < argc) {
-            if (!cli_parse_int(argv[++i], 1, 64, &sub)) return cli_usage_error("render", "--sub wants 1..64");
-        } else if (!strcmp(a, "--size") && i + 1 < argc) {
-            const char *v = argv[++i], *x = strchr(v, 'x');
-            char wb[32];
-            if (!x || x - v >= (long)sizeof wb) return cli_usage_error("render", "--size wants WxH, e.g. 512x512");
-            snprintf(wb, sizeof wb, "%.*s", (int)(x - v), v);
-            if (!cli_parse_int(wb, 1, 16384, &W) || !cli_parse_int(x + 1, 1, 16384, &H))
-                return cli_usage_error("render", "--size wants WxH with 1..16384 each, not '%s'", v);
-        } else if (a[0] == '-') return cli_usage_error("render", "unknown option '%s' for a scene", a);
-        else if (!scene) scene = a;
-        else return cli_usage_error("render", "one scene only ('%s' is extra)", a);
+    if (r->given[O_SUB] && !cli_parse_int(r->v[O_SUB], 1, 64, &sub)) return cli_usage_error("render", "--sub wants 1..64");
+    if (r->given[O_SIZE]) {
+        const char *v = r->v[O_SIZE], *x = strchr(v, 'x');
+        char wb[32];
+        if (!x || x - v >= (long)sizeof wb) return cli_usage_error("render", "--size wants WxH, e.g. 512x512");
+        snprintf(wb, sizeof wb, "%.*s", (int)(x - v), v);
+        if (!cli_parse_int(wb, 1, 16384, &W) || !cli_parse_int(x + 1, 1, 16384, &H))
+            return cli_usage_error("render", "--size wants WxH with 1..16384 each, not '%s'", v);
     }
     if (!scene || !out) return cli_usage_error("render", "needs SCENE and -o IMG.{exr,png}");
     if (!(cli_has_suffix(out, ".exr") || cli_has_suffix(out, ".png"))) return cli_usage_error("render", "IMG must end in .exr or .png");
@@ -76,7 +87,6 @@ static int render_scene(int argc, char **argv) {
     secs = omp_get_wtime() - t0;
 #endif
     if (!st) st = cls_export_image(ctx, out, w, h, img, fc, "cd/m^2");
-    int rc = 0;
     if (st) rc = cli_fail(ctx, st);
     else {
         cli_print_warnings(ctx);
@@ -102,41 +112,28 @@ static int render_scene(int argc, char **argv) {
     return rc;
 }
 
-int cmd_render(int argc, char **argv) {
-    for (int i = 1; i < argc; i++) {
-        if (argv[i][0] == '-') {
-            if (!strcmp(argv[i], "-o") || !strcmp(argv[i], "--plane") || !strcmp(argv[i], "--size") || !strcmp(argv[i], "--res") ||
-                !strcmp(argv[i], "--light") || !strcmp(argv[i], "--sub") || !strcmp(argv[i], "--cell-points"))
-                i++;
-            continue;
-        }
-        if (cli_has_suffix(argv[i], ".scene")) return render_scene(argc, argv);
-        break;
-    }
-    const char *in = NULL, *out = NULL;
+/* cls render SOURCE --plane z=D -o OUT [--size S] [--res N] [--cell-points K | --point] [--json] */
+static int render_plane(const render_args *r) {
+    static const int bad[] = {O_GL, O_FC, O_FC_US, O_LIGHT, O_SUB};
+    int rc = render_misplaced(r, bad, 5, "a receiver plane (they are for a .scene)");
+    if (rc) return rc;
+    if (r->npos > 1) return cli_usage_error("render", "one source only ('%s' is extra)", r->pos[1]);
+    const char *in = r->npos ? r->pos[0] : NULL, *out = r->v[O_OUT];
     double z = NAN, size = NAN;
     long res = 128, sub = -1;
-    int json = 0;
-    for (int i = 1; i < argc; i++) {
-        const char *a = argv[i];
-        if (!strcmp(a, "--help") || !strcmp(a, "-h")) { render_help(stdout); return 0; }
-        else if (!strcmp(a, "--json")) json = 1;
-        else if (!strcmp(a, "--point")) sub = 0;
-        else if (!strcmp(a, "--cell-points") && i + 1 < argc) {
-            if (!cli_parse_int(argv[++i], 1, 16, &sub)) return cli_usage_error("render", "--cell-points wants 1..16, not '%s'", argv[i]);
-        } else if (!strcmp(a, "-o") && i + 1 < argc) out = argv[++i];
-        else if (!strcmp(a, "--plane") && i + 1 < argc) {
-            const char *p = argv[++i];
-            if (strncmp(p, "z=", 2) || !cli_parse_length(p + 2, &z) || !(z > 0))
-                return cli_usage_error("render", "--plane wants z=D with D > 0 (e.g. z=0.5 or z=300mm), not '%s'", p);
-        } else if (!strcmp(a, "--size") && i + 1 < argc) {
-            if (!cli_parse_length(argv[++i], &size) || !(size > 0)) return cli_usage_error("render", "--size wants a positive length, not '%s'", argv[i]);
-        } else if (!strcmp(a, "--res") && i + 1 < argc) {
-            if (!cli_parse_int(argv[++i], 1, 8192, &res)) return cli_usage_error("render", "--res wants 1..8192, not '%s'", argv[i]);
-        } else if (a[0] == '-') return cli_usage_error("render", "unknown option '%s'", a);
-        else if (!in) in = a;
-        else return cli_usage_error("render", "one source only ('%s' is extra)", a);
+    int json = r->given[O_JSON];
+    if (r->given[O_POINT]) sub = 0;
+    if (r->given[O_CELLPTS] && !cli_parse_int(r->v[O_CELLPTS], 1, 16, &sub))
+        return cli_usage_error("render", "--cell-points wants 1..16, not '%s'", r->v[O_CELLPTS]);
+    if (r->given[O_PLANE]) {
+        const char *p = r->v[O_PLANE];
+        if (strncmp(p, "z=", 2) || !cli_parse_length(p + 2, &z) || !(z > 0))
+            return cli_usage_error("render", "--plane wants z=D with D > 0 (e.g. z=0.5 or z=300mm), not '%s'", p);
     }
+    if (r->given[O_SIZE] && (!cli_parse_length(r->v[O_SIZE], &size) || !(size > 0)))
+        return cli_usage_error("render", "--size wants a positive length, not '%s'", r->v[O_SIZE]);
+    if (r->given[O_RES] && !cli_parse_int(r->v[O_RES], 1, 8192, &res))
+        return cli_usage_error("render", "--res wants 1..8192, not '%s'", r->v[O_RES]);
     if (!in || !out || !isfinite(z)) return cli_usage_error("render", "needs SOURCE, --plane z=D and -o OUT");
     if (cli_same_file(in, out)) return cli_usage_error("render", "the output '%s' is the input — choose another name", out);
     if (!(cli_has_suffix(out, ".csv") || cli_has_suffix(out, ".png") || cli_has_suffix(out, ".exr")))
@@ -160,7 +157,6 @@ int cmd_render(int argc, char **argv) {
     if (!st) st = cli_source_plane(&s, ctx, &pl, E, NULL, &quad);
     cls_plane_grid g = {pl.n, pl.size_m, pl.z_m, E, s.quantity == CLS_RADIANCE ? "W/m^2" : "lx"};
     if (!st) st = cls_export_plane(ctx, out, &g);
-    int rc = 0;
     if (st) rc = cli_fail(ctx, st);
     else {
         cli_print_warnings(ctx);
@@ -194,5 +190,24 @@ int cmd_render(int argc, char **argv) {
     free(E);
     cli_source_close(&s);
     cls_ctx_free(ctx);
+    return rc;
+}
+
+int cmd_render(int argc, char **argv) {
+    render_args r;
+    memset(&r, 0, sizeof r);
+    cli_args a;
+    int rc = cli_args_init(&a, "render", render_opts, argc, argv);
+    if (rc) return rc;
+    for (int o; rc == 0 && (o = cli_args_next(&a)) != CLI_ARGS_END;) {
+        if (o == CLI_ARGS_ERROR) rc = 2;
+        else if (o == O_HELP) { render_help(stdout); cli_args_free(&a); return 0; }
+        else { r.given[o] = 1; r.v[o] = a.value; }
+    }
+    r.pos = a.pos;
+    r.npos = a.npos;
+    /* the first argument picks the form: a .scene file, or a source on a receiver plane */
+    if (!rc) rc = r.npos && cli_has_suffix(r.pos[0], ".scene") ? render_scene(&r) : render_plane(&r);
+    cli_args_free(&a);
     return rc;
 }

@@ -52,6 +52,8 @@ static void resample_help(FILE *f) {
                "  --half even|odd  only the rays of even (odd) index: `cls verify --split-half`\n"
                "            then judges the result against the other half (docs/VERIFY.md)\n"
                "  --rays    for IES / EULUMDAT input: rays drawn from the file (default 4e6)\n"
+               "  -o        the canned light source (.cls.exr); a folder (or a name ending in '/'):\n"
+               "            FOLDER/NAME.cls.exr, NAME the input's file name without its extension\n"
                "  --json    one JSON object with the resampling report\n"
                "\n"
                "INPUT may also be an IES or EULUMDAT file: its far field then becomes a uniformly\n"
@@ -178,85 +180,121 @@ cls_status cli_resample_file(cls_ctx *ctx, const char *in, const cls_resample_op
     return st;
 }
 
+enum {
+    O_HELP, O_JSON, O_OUT, O_RES, O_BOX, O_H, O_K, O_CALIB, O_RAYS, O_DEPOSIT, O_METHOD, O_NOVAL, O_HALF,
+    O_THICK, O_SMOOTH
+};
+static const cli_opt resample_opts[] = {
+    [O_HELP] = {"help", 'h', 0},       [O_JSON] = {"json", 0, 0},       [O_OUT] = {NULL, 'o', 1},
+    [O_RES] = {"res", 0, 1},           [O_BOX] = {"box", 0, 1},         [O_H] = {"h", 0, 1},
+    [O_K] = {"k", 0, 1},               [O_CALIB] = {"calibration", 0, 1}, [O_RAYS] = {"rays", 0, 1},
+    [O_DEPOSIT] = {"deposit", 0, 1},   [O_METHOD] = {"method", 0, 1},   [O_NOVAL] = {"no-validate", 0, 0},
+    [O_HALF] = {"half", 0, 1},         [O_THICK] = {"thickness", 0, 1}, [O_SMOOTH] = {"smooth", 0, 1},
+    {NULL, 0, 0}};
+
+/* One option of cmd_resample into o (and the other settings); 0, or the exit status of a
+ * usage error (printed), or -1 for --help (printed). */
+typedef struct { const char *out, *calib; int json, res_given, half; uint64_t ff_rays; } resample_cli;
+static int resample_option(int opt, const char *v, cls_resample_opts *o, resample_cli *c) {
+    switch (opt) {
+    case O_HELP: resample_help(stdout); return -1;
+    case O_JSON: c->json = 1; return 0;
+    case O_OUT: c->out = v; return 0;
+    case O_RES: {
+        double r[4];
+        if (!parse_list(v, r, 4, 0)) return cli_usage_error("resample", "--res wants NU,NV,NS,NT, not '%s'", v);
+        for (int k = 0; k < 4; k++)
+            if (r[k] != floor(r[k]) || r[k] < (k < 2 ? 1 : 2) || r[k] > 4096)
+                return cli_usage_error("resample", "--res: each of NU,NV must be 1..4096 and NS,NT 2..4096");
+        o->nu = (int)r[0]; o->nv = (int)r[1]; o->ns = (int)r[2]; o->nt = (int)r[3];
+        c->res_given = 1;
+        return 0;
+    }
+    case O_BOX: {
+        double b[6];
+        if (!parse_list(v, b, 6, 1)) return cli_usage_error("resample", "--box wants X0,Y0,Z0,X1,Y1,Z1, not '%s'", v);
+        if (!(b[3] > b[0] && b[4] > b[1] && b[5] > b[2]))
+            return cli_usage_error("resample", "--box: the max corner must exceed the min corner on every axis");
+        o->have_box = 1;
+        o->box.min = cls_v3(b[0], b[1], b[2]);
+        o->box.max = cls_v3(b[3], b[4], b[5]);
+        return 0;
+    }
+    case O_H:
+        if (!cli_parse_length(v, &o->h) || !(o->h > 0)) return cli_usage_error("resample", "--h wants a positive length, not '%s'", v);
+        return 0;
+    case O_K: {
+        long k;
+        if (!cli_parse_int(v, 1, 64, &k)) return cli_usage_error("resample", "--k wants 1..64, not '%s'", v);
+        o->k = (int)k;
+        return 0;
+    }
+    case O_CALIB: c->calib = v; return 0;
+    case O_RAYS: {
+        long n;
+        if (!cli_parse_int(v, 1000, 2000000000L, &n)) return cli_usage_error("resample", "--rays wants 1000..2e9, not '%s'", v);
+        c->ff_rays = (uint64_t)n;
+        return 0;
+    }
+    case O_DEPOSIT:
+        if (!strcmp(v, "hat")) o->deposit = CLS_DEPOSIT_HAT;
+        else if (!strcmp(v, "nearest")) o->deposit = CLS_DEPOSIT_NEAREST;
+        else return cli_usage_error("resample", "--deposit is hat or nearest, not '%s'", v);
+        return 0;
+    case O_METHOD:
+        if (!strcmp(v, "binned")) o->method = CLS_RESAMPLE_BINNED;
+        else if (!strcmp(v, "knn")) o->method = CLS_RESAMPLE_NODE_KNN;
+        else if (!strcmp(v, "kde")) o->method = CLS_RESAMPLE_KDE;
+        else return cli_usage_error("resample", "--method is binned, kde or knn, not '%s'", v);
+        return 0;
+    case O_NOVAL: o->validation = CLS_VALIDATE_OFF; return 0;
+    case O_HALF:
+        if (!strcmp(v, "even")) c->half = 0;
+        else if (!strcmp(v, "odd")) c->half = 1;
+        else return cli_usage_error("resample", "--half is even or odd, not '%s'", v);
+        return 0;
+    case O_THICK: {
+        double t;
+        if (!cli_parse_double(v, &t) || !(t >= 0 && t <= 1))
+            return cli_usage_error("resample", "--thickness wants a fraction in [0, 1], not '%s'", v);
+        o->min_thickness = t;
+        return 0;
+    }
+    case O_SMOOTH: {
+        double sm[2];
+        if (!parse_list(v, sm, 2, 0)) return cli_usage_error("resample", "--smooth wants UV,ST (bandwidths in grid cells), not '%s'", v);
+        if (!(sm[0] > 0 && sm[0] <= 16 && sm[1] > 0 && sm[1] <= 16))
+            return cli_usage_error("resample", "--smooth wants UV,ST, each in (0, 16] grid cells, not '%s'", v);
+        o->smooth_uv = sm[0];
+        o->smooth_st = sm[1];
+        return 0;
+    }
+    }
+    return 0;
+}
+
 int cmd_resample(int argc, char **argv) {
-    const char *in = NULL, *out = NULL, *calib = NULL;
-    int json = 0, res_given = 0;
-    uint64_t ff_rays = 4000000;
-    int half = -1;
     cls_resample_opts o;
     cls_resample_opts_default(&o);
-    for (int i = 1; i < argc; i++) {
-        const char *a = argv[i];
-        if (!strcmp(a, "--help") || !strcmp(a, "-h")) { resample_help(stdout); return 0; }
-        else if (!strcmp(a, "--json")) json = 1;
-        else if (!strcmp(a, "-o") && i + 1 < argc) out = argv[++i];
-        else if (!strcmp(a, "--res") && i + 1 < argc) {
-            double v[4];
-            if (!parse_list(argv[++i], v, 4, 0)) return cli_usage_error("resample", "--res wants NU,NV,NS,NT, not '%s'", argv[i]);
-            for (int k = 0; k < 4; k++)
-                if (v[k] != floor(v[k]) || v[k] < (k < 2 ? 1 : 2) || v[k] > 4096)
-                    return cli_usage_error("resample", "--res: each of NU,NV must be 1..4096 and NS,NT 2..4096");
-            o.nu = (int)v[0]; o.nv = (int)v[1]; o.ns = (int)v[2]; o.nt = (int)v[3];
-            res_given = 1;
-        } else if (!strcmp(a, "--box") && i + 1 < argc) {
-            double v[6];
-            if (!parse_list(argv[++i], v, 6, 1)) return cli_usage_error("resample", "--box wants X0,Y0,Z0,X1,Y1,Z1, not '%s'", argv[i]);
-            if (!(v[3] > v[0] && v[4] > v[1] && v[5] > v[2])) return cli_usage_error("resample", "--box: the max corner must exceed the min corner on every axis");
-            o.have_box = 1;
-            o.box.min = cls_v3(v[0], v[1], v[2]);
-            o.box.max = cls_v3(v[3], v[4], v[5]);
-        } else if (!strcmp(a, "--h") && i + 1 < argc) {
-            if (!cli_parse_length(argv[++i], &o.h) || !(o.h > 0)) return cli_usage_error("resample", "--h wants a positive length, not '%s'", argv[i]);
-        } else if (!strcmp(a, "--k") && i + 1 < argc) {
-            long k;
-            if (!cli_parse_int(argv[++i], 1, 64, &k)) return cli_usage_error("resample", "--k wants 1..64, not '%s'", argv[i]);
-            o.k = (int)k;
-        } else if (!strcmp(a, "--calibration") && i + 1 < argc) {
-            calib = argv[++i];
-        } else if (!strcmp(a, "--rays") && i + 1 < argc) {
-            long n;
-            if (!cli_parse_int(argv[++i], 1000, 2000000000L, &n)) return cli_usage_error("resample", "--rays wants 1000..2e9, not '%s'", argv[i]);
-            ff_rays = (uint64_t)n;
-        } else if (!strcmp(a, "--deposit") && i + 1 < argc) {
-            i++;
-            if (!strcmp(argv[i], "hat")) o.deposit = CLS_DEPOSIT_HAT;
-            else if (!strcmp(argv[i], "nearest")) o.deposit = CLS_DEPOSIT_NEAREST;
-            else return cli_usage_error("resample", "--deposit is hat or nearest, not '%s'", argv[i]);
-        } else if (!strcmp(a, "--method") && i + 1 < argc) {
-            i++;
-            if (!strcmp(argv[i], "binned")) o.method = CLS_RESAMPLE_BINNED;
-            else if (!strcmp(argv[i], "knn")) o.method = CLS_RESAMPLE_NODE_KNN;
-            else if (!strcmp(argv[i], "kde")) o.method = CLS_RESAMPLE_KDE;
-            else return cli_usage_error("resample", "--method is binned, kde or knn, not '%s'", argv[i]);
-        } else if (!strcmp(a, "--no-validate")) {
-            o.validation = CLS_VALIDATE_OFF;
-        } else if (!strcmp(a, "--half") && i + 1 < argc) {
-            i++;
-            if (!strcmp(argv[i], "even")) half = 0;
-            else if (!strcmp(argv[i], "odd")) half = 1;
-            else return cli_usage_error("resample", "--half is even or odd, not '%s'", argv[i]);
-        } else if (!strcmp(a, "--thickness") && i + 1 < argc) {
-            double v;
-            if (!cli_parse_double(argv[++i], &v) || !(v >= 0 && v <= 1))
-                return cli_usage_error("resample", "--thickness wants a fraction in [0, 1], not '%s'", argv[i]);
-            o.min_thickness = v;
-        } else if (!strcmp(a, "--smooth") && i + 1 < argc) {
-            double v[2];
-            char *end = NULL;
-            const char *txt = argv[++i];
-            v[0] = strtod(txt, &end);
-            if (end == txt || *end != ',') return cli_usage_error("resample", "--smooth wants UV,ST (bandwidths in grid cells), not '%s'", txt);
-            const char *b = end + 1;
-            v[1] = strtod(b, &end);
-            if (end == b || *end || !(v[0] > 0 && v[0] <= 16 && v[1] > 0 && v[1] <= 16))
-                return cli_usage_error("resample", "--smooth wants UV,ST, each in (0, 16] grid cells, not '%s'", txt);
-            o.smooth_uv = v[0];
-            o.smooth_st = v[1];
-        } else if (a[0] == '-') return cli_usage_error("resample", "unknown option '%s'", a);
-        else if (!in) in = a;
-        else return cli_usage_error("resample", "one input only ('%s' is extra)", a);
-    }
+    resample_cli c = {NULL, NULL, 0, 0, -1, 4000000};
+    cli_args a;
+    int rc = cli_args_init(&a, "resample", resample_opts, argc, argv);
+    if (rc) return rc;
+    for (int opt; !rc && (opt = cli_args_next(&a)) != CLI_ARGS_END;) rc = opt == CLI_ARGS_ERROR ? 2 : resample_option(opt, a.value, &o, &c);
+    if (!rc && a.npos > 1) rc = cli_usage_error("resample", "one input only ('%s' is extra)", a.pos[1]);
+    const char *in = a.npos > 0 ? a.pos[0] : NULL;
+    cli_args_free(&a);
+    if (rc) return rc < 0 ? 0 : rc;
+    const char *out = c.out, *calib = c.calib;
+    int json = c.json, res_given = c.res_given, half = c.half;
+    uint64_t ff_rays = c.ff_rays;
     if (!in || !out) return cli_usage_error("resample", "needs INPUT and -o F.cls.exr");
+    /* -o a folder: FOLDER/STEM.cls.exr; a name of another file kind is refused */
+    char outbuf[4096];
+    if ((rc = cli_output_file("resample", out, in, ".cls.exr", (const char *const[]){".cls.exr", ".exr", NULL}, outbuf,
+                              sizeof outbuf)))
+        return rc;
+    out = outbuf;
     if (cli_same_file(in, out)) return cli_usage_error("resample", "the output '%s' is the input — choose another name", out);
     cls_ctx *ctx;
     if (cli_ctx_create(&ctx)) return 3;
@@ -268,7 +306,7 @@ int cmd_resample(int argc, char **argv) {
     if (calib && !is_set) { cls_ctx_free(ctx); return cli_usage_error("resample", "--calibration is for a measurement set (a directory with manifest.json)"); }
     cls_status st = is_set ? cli_resample_set(ctx, in, calib, &o, &lf, &rep) : cli_resample_file(ctx, in, &o, ff_rays, half, &lf, &rep);
     if (!st) st = cls_lf_write_exr(ctx, lf, out);
-    int rc = 0;
+    rc = 0;
     if (st) rc = cli_fail(ctx, st);
     else {
         cli_print_warnings(ctx);

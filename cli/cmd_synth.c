@@ -11,7 +11,8 @@ static void synth_help(FILE *f) {
                "       cls synth camera LAMP -o SETDIR [...]   (cls synth camera --help)\n\n"
                "Samples N rays of equal flux from the synthetic lamp LAMP (see 'cls lamps') and\n"
                "writes them as an IES TM-25-13 ray file (positions in mm, luminous flux per ray).\n"
-               "The same N and seed give the same file. Default seed 1.\n");
+               "The same N and seed give the same file. Default seed 1. -o a folder (or a name\n"
+               "ending in '/'): FOLDER/LAMP.tm25ray.\n");
 }
 
 /* Writes n rays drawn by `draw` (block by block, two blocks in parallel, written in order)
@@ -69,26 +70,39 @@ int cmd_synth(int argc, char **argv) {
     const char *lamp_name = NULL, *out = NULL;
     long n = -1, seed = 1;
     int json = 0;
-    for (int i = 2; i < argc; i++) {
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) { synth_help(stdout); return 0; }
-        else if (!strcmp(argv[i], "-n") && i + 1 < argc) {
-            if (!cli_parse_int(argv[++i], 1, 2000000000L, &n)) return cli_usage_error("synth", "-n wants a ray count 1..2e9, not '%s'", argv[i]);
-        } else if (!strcmp(argv[i], "--seed") && i + 1 < argc) {
-            if (!cli_parse_int(argv[++i], 0, 0x7fffffffL, &seed)) return cli_usage_error("synth", "--seed wants a non-negative integer, not '%s'", argv[i]);
-        } else if (!strcmp(argv[i], "-o") && i + 1 < argc) out = argv[++i];
-        else if (!strcmp(argv[i], "--json")) json = 1;
-        else if (argv[i][0] == '-') return cli_usage_error("synth", "unknown option '%s'", argv[i]);
-        else if (!lamp_name) lamp_name = argv[i];
-        else return cli_usage_error("synth", "one lamp only ('%s' is extra)", argv[i]);
+    enum { O_HELP, O_N, O_SEED, O_OUT, O_JSON };
+    static const cli_opt opts[] = {[O_HELP] = {"help", 'h', 0}, [O_N] = {NULL, 'n', 1}, [O_SEED] = {"seed", 0, 1},
+                                   [O_OUT] = {NULL, 'o', 1},    [O_JSON] = {"json", 0, 0}, {NULL, 0, 0}};
+    cli_args a;
+    int rc = cli_args_init(&a, "synth", opts, argc - 1, argv + 1);
+    if (rc) return rc;
+    for (int o; rc == 0 && (o = cli_args_next(&a)) != CLI_ARGS_END;) {
+        const char *v = a.value;
+        if (o == CLI_ARGS_ERROR) rc = 2;
+        else if (o == O_HELP) { synth_help(stdout); cli_args_free(&a); return 0; }
+        else if (o == O_N) {
+            if (!cli_parse_int(v, 1, 2000000000L, &n)) rc = cli_usage_error("synth", "-n wants a ray count 1..2e9, not '%s'", v);
+        } else if (o == O_SEED) {
+            if (!cli_parse_int(v, 0, 0x7fffffffL, &seed)) rc = cli_usage_error("synth", "--seed wants a non-negative integer, not '%s'", v);
+        } else if (o == O_OUT) out = v;
+        else if (o == O_JSON) json = 1;
     }
+    if (!rc && a.npos > 1) rc = cli_usage_error("synth", "one lamp only ('%s' is extra)", a.pos[1]);
+    if (!rc && a.npos == 1) lamp_name = a.pos[0];
+    cli_args_free(&a);
+    if (rc) return rc;
     if (!lamp_name || n < 0 || !out) return cli_usage_error("synth", "needs LAMP, -n N and -o F.tm25ray");
     if (!strncmp(lamp_name, "lamp:", 5)) lamp_name += 5;
+    char outbuf[4096];
+    if ((rc = cli_output_file("synth", out, lamp_name, ".tm25ray", (const char *const[]){".tm25ray", NULL}, outbuf,
+                              sizeof outbuf)))
+        return rc;
+    out = outbuf;
     cls_ctx *ctx;
     if (cli_ctx_create(&ctx)) return 3;
     cls_lamp *lamp = NULL;
     cls_status st = cls_lamp_create(&lamp, ctx, lamp_name);
     if (!st) st = cli_synth_rays(ctx, lamp, (uint64_t)n, (uint64_t)seed, out);
-    int rc = 0;
     if (st) rc = cli_fail(ctx, st);
     else if (json) {
         json_object *o = json_object_new_object();

@@ -83,10 +83,17 @@ static int validate_one(const char *in, int json) {
 
 int cmd_validate(int argc, char **argv) {
     static const char *const exts[] = {".ies", ".ldt", NULL};
+    enum { O_HELP, O_JSON };
+    static const cli_opt opts[] = {[O_HELP] = {"help", 'h', 0}, [O_JSON] = {"json", 0, 0}, {NULL, 0, 0}};
     cli_inputs in = {0};
-    int json = 0, rc = 0;
-    for (int i = 1; i < argc && rc == 0; i++) {
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+    int json = 0;
+    cli_args a;
+    int rc = cli_args_init(&a, "validate", opts, argc, argv);
+    if (rc) return rc;
+    for (int o; rc == 0 && (o = cli_args_next(&a)) != CLI_ARGS_END;) {
+        if (o == CLI_ARGS_ERROR) rc = 2;
+        else if (o == O_JSON) json = 1;
+        else if (o == O_HELP) {
             printf("usage: cls validate FILE|FOLDER... [--json]\n\n"
                    "Checks IES LM-63 and EULUMDAT files: every error and warning with a stable code,\n"
                    "the line and a hint (docs/VALIDATE.md lists the codes). A FOLDER stands for its\n"
@@ -94,13 +101,13 @@ int cmd_validate(int argc, char **argv) {
                    "errors, 0 otherwise (warnings alone pass); every file is checked either way.\n"
                    "  --json  one line a file: {file, format, ok, errors, warnings, diagnostics:\n"
                    "          [{severity, code, line, message, hint}]}\n");
-            cli_inputs_free(&in);
+            cli_args_free(&a);
             return 0;
         }
-        if (!strcmp(argv[i], "--json")) json = 1;
-        else if (argv[i][0] == '-') rc = cli_usage_error("validate", "unknown option '%s'", argv[i]);
-        else if (cli_inputs_add(&in, "validate", argv[i], exts)) rc = 2;
     }
+    for (int i = 0; rc == 0 && i < a.npos; i++)
+        if (cli_inputs_add(&in, "validate", a.pos[i], exts)) rc = 2;
+    cli_args_free(&a);
     if (!rc && in.n == 0) rc = cli_usage_error("validate", "needs a FILE");
     if (rc) {
         cli_inputs_free(&in);

@@ -153,3 +153,56 @@ void cli_print_checks(const cls_lf_check *c, int n) {
         printf("            %s, %7.4g m beyond the rays' start points, %.4g m square: %5.2f %% (held-out noise %.2f %%)\n", cls_face_name(c[i].face),
                c[i].distance_m, c[i].side_m, 100 * c[i].error, 100 * c[i].noise);
 }
+
+/* File kinds cls reads or writes, longest first where one ends another. */
+static const char *const known_exts[] = {".cls.exr", ".tm25ray", ".exr", ".png", ".svg", ".csv", ".pfm", ".json", ".ies",
+                                         ".ldt", ".pbrt", ".tif", ".tiff", ".txt", ".scene", NULL};
+
+const char *cli_known_ext(const char *path) {
+    const char *slash = strrchr(path, '/');
+    const char *name = slash ? slash + 1 : path;
+    for (int i = 0; known_exts[i]; i++)
+        if (strlen(name) > strlen(known_exts[i]) && cli_has_suffix(name, known_exts[i])) return known_exts[i];
+    return NULL;
+}
+
+int cli_is_folder_arg(const char *out) {
+    size_t n = strlen(out);
+    if (n && out[n - 1] == '/') return 1;
+    struct stat sb;
+    return stat(out, &sb) == 0 && S_ISDIR(sb.st_mode);
+}
+
+void cli_stem(const char *in, char *buf, size_t cap) {
+    char tmp[4096];
+    snprintf(tmp, sizeof tmp, "%s", in);
+    size_t n = strlen(tmp);
+    while (n > 1 && tmp[n - 1] == '/') tmp[--n] = 0; /* a set's folder "set/" */
+    const char *slash = strrchr(tmp, '/');
+    snprintf(buf, cap, "%s", slash ? slash + 1 : tmp);
+    const char *e = cli_known_ext(buf);
+    if (e) buf[strlen(buf) - strlen(e)] = 0;
+}
+
+int cli_output_file(const char *cmd, const char *out, const char *input, const char *ext, const char *const *ok, char *buf,
+                    size_t cap) {
+    if (cli_is_folder_arg(out)) {
+        struct stat sb;
+        if (stat(out, &sb) != 0 && mkdir(out, 0777) != 0 && errno != EEXIST)
+            return cli_usage_error(cmd, "-o %s: cannot create the folder: %s", out, strerror(errno));
+        char stem[1024];
+        cli_stem(input, stem, sizeof stem);
+        size_t n = strlen(out);
+        if ((size_t)snprintf(buf, cap, "%s%s%s%s", out, out[n - 1] == '/' ? "" : "/", stem, ext) >= cap)
+            return cli_usage_error(cmd, "-o %s: the output's name is too long", out);
+        return 0;
+    }
+    const char *e = cli_known_ext(out);
+    if (e) {
+        int good = 0;
+        for (int i = 0; ok[i]; i++) good |= cli_has_suffix(out, ok[i]);
+        if (!good) return cli_usage_error(cmd, "-o %s: this command writes %s files, and the name ends in %s", out, ext, e);
+    }
+    if ((size_t)snprintf(buf, cap, "%s", out) >= cap) return cli_usage_error(cmd, "-o %s: the name is too long", out);
+    return 0;
+}

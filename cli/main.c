@@ -38,7 +38,7 @@ static const cli_command commands[] = {
 };
 
 static void usage(FILE *f) {
-    fprintf(f, "usage: cls <command> [options]   (cls <command> --help for each)\n\n"
+    fprintf(f, "usage: cls <command> [options]   (cls help <command>, or cls <command> --help, for each)\n\n"
                "cls %s turns lamps into canned light sources: the 4D two-plane light field of\n"
                "Heidrich et al., \"Canned Lightsources\" (1998), stored as a multi-part OpenEXR file.\n\n"
                "commands:\n", CLS_VERSION_STRING);
@@ -94,37 +94,56 @@ static int hand_over(char **argv) {
 }
 #endif
 
+/* The command named `name`, or NULL. */
+static const cli_command *find_command(const char *name) {
+    for (size_t i = 0; i < sizeof commands / sizeof *commands; i++)
+        if (!strcmp(name, commands[i].name)) return &commands[i];
+    return NULL;
+}
+
 int main(int argc, char **argv) {
     if (argc < 2) { usage(stderr); return 2; }
+    /* `cls help CMD` is `cls CMD --help` */
+    char *help_argv[4];
+    if (!strcmp(argv[1], "help") && argc >= 3) {
+        if (argc > 3) { fprintf(stderr, "cls: help takes one command — see 'cls --help'\n"); return 2; }
+        help_argv[0] = argv[0];
+        help_argv[1] = argv[2];
+        help_argv[2] = "--help";
+        help_argv[3] = NULL;
+        argv = help_argv;
+        argc = 3;
+    }
     if (!strcmp(argv[1], "--help") || !strcmp(argv[1], "-h") || !strcmp(argv[1], "help")) { usage(stdout); return 0; }
     if (!strcmp(argv[1], "--version")) { printf("cls %s\n", CLS_VERSION_STRING); return 0; }
     char *line = join_args(argc, argv);
     if (line) cli_command_line = line;
+    const cli_command *cmd = find_command(argv[1]);
+    if (!cmd) {
+        const char *names[sizeof commands / sizeof *commands];
+        for (size_t i = 0; i < sizeof commands / sizeof *commands; i++) names[i] = commands[i].name;
+        const char *near = cli_nearest(argv[1], names, sizeof commands / sizeof *commands);
+        if (near) fprintf(stderr, "cls: unknown command '%s' — did you mean '%s'? See 'cls --help'\n", argv[1], near);
+        else fprintf(stderr, "cls: unknown command '%s' — see 'cls --help'\n", argv[1]);
+        free(line);
+        return 2;
+    }
 #ifdef CLS_LIGHT
-    for (size_t i = 0; i < sizeof commands / sizeof *commands; i++)
-        if (!strcmp(argv[1], commands[i].name) && !commands[i].run) {
-            free(line);
-            return hand_over(argv); /* with every argument, --allow-outside too */
-        }
+    if (!cmd->run) {
+        free(line);
+        return hand_over(argv); /* with every argument, --allow-outside too */
+    }
 #endif
-    /* the global option, wherever it stands after the subcommand */
-    int kept = 2;
+    /* the global option, wherever it stands after the subcommand (not after "--") */
+    int kept = 2, rest = 0;
     for (int i = 2; i < argc; i++) {
-        if (!strcmp(argv[i], "--allow-outside")) cli_allow_outside = 1;
+        if (!rest && !strcmp(argv[i], "--")) rest = 1;
+        if (!rest && !strcmp(argv[i], "--allow-outside")) cli_allow_outside = 1;
         else argv[kept++] = argv[i];
     }
     argc = kept;
     argv[argc] = NULL;
-    int rc = -1;
-    for (size_t i = 0; i < sizeof commands / sizeof *commands; i++)
-        if (!strcmp(argv[1], commands[i].name)) {
-            rc = commands[i].run(argc - 1, argv + 1);
-            break;
-        }
-    if (rc < 0) {
-        fprintf(stderr, "cls: unknown command '%s' — see 'cls --help'\n", argv[1]);
-        rc = 2;
-    }
+    int rc = cmd->run(argc - 1, argv + 1);
     free(line);
     return rc;
 }

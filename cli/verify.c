@@ -232,38 +232,54 @@ int cmd_verify(int argc, char **argv) {
     cli_verify_opts vo;
     cli_verify_opts_default(&vo);
     int nz = 0;
-    for (int i = 1; i < argc; i++) {
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) { verify_help(stdout); return 0; }
-        else if (!strcmp(argv[i], "--json")) json = 1;
-        else if (!strcmp(argv[i], "--split-half")) split = 1;
-        else if (!strcmp(argv[i], "--point")) vo.sub = 0;
-        else if (!strcmp(argv[i], "--against") && i + 1 < argc) against = argv[++i];
-        else if (!strcmp(argv[i], "--res") && i + 1 < argc) {
+    enum { O_HELP, O_JSON, O_SPLIT, O_POINT, O_AGAINST, O_RES, O_CELLPTS, O_PLANE };
+    static const cli_opt opts[] = {[O_HELP] = {"help", 'h', 0},      [O_JSON] = {"json", 0, 0},
+                                   [O_SPLIT] = {"split-half", 0, 0}, [O_POINT] = {"point", 0, 0},
+                                   [O_AGAINST] = {"against", 0, 1},  [O_RES] = {"res", 0, 1},
+                                   [O_CELLPTS] = {"cell-points", 0, 1}, [O_PLANE] = {"plane", 0, 1},
+                                   {NULL, 0, 0}};
+    cli_args a;
+    int rc = cli_args_init(&a, "verify", opts, argc, argv);
+    if (rc) return rc;
+    for (int o; rc == 0 && (o = cli_args_next(&a)) != CLI_ARGS_END;) {
+        const char *v = a.value;
+        if (o == CLI_ARGS_ERROR) rc = 2;
+        else if (o == O_HELP) { verify_help(stdout); cli_args_free(&a); return 0; }
+        else if (o == O_JSON) json = 1;
+        else if (o == O_SPLIT) split = 1;
+        else if (o == O_POINT) vo.sub = 0;
+        else if (o == O_AGAINST) against = v;
+        else if (o == O_RES) {
             long res;
-            if (!cli_parse_int(argv[++i], 4, 1024, &res)) return cli_usage_error("verify", "--res wants an integer in 4..1024, not '%s'", argv[i]);
-            vo.res = (int)res;
-        } else if (!strcmp(argv[i], "--cell-points") && i + 1 < argc) {
+            if (!cli_parse_int(v, 4, 1024, &res)) rc = cli_usage_error("verify", "--res wants an integer in 4..1024, not '%s'", v);
+            else vo.res = (int)res;
+        } else if (o == O_CELLPTS) {
             long k;
-            if (!cli_parse_int(argv[++i], 1, 16, &k)) return cli_usage_error("verify", "--cell-points wants an integer in 1..16, not '%s'", argv[i]);
-            vo.sub = (int)k;
-        } else if (!strcmp(argv[i], "--plane") && i + 1 < argc) {
-            const char *p = argv[++i];
+            if (!cli_parse_int(v, 1, 16, &k)) rc = cli_usage_error("verify", "--cell-points wants an integer in 1..16, not '%s'", v);
+            else vo.sub = (int)k;
+        } else if (o == O_PLANE) {
             char zb[64];
-            const char *colon = strchr(p, ':');
+            const char *colon = strchr(v, ':');
             double z = NAN, S = 0;
-            if (strncmp(p, "z=", 2) || (colon && colon - p - 2 >= (long)sizeof zb))
-                return cli_usage_error("verify", "--plane wants z=D or z=D:S (e.g. z=13mm:60mm), not '%s'", p);
-            snprintf(zb, sizeof zb, "%.*s", colon ? (int)(colon - p - 2) : (int)strlen(p + 2), p + 2);
-            if (!cli_parse_length(zb, &z) || !(z > 0) || (colon && (!cli_parse_length(colon + 1, &S) || !(S > 0))))
-                return cli_usage_error("verify", "--plane wants z=D or z=D:S with positive lengths, not '%s'", p);
-            if (nz == CLI_VERIFY_MAX_PLANES) return cli_usage_error("verify", "at most %d planes", CLI_VERIFY_MAX_PLANES);
-            vo.z[nz] = z;
-            vo.size[nz] = S;
-            nz++;
-        } else if (argv[i][0] == '-') return cli_usage_error("verify", "unknown option '%s'", argv[i]);
-        else if (!in) in = argv[i];
-        else return cli_usage_error("verify", "one input only ('%s' is extra)", argv[i]);
+            if (strncmp(v, "z=", 2) || (colon && colon - v - 2 >= (long)sizeof zb))
+                rc = cli_usage_error("verify", "--plane wants z=D or z=D:S (e.g. z=13mm:60mm), not '%s'", v);
+            else {
+                snprintf(zb, sizeof zb, "%.*s", colon ? (int)(colon - v - 2) : (int)strlen(v + 2), v + 2);
+                if (!cli_parse_length(zb, &z) || !(z > 0) || (colon && (!cli_parse_length(colon + 1, &S) || !(S > 0))))
+                    rc = cli_usage_error("verify", "--plane wants z=D or z=D:S with positive lengths, not '%s'", v);
+                else if (nz == CLI_VERIFY_MAX_PLANES) rc = cli_usage_error("verify", "at most %d planes", CLI_VERIFY_MAX_PLANES);
+                else {
+                    vo.z[nz] = z;
+                    vo.size[nz] = S;
+                    nz++;
+                }
+            }
+        }
     }
+    if (!rc && a.npos > 1) rc = cli_usage_error("verify", "one input only ('%s' is extra)", a.pos[1]);
+    if (!rc && a.npos == 1) in = a.pos[0];
+    cli_args_free(&a);
+    if (rc) return rc;
     if (!in || !against) return cli_usage_error("verify", "needs F.cls.exr and --against REF");
     if (nz) vo.nplanes = nz;
     cls_ctx *ctx;
@@ -293,7 +309,7 @@ int cmd_verify(int argc, char **argv) {
     }
     cli_verify_result r;
     if (!st) st = cli_verify_run(ctx, src.lf, &ref, &vo, &r);
-    int rc = 0;
+    rc = 0;
     if (st) rc = cli_fail(ctx, st);
     else {
         cli_print_warnings(ctx);

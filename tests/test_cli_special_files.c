@@ -91,7 +91,9 @@ int main(void) {
     expect_refused("compare a FIFO image", p[4], "not a regular file", "compare '%s' '%s'", p[4], p[4]);
 
     /* outputs: a symlink to a regular file, a FIFO, a directory — each as X.exr (resample,
-     * synth, render) and as Y.ies (export -o Y appends the format's extension) */
+     * render), X.tm25ray (synth) and as Y.ies (export -o Y appends the format's extension).
+     * A directory given to resample or synth is a folder to write into (FOLDER/STEM.EXT);
+     * the others refuse it, as they refuse the link and the FIFO. */
     char target[512], rays[512], canned[512];
     snprintf(target, sizeof target, "%s/special-target.txt", tmp);
     snprintf(rays, sizeof rays, "%s/special-rays.tm25ray", tmp);
@@ -104,13 +106,14 @@ int main(void) {
     CHECK(r.status == 0);
     t_run_free(&r);
     const char *kinds[3] = {"a symbolic link", "a FIFO", "a directory"};
-    char x[3][512], y[3][512], yb[3][512];
+    char x[3][512], xt[3][512], y[3][512], yb[3][512];
     for (int i = 0; i < 3; i++) {
         snprintf(x[i], sizeof x[i], "%s/special-%d.exr", tmp, i);
+        snprintf(xt[i], sizeof xt[i], "%s/special-%d.tm25ray", tmp, i);
         snprintf(yb[i], sizeof yb[i], "%s/special-%d", tmp, i);
         snprintf(y[i], sizeof y[i], "%s/special-%d.ies", tmp, i);
-        for (int j = 0; j < 2; j++) {
-            const char *q = j ? y[i] : x[i];
+        for (int j = 0; j < 3; j++) {
+            const char *q = j == 2 ? y[i] : j ? xt[i] : x[i];
             unlink(q);
             rmdir(q);
             CHECK(i == 0 ? symlink(target, q) == 0 : i == 1 ? mkfifo(q, 0600) == 0 : mkdir(q, 0755) == 0);
@@ -119,18 +122,28 @@ int main(void) {
                                "render lamp:disk --plane z=0.3 --res 8 -o '%s'%s", "export '%s' --to ies -o '%s'"};
         for (int c = 0; c < 4; c++) {
             alarm(60);
-            r = c == 0 ? t_cls(cmds[c], rays, x[i]) : c == 3 ? t_cls(cmds[c], canned, yb[i]) : t_cls(cmds[c], x[i], "");
+            r = c == 0 ? t_cls(cmds[c], rays, x[i]) : c == 3 ? t_cls(cmds[c], canned, yb[i])
+                                                    : t_cls(cmds[c], c == 1 ? xt[i] : x[i], "");
             alarm(0);
+            if (i == 2 && c < 2) { /* a folder to write into */
+                char inner[600];
+                snprintf(inner, sizeof inner, "%s/%s", c ? xt[i] : x[i], c ? "disk.tm25ray" : "special-rays.cls.exr");
+                CHECK_MSG(r.status == 0, "output a directory, command %d: exit %d: %s", c, r.status, r.err);
+                CHECK_MSG(t_exists(inner), "output a directory, command %d: %s not written", c, inner);
+                unlink(inner);
+                t_run_free(&r);
+                continue;
+            }
             CHECK_MSG(r.status == 2, "output %s, command %d: exit %d", kinds[i], c, r.status);
             CHECK_MSG(strstr(r.err, kinds[i]) && strstr(r.err, "not a regular file"),
                       "output %s, command %d: the message does not say so: %s", kinds[i], c, r.err);
             t_run_free(&r);
         }
-        for (int j = 0; j < 2; j++) {
-            const char *q = j ? y[i] : x[i];
+        for (int j = 0; j < 3; j++) {
+            const char *q = j == 2 ? y[i] : j ? xt[i] : x[i];
             struct stat st;
             CHECK(lstat(q, &st) == 0 && (i == 0 ? S_ISLNK(st.st_mode) : i == 1 ? S_ISFIFO(st.st_mode) : S_ISDIR(st.st_mode)));
-            if (i == 2) rmdir(q);
+            if (i == 2) CHECK_MSG(rmdir(q) == 0, "%s: not empty after the commands", q);
             else unlink(q);
         }
     }
