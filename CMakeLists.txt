@@ -48,9 +48,11 @@ foreach(m core imgproc calib3d)
 endforeach()
 find_package(Ceres REQUIRED)
 
-# libcls is built from the module folders. Modules never include each other except core
-# (docs/ARCHITECTURE.md §2): each folder's sources see only core/ and their own header, which
-# tests/cli_layering.sh (a ctest) verifies.
+# One static library per module folder (docs/ARCHITECTURE.md §2). Each sees its own folder and,
+# through cls_core's PUBLIC include directory, core/ — nothing else: a module that includes
+# another module's header does not compile. Third-party libraries are PRIVATE to the module
+# that uses them. `cls` bundles them all for the command, the tests and the benchmarks.
+# (tests/cli_layering.sh checks the same rule by reading the #includes.)
 file(GLOB CORE_SRC CONFIGURE_DEPENDS core/*.c)
 file(GLOB ACQUIRE_SRC CONFIGURE_DEPENDS acquire/*.c)
 file(GLOB CALIBRATE_SRC CONFIGURE_DEPENDS calibrate/*.c calibrate/*.cpp)
@@ -58,10 +60,37 @@ file(GLOB RESAMPLE_SRC CONFIGURE_DEPENDS resample/*.c)
 file(GLOB EXPORT_SRC CONFIGURE_DEPENDS export/*.c)
 file(GLOB RENDER_SRC CONFIGURE_DEPENDS render/*.c)
 
-add_library(cls STATIC ${CORE_SRC} ${ACQUIRE_SRC} ${CALIBRATE_SRC} ${RESAMPLE_SRC} ${EXPORT_SRC} ${RENDER_SRC})
-target_include_directories(cls PUBLIC core acquire calibrate resample export render PRIVATE ${FLANN_INCLUDE} ${OPENCV_INCLUDE})
-target_link_libraries(cls PUBLIC PkgConfig::OPENEXR PkgConfig::XXHASH PkgConfig::CAIRO PkgConfig::JSONC PkgConfig::PNG PkgConfig::TIFF OpenMP::OpenMP_C Threads::Threads ${FLANN_LIB} ${EGL_LIB} ${OPENGL_LIB}
-                      ${OPENCV_LIBS} Ceres::ceres ${M_LIB})
+add_library(cls_core STATIC ${CORE_SRC})
+target_include_directories(cls_core PUBLIC core)
+# OpenEXR's header is part of no public header, but OpenMP's pragmas and libm are used
+# everywhere above core, so those two travel with it
+target_link_libraries(cls_core PUBLIC OpenMP::OpenMP_C ${M_LIB} PRIVATE PkgConfig::OPENEXR PkgConfig::XXHASH)
+
+add_library(cls_acquire STATIC ${ACQUIRE_SRC})
+target_include_directories(cls_acquire PUBLIC acquire)
+target_link_libraries(cls_acquire PUBLIC cls_core PRIVATE PkgConfig::OPENEXR PkgConfig::JSONC PkgConfig::PNG PkgConfig::TIFF
+                      Threads::Threads)
+
+add_library(cls_calibrate STATIC ${CALIBRATE_SRC})
+target_include_directories(cls_calibrate PUBLIC calibrate PRIVATE ${OPENCV_INCLUDE})
+target_link_libraries(cls_calibrate PUBLIC cls_core PRIVATE PkgConfig::JSONC ${OPENCV_LIBS} Ceres::ceres)
+
+add_library(cls_resample STATIC ${RESAMPLE_SRC})
+target_include_directories(cls_resample PUBLIC resample PRIVATE ${FLANN_INCLUDE})
+target_link_libraries(cls_resample PUBLIC cls_core PRIVATE ${FLANN_LIB})
+
+add_library(cls_export STATIC ${EXPORT_SRC})
+target_include_directories(cls_export PUBLIC export)
+target_link_libraries(cls_export PUBLIC cls_core PRIVATE PkgConfig::OPENEXR PkgConfig::CAIRO)
+
+add_library(cls_render STATIC ${RENDER_SRC})
+target_include_directories(cls_render PUBLIC render)
+target_link_libraries(cls_render PUBLIC cls_core PRIVATE ${EGL_LIB} ${OPENGL_LIB})
+
+add_library(cls INTERFACE)
+target_link_libraries(cls INTERFACE cls_acquire cls_calibrate cls_resample cls_export cls_render cls_core)
+# the tests and benchmarks read OpenEXR and JSON themselves
+target_link_libraries(cls INTERFACE PkgConfig::OPENEXR PkgConfig::JSONC)
 
 # The command, built twice (cli/main.c): cls-all runs every subcommand; cls runs --help, lamps,
 # info and validate itself and hands the others to cls-all, linking only the libraries its own

@@ -567,7 +567,7 @@ cls_status cls_resample_pixels(cls_lightfield **out, cls_ctx *ctx, const cls_rig
     cls_lf_params gp;
     memset(&gp, 0, sizeof gp);
     gp.nu = gp.nv = 1; gp.ns = gp.nt = 2;
-    gp.box = box; gp.h = hopt; gp.quantity = src->quantity;
+    gp.box = box; gp.h = hopt; gp.quantity = src->quantity; gp.geometry_only = 1; /* slabs and h only */
     st = cls_lf_create(&geo, ctx, &gp);
     if (st) goto done;
     ps.rig = rig;

@@ -16,6 +16,9 @@ foreach(src ${TEST_SRC})
   add_test(NAME ${name} COMMAND ${name})
   set_tests_properties(${name} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 1500)
 endforeach()
+# White-box tests include a module's internal header, and with it that module's private
+# libraries (export's cairo).
+target_link_libraries(test_export PRIVATE PkgConfig::CAIRO)
 # The ZIP guard's test crafts its edge-case chunk with zlib (OpenEXR's own compressor).
 find_package(ZLIB REQUIRED)
 target_link_libraries(test_exr_zip_guard PRIVATE ZLIB::ZLIB)
