@@ -174,7 +174,7 @@ cls_status cls_mset_read(cls_mset **out, cls_ctx *ctx, const char *dir);
 void cls_mset_free(cls_mset *set);
 /* Writes `set` as dir/manifest.json (paths written relative to dir; temporary file and
  * rename). Used by the simulator. */
-cls_status cls_mset_write(cls_ctx *ctx, const cls_mset *set, const char *dir);
+cls_status cls_mset_write(cls_ctx *ctx, const char *dir, const cls_mset *set);
 
 /* Raw image I/O (libpng, libtiff, OpenEXR): PNG/TIFF of 16 bits (or fewer, widened; TIFF
  * also 32-bit float) or float EXR, one channel, the stored values (a colour image is an error). `expect_w/h` > 0: a different size is an error that

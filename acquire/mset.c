@@ -890,7 +890,7 @@ static json_object *set_json(mwrite *w, const cls_mset *s) {
     return root;
 }
 
-cls_status cls_mset_write(cls_ctx *ctx, const cls_mset *set, const char *dir) {
+cls_status cls_mset_write(cls_ctx *ctx, const char *dir, const cls_mset *set) {
     if (!set || !dir || !*dir) return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "cls_mset_write: NULL set or directory");
     /* never write what the reader refuses: a set needs frames, a frame exposures */
     if (set->n_frames == 0 || !set->frames)

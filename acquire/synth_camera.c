@@ -1076,7 +1076,7 @@ static cls_status run(job *J) {
     memcpy(set.target_t, tgt_t, sizeof set.target_t);
     set.reference_luminance = SC_REF_CD;
     set.reference_rel_uncertainty = SC_REF_REL;
-    if ((st = cls_mset_write(ctx, &set, J->tmp))) goto done;
+    if ((st = cls_mset_write(ctx, J->tmp, &set))) goto done;
     st = write_truth(J, n, n_cap, n_survey, lamp_t, ne, t_target, t_flat);
 
 done:

@@ -107,7 +107,7 @@ int main(int argc, char **argv) {
         char dir[] = "/tmp/bench_render_XXXXXX", exr[64];
         if (!mkdtemp(dir)) { perror("mkdtemp"); return 1; }
         snprintf(exr, sizeof exr, "%s/lf.cls.exr", dir);
-        if (cls_lf_write_exr(ctx, lf, exr)) return die(ctx, "write");
+        if (cls_lf_write_exr(ctx, exr, lf)) return die(ctx, "write");
         cls_scene *s;
         if (cls_scene_load(&s, ctx, scene, exr)) return die(ctx, "scene");
         remove(exr);

@@ -166,7 +166,7 @@ int cmd_demo(int argc, char **argv) {
         st = cli_resample_set(ctx, setdir, calib, &o, &lf, &rep);
         if (st) goto done;
     }
-    st = cls_lf_write_exr(ctx, lf, exr);
+    st = cls_lf_write_exr(ctx, exr, lf);
     if (st) goto done;
     printf("  %d. resampled %s to a %d,%d,%d,%d grid on six slabs -> %s (%.1f s)\n", step++,
            from_rays ? "rays" : "calibrated pixels", rep.nu, rep.nv, rep.ns, rep.nt, exr, omp_get_wtime() - t);

@@ -305,7 +305,7 @@ int cmd_resample(int argc, char **argv) {
     if (half >= 0 && is_set) { cls_ctx_free(ctx); return cli_usage_error("resample", "--half is for a TM-25 ray file's rays"); }
     if (calib && !is_set) { cls_ctx_free(ctx); return cli_usage_error("resample", "--calibration is for a measurement set (a directory with manifest.json)"); }
     cls_status st = is_set ? cli_resample_set(ctx, in, calib, &o, &lf, &rep) : cli_resample_file(ctx, in, &o, ff_rays, half, &lf, &rep);
-    if (!st) st = cls_lf_write_exr(ctx, lf, out);
+    if (!st) st = cls_lf_write_exr(ctx, out, lf);
     rc = 0;
     if (st) rc = cli_fail(ctx, st);
     else {

@@ -498,7 +498,7 @@ static void raise_trim_threshold(void) {
 #endif
 }
 
-cls_status cls_lf_write_exr(cls_ctx *ctx, const cls_lightfield *lf, const char *path) {
+cls_status cls_lf_write_exr(cls_ctx *ctx, const char *path, const cls_lightfield *lf) {
     if (!lf || !path || !*path)
         return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "cls_lf_write_exr: NULL light field or path");
     int has_w = 0, has_s = 0;

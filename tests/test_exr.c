@@ -147,7 +147,7 @@ static void test_round_trip(cls_ctx *ctx, const char *dir, int stats) {
     } else {
         CHECK(cls_lf_set_text(a, ctx, "tool_version", "") == CLS_OK); /* empty, but present */
     }
-    cls_status st = cls_lf_write_exr(ctx, a, path);
+    cls_status st = cls_lf_write_exr(ctx, path, a);
     CHECK_MSG(st == CLS_OK, "write: %s", cls_ctx_message(ctx));
     cls_lightfield *b = NULL;
     st = cls_lf_read_exr(&b, ctx, path);
@@ -156,7 +156,7 @@ static void test_round_trip(cls_ctx *ctx, const char *dir, int stats) {
     /* Overwriting an existing file replaces it completely. */
     if (b) {
         fill_random(a, 7);
-        CHECK(cls_lf_write_exr(ctx, a, path) == CLS_OK);
+        CHECK(cls_lf_write_exr(ctx, path, a) == CLS_OK);
         cls_lightfield *c = NULL;
         CHECK(cls_lf_read_exr(&c, ctx, path) == CLS_OK);
         if (c) check_equal(a, c);
@@ -179,7 +179,7 @@ static void test_unwritable(cls_ctx *ctx, const char *dir) {
     snprintf(path, sizeof path, "%s/x.cls.exr", sub);
     int can_write = access(sub, W_OK) == 0; /* root ignores the mode */
     cls_ctx_clear(ctx);
-    cls_status st = cls_lf_write_exr(ctx, a, path);
+    cls_status st = cls_lf_write_exr(ctx, path, a);
     if (!can_write) {
         CHECK_MSG(st == CLS_ERR_IO, "status %d", (int)st);
         CHECK(strstr(cls_ctx_message(ctx), path) != NULL);
@@ -193,7 +193,7 @@ static void test_unwritable(cls_ctx *ctx, const char *dir) {
     /* A directory that does not exist. */
     snprintf(path, sizeof path, "%s/no/such/dir/x.cls.exr", dir);
     cls_ctx_clear(ctx);
-    st = cls_lf_write_exr(ctx, a, path);
+    st = cls_lf_write_exr(ctx, path, a);
     CHECK_MSG(st == CLS_ERR_IO, "status %d", (int)st);
     CHECK(strstr(cls_ctx_message(ctx), path) != NULL);
     CHECK(!file_exists(path));
@@ -204,7 +204,7 @@ static void test_unwritable(cls_ctx *ctx, const char *dir) {
     if (pf) fclose(pf);
     snprintf(path, sizeof path, "%s/x.cls.exr", plain);
     cls_ctx_clear(ctx);
-    st = cls_lf_write_exr(ctx, a, path);
+    st = cls_lf_write_exr(ctx, path, a);
     CHECK_MSG(st == CLS_ERR_IO, "status %d", (int)st);
     CHECK(strstr(cls_ctx_message(ctx), path) != NULL);
     /* The destination is a directory: refused before anything is written (an output replaces
@@ -213,7 +213,7 @@ static void test_unwritable(cls_ctx *ctx, const char *dir) {
     path_in(path, sizeof path, dir, "isdir.cls.exr");
     mkdir(path, 0755);
     cls_ctx_clear(ctx);
-    st = cls_lf_write_exr(ctx, a, path);
+    st = cls_lf_write_exr(ctx, path, a);
     CHECK_MSG(st == CLS_ERR_USAGE, "status %d", (int)st);
     CHECK(strstr(cls_ctx_message(ctx), path) != NULL && strstr(cls_ctx_message(ctx), "a directory") != NULL);
     CHECK(count_prefixed(dir, "isdir.cls.exr.") == 0);
@@ -224,10 +224,10 @@ static void test_unwritable(cls_ctx *ctx, const char *dir) {
     double keep = a->slab[2].s1;
     a->slab[2].s1 = a->slab[2].s0;
     cls_ctx_clear(ctx);
-    CHECK(cls_lf_write_exr(ctx, a, path) == CLS_ERR_USAGE);
+    CHECK(cls_lf_write_exr(ctx, path, a) == CLS_ERR_USAGE);
     a->slab[2].s1 = keep;
     a->slab[4].u0 += 1e-3;
-    CHECK(cls_lf_write_exr(ctx, a, path) == CLS_ERR_USAGE);
+    CHECK(cls_lf_write_exr(ctx, path, a) == CLS_ERR_USAGE);
     a->slab[4].u0 -= 1e-3;
     CHECK(!file_exists(path));
     /* A light field with NaN is refused before anything is created. */
@@ -235,7 +235,7 @@ static void test_unwritable(cls_ctx *ctx, const char *dir) {
     path_in(path, sizeof path, dir, "nan.cls.exr");
     unlink(path);
     cls_ctx_clear(ctx);
-    st = cls_lf_write_exr(ctx, a, path);
+    st = cls_lf_write_exr(ctx, path, a);
     CHECK(st == CLS_ERR_USAGE);
     CHECK(!file_exists(path));
     CHECK(count_prefixed(dir, "nan.cls.exr") == 0);
@@ -262,7 +262,7 @@ static void test_truncated(cls_ctx *ctx, const char *dir) {
     path_in(cut, sizeof cut, dir, "trunc.cls.exr");
     cls_lightfield *a = make_lf(ctx, 2, 3, 4, 5, 1, 9);
     if (!a) { CHECK(0); return; }
-    CHECK(cls_lf_write_exr(ctx, a, path) == CLS_OK);
+    CHECK(cls_lf_write_exr(ctx, path, a) == CLS_OK);
     cls_lf_free(a);
     long size = file_size(path);
     CHECK(size > 100);
@@ -466,7 +466,7 @@ static void test_bit_flips(cls_ctx *ctx, const char *dir) {
     snprintf(bad, sizeof bad, "%s.flipped", path);
     cls_lightfield *a = make_lf(ctx, 12, 12, 2, 2, 0, 11);
     if (!a) { CHECK(0); return; }
-    CHECK(cls_lf_write_exr(ctx, a, path) == CLS_OK);
+    CHECK(cls_lf_write_exr(ctx, path, a) == CLS_OK);
     size_t n = 0;
     FILE *f = fopen(path, "rb");
     unsigned char *data = NULL;
@@ -524,7 +524,7 @@ static void test_exrheader(cls_ctx *ctx, const char *dir) {
     if (!a) { CHECK(0); return; }
     cls_lf_set_text(a, ctx, "source_name", "lamp.ies");
     cls_lf_set_text(a, ctx, "tool_version", "cls " CLS_VERSION_STRING);
-    CHECK(cls_lf_write_exr(ctx, a, path) == CLS_OK);
+    CHECK(cls_lf_write_exr(ctx, path, a) == CLS_OK);
     cls_lf_free(a);
     snprintf(cmd, sizeof cmd, "/usr/bin/exrheader '%s' 2>&1", path);
     FILE *p = popen(cmd, "r");
@@ -559,7 +559,7 @@ static void test_timing(cls_ctx *ctx, const char *dir) {
     cls_lightfield *a = make_lf(ctx, 16, 16, 32, 32, 0, 11);
     if (!a) { CHECK(0); return; }
     double t0 = now_s();
-    CHECK(cls_lf_write_exr(ctx, a, path) == CLS_OK);
+    CHECK(cls_lf_write_exr(ctx, path, a) == CLS_OK);
     double t1 = now_s();
     cls_lightfield *b = NULL;
     CHECK(cls_lf_read_exr(&b, ctx, path) == CLS_OK);
@@ -578,7 +578,7 @@ static void test_timing(cls_ctx *ctx, const char *dir) {
                         a->L[k][cls_lf_index(a, iu, iv, is, it)] = r2 < 64 ? (float)(1e4 / (1 + r2)) : 0.0f;
                     }
     t0 = now_s();
-    CHECK(cls_lf_write_exr(ctx, a, path) == CLS_OK);
+    CHECK(cls_lf_write_exr(ctx, path, a) == CLS_OK);
     t1 = now_s();
     CHECK(cls_lf_read_exr(&b, ctx, path) == CLS_OK);
     t2 = now_s();

@@ -216,7 +216,7 @@ static void test_lightfield(cls_ctx *ctx, const char *dir, const float *tile) {
     lf->coverage = 1.0;
     char path[1024];
     snprintf(path, sizeof path, "%s/zipguard.cls.exr", dir);
-    CHECK_MSG(cls_lf_write_exr(ctx, lf, path) == CLS_OK, "%s", cls_ctx_message(ctx));
+    CHECK_MSG(cls_lf_write_exr(ctx, path, lf) == CLS_OK, "%s", cls_ctx_message(ctx));
     CHECK(chunk_is_raw(path, 2, 1, 1, 0, tile, tcells * sizeof(float)));
     CHECK(chunk_is_raw(path, 5, 1, 0, 1, tile, tcells * sizeof(float)));
     cls_lightfield *back = NULL;

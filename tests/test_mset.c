@@ -416,7 +416,7 @@ static void test_roundtrip(const char *tmp) {
     cls_ctx_create(&ctx);
     char *dir = join(tmp, "mset_rt");
     cls_mset *s = make_set(ctx, dir);
-    cls_status st = cls_mset_write(ctx, s, dir);
+    cls_status st = cls_mset_write(ctx, dir, s);
     CHECK_MSG(st == CLS_OK, "%s", msg_of(ctx));
     char *mp = join(dir, "manifest.json");
     size_t len;
@@ -517,7 +517,7 @@ static void test_roundtrip(const char *tmp) {
     text = slurp(mp, &len);
     char *keep = s->frames[0].exposures[0].file;
     s->frames[0].exposures[0].file = strdup("no/such/relative.png");
-    st = cls_mset_write(ctx, s, dir);
+    st = cls_mset_write(ctx, dir, s);
     CHECK(st == CLS_ERR_USAGE);
     CHECK(strstr(msg_of(ctx), "no/such/relative.png") != NULL);
     size_t len2;
@@ -527,7 +527,7 @@ static void test_roundtrip(const char *tmp) {
     s->frames[0].exposures[0].file = keep;
     /* nor a non-finite number */
     s->frames[2].outer_deg = NAN;
-    CHECK(cls_mset_write(ctx, s, dir) == CLS_ERR_USAGE);
+    CHECK(cls_mset_write(ctx, dir, s) == CLS_ERR_USAGE);
     s->frames[2].outer_deg = 45;
     free(text); free(text2);
 
@@ -583,7 +583,7 @@ static void test_bad_input(const char *tmp) {
     cls_ctx_create(&ctx);
     char *dir = join(tmp, "mset_bad");
     cls_mset *s = make_set(ctx, dir);
-    CHECK(cls_mset_write(ctx, s, dir) == CLS_OK);
+    CHECK(cls_mset_write(ctx, dir, s) == CLS_OK);
     cls_mset_free(s);
     char *mp = join(dir, "manifest.json");
     json_object *base = json_object_from_file(mp);

@@ -181,7 +181,7 @@ static void test_floor_wall(cls_ctx *ctx, const char *tmp) {
     if (st) { cls_lamp_free(lamp); return; }
     char exr[4096];
     snprintf(exr, sizeof exr, "%s/render_cpu_parabolic.cls.exr", tmp);
-    st = cls_lf_write_exr(ctx, lf, exr);
+    st = cls_lf_write_exr(ctx, exr, lf);
     CHECK_MSG(st == CLS_OK, "%s", cls_ctx_message(ctx));
     printf("(b) canned parabolic: 1e6 rays, grid %d,%d,%d,%d, coverage %.4f, %.1f s\n", lf->nu, lf->nv, lf->ns, lf->nt,
            rep.coverage, omp_get_wtime() - t0);

@@ -215,7 +215,7 @@ static double part_c(cls_ctx *ctx, cls_lightfield *lf, const char *tag) {
     if (!f) return -1;
     fclose(f);
     snprintf(exr, sizeof exr, "%s/render_gl_%s.cls.exr", t_tmpdir(), tag);
-    if (cls_lf_write_exr(ctx, lf, exr)) { CHECK_MSG(0, "%s", cls_ctx_message(ctx)); return -1; }
+    if (cls_lf_write_exr(ctx, exr, lf)) { CHECK_MSG(0, "%s", cls_ctx_message(ctx)); return -1; }
     cls_scene *s = NULL;
     if (cls_scene_load(&s, ctx, scene, exr)) { CHECK_MSG(0, "%s", cls_ctx_message(ctx)); return -1; }
     int W, H;

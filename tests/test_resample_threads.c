@@ -79,9 +79,9 @@ int main(void) {
         snprintf(pa, sizeof pa, "%s/threads-1.cls.exr", tmp);
         snprintf(pb, sizeof pb, "%s/threads-3.cls.exr", tmp);
         omp_set_num_threads(1);
-        CHECK_MSG(cls_lf_write_exr(ctx, a, pa) == CLS_OK, "%s", cls_ctx_message(ctx));
+        CHECK_MSG(cls_lf_write_exr(ctx, pa, a) == CLS_OK, "%s", cls_ctx_message(ctx));
         omp_set_num_threads(3);
-        CHECK_MSG(cls_lf_write_exr(ctx, a, pb) == CLS_OK, "%s", cls_ctx_message(ctx));
+        CHECK_MSG(cls_lf_write_exr(ctx, pb, a) == CLS_OK, "%s", cls_ctx_message(ctx));
         size_t na = 0, nb = 0;
         unsigned char *fa = slurp(pa, &na), *fb = slurp(pb, &nb);
         printf("files: %zu and %zu bytes\n", na, nb);

@@ -1,0 +1,94 @@
+/* cls_io.h — files: outputs that appear whole or not at all, inputs opened without waiting, names found inside files, JSON key checks, and the memory hint for large grids.
+ * Part of the core module; include "cls_core.h" for all of it (docs/ARCHITECTURE.md §2). */
+#ifndef CLS_IO_H
+#define CLS_IO_H
+
+#include "cls_ctx.h"
+
+#include <stdio.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* Output files appear whole or not at all (core/outfile.c). cls_out_open checks the
+ * destination (cls_check_output) and creates the file's data in its folder with no name
+ * (O_TMPFILE: a killed process leaves nothing), or where that is not possible as the named
+ * temporary `<path>.<6 hex>.tmp` (umask-filtered 0666 either way). Write to o->fd (for a
+ * stdio stream: fdopen(dup(o->fd)), fclose it and check its errors before committing).
+ * cls_out_commit (fsync first with CLS_OUT_SYNC) names it and renames it over the destination;
+ * cls_out_abort drops it. Both close the descriptor and free what open took; on failure
+ * commit has already aborted. The struct is the caller's; nothing is global. */
+typedef struct cls_out {
+    int fd;     /* the new file's descriptor */
+    char *path; /* the destination (a copy) */
+    char *tmp;  /* its temporary name, once it has one */
+    int flags;
+} cls_out;
+enum { CLS_OUT_SYNC = 1 };
+cls_status cls_out_open(cls_out *o, cls_ctx *ctx, const char *path, int flags);
+cls_status cls_out_commit(cls_out *o, cls_ctx *ctx);
+void cls_out_abort(cls_out *o);
+/* A stdio stream on a duplicate of o->fd (o->fd stays open for the commit): fclose it, and
+ * check its errors, before cls_out_commit. NULL with errno on failure. */
+FILE *cls_out_stream(cls_out *o);
+/* A hint for an errno met while writing an output ("check that the directory exists", "free
+ * some disk space ...") for messages of the form "what: strerror — hint". */
+const char *cls_output_hint(int err);
+/* A new name `<path>.<6 hex>.tmp` for which create(name, user) returned 0 (it returns -1 with
+ * errno; EEXIST makes it try another name): for temporary folders (mkdir). Malloc'ed; NULL
+ * with errno on failure. */
+char *cls_temp_path(const char *path, int (*create)(const char *name, void *user), void *user);
+/* Several outputs that appear together or not at all (an export of 23 files). open makes the
+ * folder `<prefix>.<6 hex>.tmp` beside `prefix`; the writers write into g->prefix (that folder
+ * + "/" + prefix's last component, so names and relative references stay as they will be).
+ * commit moves every entry of the folder beside `prefix` — replacing a regular file by a file
+ * and a folder by a folder, nothing else — and, if a move fails, puts everything back as it
+ * was; abort removes the folder and all in it. Both free what open took. */
+typedef struct cls_out_group {
+    char *prefix;   /* write here: <tmp>/<last component of the prefix> */
+    char *tmp;      /* the temporary folder */
+    char *dest_dir; /* where the entries go */
+} cls_out_group;
+cls_status cls_out_group_open(cls_out_group *g, cls_ctx *ctx, const char *prefix);
+cls_status cls_out_group_commit(cls_out_group *g, cls_ctx *ctx);
+void cls_out_group_abort(cls_out_group *g);
+/* An output may replace a regular file, nothing else: CLS_OK when `path` does not exist or is
+ * a regular file; CLS_ERR_USAGE, with the message, for a directory, a symlink, a device, a
+ * FIFO or a socket (a rename would replace the link or the node itself). cls_out_open calls it. */
+cls_status cls_check_output(cls_ctx *ctx, const char *path);
+/* Input files are opened without waiting: read-only and non-blocking (a FIFO with no writer
+ * would block open(2) otherwise), and refused unless regular. Returns the descriptor, or -1
+ * with errno: open(2)'s, EISDIR for a directory, EINVAL for a FIFO, device or socket. */
+int cls_open_input(const char *path);
+/* For messages: what an errno from cls_open_input or cls_read_file means ("not a regular file
+ * (a FIFO, device or socket)", "a directory", ..., else strerror). */
+const char *cls_input_error(int err);
+/* Input files read whole: the regular file `path`, at most `max` bytes, into *buf (malloc'd,
+ * NUL-terminated after *len bytes; the caller frees it). Returns 0, or an errno value for the
+ * caller's message: open(2)'s, EISDIR or EINVAL (not a regular file: a FIFO or device is
+ * refused rather than waited on), EFBIG (more than max bytes), ENOMEM, EIO. */
+int cls_read_file(const char *path, size_t max, char **buf, size_t *len);
+/* Where a name found inside a file leads (docs/ARCHITECTURE.md §7): `name` resolved against
+ * `dir`, the naming file's folder (an absolute name as it is), into *resolved (malloc'd).
+ * Returns 0 when it lies inside `dir` — after `..` and symbolic links are resolved, for the
+ * parts of the path that exist; a name that does not exist is judged by its existing folder,
+ * or, failing that, by its text (no absolute name, no `..` climbing above `dir`) — 1 when it
+ * leads outside, -1 out of memory. The caller refuses 1 unless cls_limits.allow_outside. */
+int cls_path_inside(const char *dir, const char *name, char **resolved);
+/* JSON texts whose objects repeat a key (json-c keeps the last one silently): 1, with the
+ * byte offset of the repeated key's opening quote in *at and its length (between the quotes)
+ * in *key_len; 0 when no object repeats a key — also for text that is not JSON, which the
+ * parser then reports. Keys compare as written, byte for byte. core/json_keys.c. */
+int cls_json_find_duplicate_key(const char *buf, size_t len, size_t *at, size_t *key_len);
+
+/* Asks the kernel to back [p, p + bytes) with huge pages where it can (transparent huge
+ * pages in "madvise" mode; a no-op elsewhere). For the resampler's large grids, written
+ * sparsely but in clusters: one fault per 2 MiB instead of per 4 KiB page. Pages already
+ * touched are unaffected; the hint never fails. */
+void cls_mem_hint_huge(void *p, size_t bytes);
+
+#ifdef __cplusplus
+}
+#endif
+#endif
