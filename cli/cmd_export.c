@@ -58,6 +58,34 @@ typedef struct export_opts {
 
 static const char *const exts[4] = {".ies", ".ldt", ".tm25ray", ".pbrt"};
 
+/* Commits the group when st is CLS_OK, else aborts it; an error the writer worded with the
+ * temporary folder's name is reworded with the destination's. Returns the status. */
+static cls_status group_finish(cls_out_group *grp, cls_ctx *ctx, cls_status st) {
+    if (!st) return cls_out_group_commit(grp, ctx);
+    const char *m = cls_ctx_message(ctx);
+    size_t tl = strlen(grp->tmp);
+    if (strncmp(m, grp->tmp, tl) == 0 && m[tl] == '/') {
+        char *msg = malloc(strlen(m) + strlen(grp->dest_dir) + 2);
+        if (msg) {
+            sprintf(msg, "%s/%s", grp->dest_dir, m + tl + 1);
+            cls_error(ctx, st, NULL, 0, "%s", msg);
+            free(msg);
+        }
+    }
+    cls_out_group_abort(grp);
+    return st;
+}
+
+/* The context's warnings on stderr, a file in the temporary folder tmp named where it went. */
+static void print_warnings_moved(cls_ctx *ctx, const char *tmp, const char *dest) {
+    size_t tl = strlen(tmp);
+    for (size_t i = 0; i < cls_ctx_warning_count(ctx); i++) {
+        const char *w = cls_ctx_warning(ctx, i);
+        if (tl && strncmp(w, tmp, tl) == 0 && w[tl] == '/') fprintf(stderr, "cls: warning: %s/%s\n", dest, w + tl + 1);
+        else fprintf(stderr, "cls: warning: %s\n", w);
+    }
+}
+
 /* Exports one input: `out` is the file (one format, named with its extension) or the prefix.
  * Prints the input's JSON line {input, written, ...} — or, when it fails and is one of many,
  * {input, error, exit_status}; returns the exit status. */
@@ -144,21 +172,7 @@ static int export_one(const char *in, const char *out, const export_opts *eo, in
     if (grp.tmp) {
         snprintf(tmp_dir, sizeof tmp_dir, "%s", grp.tmp);
         snprintf(dest_dir, sizeof dest_dir, "%s", grp.dest_dir);
-        if (!st) st = cls_out_group_commit(&grp, ctx);
-        else {
-            /* the writer named the file in the temporary folder: name it where it was going */
-            const char *m = cls_ctx_message(ctx);
-            size_t tl = strlen(grp.tmp);
-            if (strncmp(m, grp.tmp, tl) == 0 && m[tl] == '/') {
-                char *msg = malloc(strlen(m) + strlen(grp.dest_dir) + 2);
-                if (msg) {
-                    sprintf(msg, "%s/%s", grp.dest_dir, m + tl + 1);
-                    cls_error(ctx, st, NULL, 0, "%s", msg);
-                    free(msg);
-                }
-            }
-            cls_out_group_abort(&grp);
-        }
+        st = group_finish(&grp, ctx, st);
     }
     for (size_t i = 0; !st && i < json_object_array_length(written); i++)
         fprintf(stderr, "cls: wrote %s\n", json_object_get_string(json_object_array_get_idx(written, i)));
@@ -174,13 +188,7 @@ static int export_one(const char *in, const char *out, const export_opts *eo, in
             cli_print_json(o);
         }
     } else {
-        /* the writers warned about the file in the temporary folder: name it where it went */
-        size_t tl = strlen(tmp_dir);
-        for (size_t i = 0; i < cls_ctx_warning_count(ctx); i++) {
-            const char *w = cls_ctx_warning(ctx, i);
-            if (tl && strncmp(w, tmp_dir, tl) == 0 && w[tl] == '/') fprintf(stderr, "cls: warning: %s/%s\n", dest_dir, w + tl + 1);
-            else fprintf(stderr, "cls: warning: %s\n", w);
-        }
+        print_warnings_moved(ctx, tmp_dir, dest_dir);
         json_object *o = json_object_new_object();
         json_object_object_add(o, "input", json_object_new_string(in));
         json_object_object_add(o, "written", written);

@@ -226,6 +226,23 @@ static void pct(double v) {
     else printf(" %12s", "-");
 }
 
+/* One --plane z=D[:S] into vo (the nz-th); 0, or the exit status of the usage error printed. */
+static int add_plane(cli_verify_opts *vo, int *nz, const char *v) {
+    char zb[64];
+    const char *colon = strchr(v, ':');
+    double z = NAN, S = 0;
+    if (strncmp(v, "z=", 2) || (colon && colon - v - 2 >= (long)sizeof zb))
+        return cli_usage_error("verify", "--plane wants z=D or z=D:S (e.g. z=13mm:60mm), not '%s'", v);
+    snprintf(zb, sizeof zb, "%.*s", colon ? (int)(colon - v - 2) : (int)strlen(v + 2), v + 2);
+    if (!cli_parse_length(zb, &z) || !(z > 0) || (colon && (!cli_parse_length(colon + 1, &S) || !(S > 0))))
+        return cli_usage_error("verify", "--plane wants z=D or z=D:S with positive lengths, not '%s'", v);
+    if (*nz == CLI_VERIFY_MAX_PLANES) return cli_usage_error("verify", "at most %d planes", CLI_VERIFY_MAX_PLANES);
+    vo->z[*nz] = z;
+    vo->size[*nz] = S;
+    (*nz)++;
+    return 0;
+}
+
 int cmd_verify(int argc, char **argv) {
     const char *in = NULL, *against = NULL;
     int json = 0, split = 0;
@@ -257,24 +274,8 @@ int cmd_verify(int argc, char **argv) {
             long k;
             if (!cli_parse_int(v, 1, 16, &k)) rc = cli_usage_error("verify", "--cell-points wants an integer in 1..16, not '%s'", v);
             else vo.sub = (int)k;
-        } else if (o == O_PLANE) {
-            char zb[64];
-            const char *colon = strchr(v, ':');
-            double z = NAN, S = 0;
-            if (strncmp(v, "z=", 2) || (colon && colon - v - 2 >= (long)sizeof zb))
-                rc = cli_usage_error("verify", "--plane wants z=D or z=D:S (e.g. z=13mm:60mm), not '%s'", v);
-            else {
-                snprintf(zb, sizeof zb, "%.*s", colon ? (int)(colon - v - 2) : (int)strlen(v + 2), v + 2);
-                if (!cli_parse_length(zb, &z) || !(z > 0) || (colon && (!cli_parse_length(colon + 1, &S) || !(S > 0))))
-                    rc = cli_usage_error("verify", "--plane wants z=D or z=D:S with positive lengths, not '%s'", v);
-                else if (nz == CLI_VERIFY_MAX_PLANES) rc = cli_usage_error("verify", "at most %d planes", CLI_VERIFY_MAX_PLANES);
-                else {
-                    vo.z[nz] = z;
-                    vo.size[nz] = S;
-                    nz++;
-                }
-            }
-        }
+        } else if (o == O_PLANE)
+            rc = add_plane(&vo, &nz, v);
     }
     if (!rc && a.npos > 1) rc = cli_usage_error("verify", "one input only ('%s' is extra)", a.pos[1]);
     if (!rc && a.npos == 1) in = a.pos[0];

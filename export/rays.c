@@ -117,14 +117,8 @@ void cls_lf_sampler_draw(const cls_lf_sampler *s, uint64_t seed, uint64_t first,
             double a = ss - u, b = t - v, q = sl->h * sl->h / (sl->h * sl->h + a * a + b * b);
             if (cls_rng_uniform(&r) < q * q) break; /* accept with cos^4 = g / g_max */
         }
-        int a1 = (sl->axis + 1) % 3, a2 = (sl->axis + 2) % 3;
-        cls_vec3 p = cls_v3(0, 0, 0), d = cls_v3(0, 0, 0);
-        cls_v3_set(&p, sl->axis, sl->w);
-        cls_v3_set(&p, a1, u);
-        cls_v3_set(&p, a2, v);
-        cls_v3_set(&d, sl->axis, sl->sign * sl->h);
-        cls_v3_set(&d, a1, ss - u);
-        cls_v3_set(&d, a2, t - v);
+        cls_vec3 p, d;
+        cls_slab_line(sl, u, v, ss, t, &p, &d);
         out[m].p = p;
         out[m].d = cls_v3_norm(d);
         out[m].flux = flux;

@@ -107,7 +107,13 @@ typedef struct cls_resample_report {
     double focus_depth[CLS_SLABS]; /* KDE focus depth below each face (m) */
 } cls_resample_report;
 
+/* The defaults of the ray path (cls_resample_rays): grid fields 0 (16,16,64,64, its st
+ * refined where the validation shows it pays), box and thickness chosen by validation. */
 void cls_resample_opts_default(cls_resample_opts *o);
+/* The defaults of the pixel path (cls_resample_pixels): 16,16,96,96, k 8, the cube about the
+ * lamp's envelope. Either function's result may be passed to either path: fields left 0 take
+ * the path's own default. */
+void cls_resample_pixels_opts_default(cls_resample_opts *o);
 /* Builds a light field from a ray stream (two streaming passes: extent and windows, then
  * deposit). Rays are never held in memory all at once by the default method. */
 cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source *src,

@@ -307,11 +307,8 @@ static inline cls_vec3 node_dir(const cls_lightfield *lf, int k, const int q[4])
     double v = sl->v0 + (q[1] + 0.5) * (sl->v1 - sl->v0) / lf->nv;
     double s = sl->s0 + (q[2] + 0.5) * (sl->s1 - sl->s0) / lf->ns;
     double t = sl->t0 + (q[3] + 0.5) * (sl->t1 - sl->t0) / lf->nt;
-    cls_vec3 d = cls_v3(0, 0, 0);
-    int a1 = (sl->axis + 1) % 3, a2 = (sl->axis + 2) % 3;
-    cls_v3_set(&d, sl->axis, sl->sign * sl->h);
-    cls_v3_set(&d, a1, s - u);
-    cls_v3_set(&d, a2, t - v);
+    cls_vec3 p, d;
+    cls_slab_line(sl, u, v, s, t, &p, &d);
     return cls_v3_norm(d);
 }
 
@@ -485,109 +482,178 @@ static inline double grid_diff(const float *L, size_t idx, size_t stride, int i,
 
 /* ---------------------------------------------------------------- driver */
 
-cls_status cls_resample_pixels(cls_lightfield **out, cls_ctx *ctx, const cls_rig *rig, cls_box envelope,
-                               cls_frame_source *src, const cls_resample_opts *opts,
-                               cls_resample_report *rep_out) {
-    if (!out || !rig || !src || !src->get)
-        return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "cls_resample_pixels: missing argument");
-    *out = NULL;
-    const char *name = src->name ? src->name : "frames";
-    /* options: pixel defaults, overridden where given */
-    int nu = PX_DEF_NU, nv = PX_DEF_NU, ns = PX_DEF_NS, nt = PX_DEF_NS, kk = PX_DEF_K;
-    double quantile = PX_DEF_QUANTILE, max_tan = PX_DEF_MAXTAN, hopt = 0;
-    int have_box = 0;
-    cls_box box = envelope;
-    void (*progress)(void *, double) = NULL;
-    void *puser = NULL;
-    if (opts) {
-        if (opts->nu > 0) nu = opts->nu;
-        if (opts->nv > 0) nv = opts->nv;
-        if (opts->ns > 0) ns = opts->ns;
-        if (opts->nt > 0) nt = opts->nt;
-        if (opts->k > 0) kk = opts->k;
-        if (opts->window_quantile > 0) quantile = opts->window_quantile;
-        if (opts->max_tan > 0) max_tan = opts->max_tan;
-        hopt = opts->h;
-        have_box = opts->have_box;
-        if (have_box) box = opts->box;
-        progress = opts->progress_fn;
-        puser = opts->progress_user;
+/* Step 3, the sums: every sample's radiance, count and variance added to its cell's node
+ * (L, weight, sigma), in parallel over the threads' sample blocks; *n_in and *w_in, the
+ * samples inside the windows and their radiance. */
+static cls_status px_cell_sums(cls_ctx *ctx, cls_lightfield *lf, const px_pass *ps, px_thread *ths, int nth,
+                               size_t nblocks, uint64_t *n_in_out, double *w_in_out) {
+    px_block **blist = malloc((nblocks ? nblocks : 1) * sizeof *blist);
+    int *bslab = malloc((nblocks ? nblocks : 1) * sizeof *bslab);
+    if (!blist || !bslab) {
+        free(blist);
+        free(bslab);
+        return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
     }
-    cls_resample_report rep;
-    memset(&rep, 0, sizeof rep);
-    rep.nu = nu; rep.nv = nv; rep.ns = ns; rep.nt = nt; rep.k = kk;
-    rep.flux_in = NAN;
-    rep.flux_missed_box = NAN;
-    rep.flux_missed_window = NAN;
-    double t_start = omp_get_wtime();
-    if (src->n == 0) {
-        if (rep_out) *rep_out = rep;
-        return cls_error(ctx, CLS_ERR_INPUT, name, 0, "no frames to resample");
-    }
-    if (!(rig->p[CLS_RIG_PHOT_SCALE] > 0 && isfinite(rig->p[CLS_RIG_PHOT_SCALE]))) {
-        if (rep_out) *rep_out = rep;
-        return cls_error(ctx, CLS_ERR_INPUT, name, 0, "the rig's photometric scale %g is not positive — calibrate it first",
-                         rig->p[CLS_RIG_PHOT_SCALE]);
-    }
-    if (!have_box) {
-        /* the cube about the envelope's centre, edge 1.01 x its longest edge */
-        double big = 0;
-        for (int a = 0; a < 3; a++) {
-            double mn = cls_v3_get(envelope.min, a), mx = cls_v3_get(envelope.max, a);
-            if (!(isfinite(mn) && isfinite(mx) && mx >= mn)) {
-                if (rep_out) *rep_out = rep;
-                return cls_error(ctx, CLS_ERR_INPUT, name, 0, "the lamp envelope is empty or not finite along %c — give a box",
-                                 "xyz"[a]);
-            }
-            if (mx - mn > big) big = mx - mn;
-        }
-        if (!(big > 0)) {
-            if (rep_out) *rep_out = rep;
-            return cls_error(ctx, CLS_ERR_INPUT, name, 0, "the lamp envelope is a point — give a box");
-        }
-        double half = 0.5 * 1.01 * big;
-        for (int a = 0; a < 3; a++) {
-            double m = 0.5 * (cls_v3_get(envelope.min, a) + cls_v3_get(envelope.max, a));
-            cls_v3_set(&box.min, a, m - half);
-            cls_v3_set(&box.max, a, m + half);
+    nblocks = 0;
+    for (int t = 0; t < nth; t++)
+        for (int k = 0; k < CLS_SLABS; k++)
+            for (px_block *b = ths[t].blocks[k]; b; b = b->next) { blist[nblocks] = b; bslab[nblocks++] = k; }
+    uint64_t n_in = 0;
+    double w_in = 0;
+#pragma omp parallel for schedule(dynamic) reduction(+ : n_in, w_in)
+    for (size_t bi = 0; bi < nblocks; bi++) {
+        const px_block *b = blist[bi];
+        int k = bslab[bi];
+        const cls_slab *sl = &lf->slab[k];
+        double Ts = ps->qt.Ts[k], Tt = ps->qt.Tt[k];
+        float *Lk = lf->L[k], *Wk = lf->weight[k], *Vk = lf->sigma[k];
+        for (size_t j = 0; j < b->n; j++) {
+            const px_sample *s = &b->s[j];
+            double u = sl->u0 + dq16(s->q[0]) * (sl->u1 - sl->u0);
+            double v = sl->v0 + dq16(s->q[1]) * (sl->v1 - sl->v0);
+            double ss = u + sl->h * (-Ts + dq16(s->q[2]) * 2 * Ts);
+            double tt = v + sl->h * (-Tt + dq16(s->q[3]) * 2 * Tt);
+            if (!(ss >= sl->s0 && ss <= sl->s1 && tt >= sl->t0 && tt <= sl->t1)) continue;
+            size_t idx = cls_lf_index(lf, rs_cell_of(u, sl->u0, sl->u1, lf->nu), rs_cell_of(v, sl->v0, sl->v1, lf->nv),
+                                      rs_cell_of(ss, sl->s0, sl->s1, lf->ns), rs_cell_of(tt, sl->t0, sl->t1, lf->nt));
+#pragma omp atomic
+            Lk[idx] += s->L;
+#pragma omp atomic
+            Wk[idx] += 1.0f;
+#pragma omp atomic
+            Vk[idx] += s->var;
+            n_in++;
+            if (s->L > 0) w_in += s->L;
         }
     }
+    free(blist);
+    free(bslab);
+    *n_in_out = n_in;
+    *w_in_out = w_in;
+    return CLS_OK;
+}
 
-    cls_status st = CLS_OK;
-    cls_lightfield *geo = NULL, *lf = NULL;
-    px_thread *ths = NULL;
-    int nth = omp_get_max_threads();
-    px_pass ps;
-    memset(&ps, 0, sizeof ps);
-    unsigned char *covered = NULL;
-    float *var[CLS_SLABS] = {0};
-    px_block **blist = NULL;
-    int *bslab = NULL;
-
-    cls_lf_params gp;
-    memset(&gp, 0, sizeof gp);
-    gp.nu = gp.nv = 1; gp.ns = gp.nt = 2;
-    gp.box = box; gp.h = hopt; gp.quantity = src->quantity; gp.geometry_only = 1; /* slabs and h only */
-    st = cls_lf_create(&geo, ctx, &gp);
-    if (st) goto done;
-    ps.rig = rig;
-    ps.geo = geo;
-    ps.src = src;
-    ps.max_tan = max_tan;
-    ps.max_samples = cls_ctx_limits(ctx)->max_rays;
-    ps.max_pixels = cls_ctx_limits(ctx)->max_image_pixels;
+/* Step 5: each node's sigma from its statistical variance var[k] (in place: var aliases
+ * lf->sigma), the photometric scale's uncertainty and the geometry's (the lateral sigma at
+ * the box centre times the radiance gradient), in quadrature. */
+static void px_sigma(cls_lightfield *lf, const cls_rig *rig, cls_box box, const double *angles, float *const var[CLS_SLABS]) {
+    size_t cells = cls_lf_slab_cells(lf);
+    double S = rig->p[CLS_RIG_PHOT_SCALE];
+    double relS = rig->sigma[CLS_RIG_PHOT_SCALE] > 0 && isfinite(rig->sigma[CLS_RIG_PHOT_SCALE]) ? rig->sigma[CLS_RIG_PHOT_SCALE] / S : 0.0;
+    cls_vec3 centre = cls_v3_scale(cls_v3_add(box.min, box.max), 0.5);
+    double sx = lateral_sigma(rig, centre, angles[0], angles[1]);
     for (int k = 0; k < CLS_SLABS; k++) {
-        const cls_slab *sl = &geo->slab[k];
-        ps.qt.Ts[k] = max_tan + (sl->u1 - sl->u0) / sl->h;
-        ps.qt.Tt[k] = max_tan + (sl->v1 - sl->v0) / sl->h;
+        const cls_slab *sl = &lf->slab[k];
+        const float *Lk = lf->L[k];
+        float *Vk = var[k];
+        int nu = lf->nu, nv = lf->nv, ns = lf->ns, nt = lf->nt;
+        double du = (sl->u1 - sl->u0) / nu, dv = (sl->v1 - sl->v0) / nv;
+        double ds = (sl->s1 - sl->s0) / ns, dt = (sl->t1 - sl->t0) / nt;
+        size_t su = (size_t)nt * ns, sv = su * nu, sst = 1, stt = (size_t)ns;
+#pragma omp parallel for schedule(static)
+        for (size_t i = 0; i < cells; i++) {
+            double v = Vk[i];
+            if (isnan(v)) continue; /* no information: sigma stays NaN */
+            int q[4];
+            rs_unindex(lf, i, q);
+            double g1 = grid_diff(Lk, i, su, q[0], nu, du) + grid_diff(Lk, i, sst, q[2], ns, ds);
+            double g2 = grid_diff(Lk, i, sv, q[1], nv, dv) + grid_diff(Lk, i, stt, q[3], nt, dt);
+            double Lr = Lk[i] * relS, geo2 = sx * sx * (g1 * g1 + g2 * g2);
+            Vk[i] = (float)sqrt(v + Lr * Lr + geo2); /* now sigma, in place */
+        }
     }
-    size_t nframes = src->n;
-    ps.angles = malloc(nframes * 2 * sizeof(double));
-    ps.seen = calloc(nframes, 1);
-    ths = calloc((size_t)nth, sizeof *ths);
-    if (!ps.angles || !ps.seen || !ths) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
+}
 
-    /* 1. the pass over the frames */
+/* Step 4: the empty nodes that the frames' directions cover, regressed from their sampled
+ * neighbours (coverage_map, fill_slab); *n_empty: the nodes no frame observed. ps->angles is
+ * compacted to the frames seen. */
+static cls_status px_regress(cls_ctx *ctx, const cls_rig *rig, cls_lightfield *lf, px_pass *ps, size_t nframes, int kk,
+                             float *const var[CLS_SLABS], size_t *n_empty, cls_resample_report *rep) {
+    unsigned char *covered = malloc((size_t)6 * PX_CUBE * PX_CUBE);
+    if (!covered) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
+    size_t nseen = 0;
+    for (size_t i = 0; i < nframes; i++)
+        if (ps->seen[i]) { ps->angles[2 * nseen] = ps->angles[2 * i]; ps->angles[2 * nseen + 1] = ps->angles[2 * i + 1]; nseen++; }
+    double parallax = 0;
+    cls_status st = coverage_map(ctx, rig, lf, ps->angles, nseen, covered, &parallax, &rep->seconds_index, &rep->seconds_query);
+    *n_empty = 0;
+    for (int k = 0; k < CLS_SLABS && !st; k++) {
+        size_t filled = 0, empty = 0;
+        st = fill_slab(ctx, lf, k, kk, covered, var[k], &filled, &empty, &rep->seconds_index, &rep->seconds_query);
+        rep->nodes_smoothed += filled;
+        *n_empty += empty;
+    }
+    free(covered);
+    return st;
+}
+
+/* The threads' histograms and weights summed into ths[0]; the samples that met the box and
+ * the sample blocks, counted. */
+static void px_merge(px_thread *ths, int nth, uint64_t *n_box, size_t *nblocks) {
+    for (int t = 1; t < nth; t++)
+        for (int k = 0; k < CLS_SLABS; k++) {
+            ths[0].weight[k] += ths[t].weight[k];
+            for (int side = 0; side < 4; side++)
+                for (int b = 0; b < RS_HIST + 2; b++) ths[0].hist[k][side][b] += ths[t].hist[k][side][b];
+        }
+    for (int t = 0; t < nth; t++) {
+        *n_box += ths[t].n_box;
+        for (int k = 0; k < CLS_SLABS; k++)
+            for (px_block *b = ths[t].blocks[k]; b; b = b->next) (*nblocks)++;
+    }
+}
+
+/* The report's counts and coverage, the light field's quantity, coverage and flux, and the
+ * warning for nodes no frame observed. */
+static void px_finish(cls_ctx *ctx, cls_lightfield *lf, const char *name, cls_quantity quantity, const px_thread *th0,
+                      uint64_t n_in, double w_in, uint64_t n_box, size_t n_empty, cls_resample_report *rep) {
+    size_t cells = cls_lf_slab_cells(lf);
+    rep->rays = n_in;
+    /* coverage: the radiance-weighted fraction of the in-box samples inside the windows
+       (the pixel analogue of the ray path's flux fraction); by count when all are dark */
+    double w_box = 0;
+    for (int k = 0; k < CLS_SLABS; k++) w_box += th0->weight[k];
+    rep->coverage = w_box > 0 ? w_in / w_box : (double)n_in / (double)n_box;
+    if (rep->coverage > 1) rep->coverage = 1;
+    rep->nodes_total = cells * CLS_SLABS;
+    for (int k = 0; k < CLS_SLABS; k++)
+        for (size_t i = 0; i < cells; i++) rep->nodes_nonzero += lf->L[k][i] != 0;
+    if (n_empty > 0)
+        cls_warn(ctx, name, 0,
+                 "%zu of %zu nodes (%.2f %%) look in directions no frame observed: they hold 0 with weight 0 "
+                 "and sigma NaN — add frames there for a complete light field",
+                 n_empty, rep->nodes_total, 100.0 * (double)n_empty / (double)rep->nodes_total);
+    lf->quantity = quantity;
+    lf->coverage = rep->coverage;
+    lf->flux = cls_lf_flux(lf);
+    rep->flux_out = lf->flux;
+}
+
+/* The cube about the envelope's centre, edge 1.01 x its longest edge. */
+static cls_status px_cube(cls_ctx *ctx, const char *name, cls_box envelope, cls_box *box) {
+    double big = 0;
+    for (int a = 0; a < 3; a++) {
+        double mn = cls_v3_get(envelope.min, a), mx = cls_v3_get(envelope.max, a);
+        if (!(isfinite(mn) && isfinite(mx) && mx >= mn))
+            return cls_error(ctx, CLS_ERR_INPUT, name, 0, "the lamp envelope is empty or not finite along %c — give a box",
+                             "xyz"[a]);
+        if (mx - mn > big) big = mx - mn;
+    }
+    if (!(big > 0)) return cls_error(ctx, CLS_ERR_INPUT, name, 0, "the lamp envelope is a point — give a box");
+    double half = 0.5 * 1.01 * big;
+    for (int a = 0; a < 3; a++) {
+        double m = 0.5 * (cls_v3_get(envelope.min, a) + cls_v3_get(envelope.max, a));
+        cls_v3_set(&box->min, a, m - half);
+        cls_v3_set(&box->max, a, m + half);
+    }
+    return CLS_OK;
+}
+
+/* Step 1: every frame's pixels to samples, by all threads (each into its own px_thread);
+ * returns 1 when a frame failed (the message in ctx), else 0. */
+static int px_frames_pass(cls_ctx *ctx, px_pass *ps, px_thread *ths, int nth, const char *name,
+                          void (*progress)(void *, double), void *puser) {
+    size_t nframes = ps->src->n;
     int stop = 0;
     size_t done_frames = 0;
 #pragma omp parallel num_threads(nth)
@@ -613,11 +679,11 @@ cls_status cls_resample_pixels(cls_lightfield **out, cls_ctx *ctx, const cls_rig
             if (halt || !tctx) continue;
             cls_pixel_frame f;
             memset(&f, 0, sizeof f);
-            cls_status fs = src->get(src->user, tctx, i, &f);
+            cls_status fs = ps->src->get(ps->src->user, tctx, i, &f);
             int from_source = fs != CLS_OK;
             if (fs == CLS_OK) {
-                fs = frame_samples(&ps, th, tctx, i, &f);
-                if (src->release) src->release(src->user, &f);
+                fs = frame_samples(ps, th, tctx, i, &f);
+                if (ps->src->release) ps->src->release(ps->src->user, &f);
             } else if (cls_ctx_status(tctx) == CLS_OK) {
                 cls_error(tctx, fs, name, 0, "frame %zu could not be read", i);
                 from_source = 0; /* the message names the frame */
@@ -647,41 +713,22 @@ cls_status cls_resample_pixels(cls_lightfield **out, cls_ctx *ctx, const cls_rig
             cls_ctx_free(tctx);
         }
     }
-    if (stop) { st = cls_ctx_status(ctx) ? cls_ctx_status(ctx) : CLS_ERR_INTERNAL; goto done; }
-    rep.seconds_pass1 = omp_get_wtime() - t_start;
+    return stop;
+}
 
-    /* merge the per-thread histograms and counts */
-    uint64_t n_box = 0;
-    size_t nblocks = 0;
-    for (int t = 1; t < nth; t++)
-        for (int k = 0; k < CLS_SLABS; k++) {
-            ths[0].weight[k] += ths[t].weight[k];
-            for (int side = 0; side < 4; side++)
-                for (int b = 0; b < RS_HIST + 2; b++) ths[0].hist[k][side][b] += ths[t].hist[k][side][b];
-        }
-    for (int t = 0; t < nth; t++) {
-        n_box += ths[t].n_box;
-        for (int k = 0; k < CLS_SLABS; k++)
-            for (px_block *b = ths[t].blocks[k]; b; b = b->next) nblocks++;
-    }
-    if (n_box == 0) {
-        st = cls_error(ctx, CLS_ERR_INPUT, name, 0,
-                       "no usable pixel: none of the %zu frames has a finite pixel whose line meets the box", nframes);
-        goto done;
-    }
-
-    /* 2. st windows: radiance-weighted quantiles, grown by one st cell */
-    cls_lf_params p;
-    memset(&p, 0, sizeof p);
-    p.nu = nu; p.nv = nv; p.ns = ns; p.nt = nt;
-    p.box = box; p.h = hopt; p.quantity = src->quantity; p.with_stats = 1;
+/* Step 2: the grid and its st windows in *p (box, h and quantity left to the caller):
+ * radiance-weighted quantiles of th's histograms, grown by one st cell. */
+static void px_windows(cls_lf_params *p, const cls_lightfield *geo, const px_thread *th, int nu, int nv, int ns, int nt,
+                       double quantile, double max_tan) {
+    memset(p, 0, sizeof *p);
+    p->nu = nu; p->nv = nv; p->ns = ns; p->nt = nt;
     for (int k = 0; k < CLS_SLABS; k++) {
         const cls_slab *sl = &geo->slab[k];
-        double allow = quantile * ths[0].weight[k];
+        double allow = quantile * th->weight[k];
         double t[4];
         for (int side = 0; side < 4; side++) {
             int upper = side & 1;
-            t[side] = ths[0].weight[k] > 0 ? rs_window_edge(ths[0].hist[k][side], upper, allow, max_tan) : (upper ? 1.0 : -1.0);
+            t[side] = th->weight[k] > 0 ? rs_window_edge(th->hist[k][side], upper, allow, max_tan) : (upper ? 1.0 : -1.0);
         }
         for (int ax = 0; ax < 2; ax++) {
             double lo = t[2 * ax], hi = t[2 * ax + 1];
@@ -697,56 +744,151 @@ cls_status cls_resample_pixels(cls_lightfield **out, cls_ctx *ctx, const cls_rig
             hi += cellw;
             if (lo < -max_tan) lo = -max_tan;
             if (hi > max_tan) hi = max_tan;
-            p.st_tan[k][2 * ax] = lo;
-            p.st_tan[k][2 * ax + 1] = hi;
+            p->st_tan[k][2 * ax] = lo;
+            p->st_tan[k][2 * ax + 1] = hi;
         }
     }
+}
+
+/* The options in force: the pixel path's defaults, overridden where opts gives a value. */
+static void px_resolve(cls_resample_opts *c, const cls_resample_opts *opts) {
+    cls_resample_pixels_opts_default(c);
+    if (!opts) return;
+    if (opts->nu > 0) c->nu = opts->nu;
+    if (opts->nv > 0) c->nv = opts->nv;
+    if (opts->ns > 0) c->ns = opts->ns;
+    if (opts->nt > 0) c->nt = opts->nt;
+    if (opts->k > 0) c->k = opts->k;
+    if (opts->window_quantile > 0) c->window_quantile = opts->window_quantile;
+    if (opts->max_tan > 0) c->max_tan = opts->max_tan;
+    c->h = opts->h;
+    c->have_box = opts->have_box;
+    c->box = opts->box;
+    c->progress_fn = opts->progress_fn;
+    c->progress_user = opts->progress_user;
+}
+
+void cls_resample_pixels_opts_default(cls_resample_opts *o) {
+    memset(o, 0, sizeof *o);
+    o->nu = o->nv = PX_DEF_NU;
+    o->ns = o->nt = PX_DEF_NS;
+    o->k = PX_DEF_K;
+    o->window_quantile = PX_DEF_QUANTILE;
+    o->max_tan = PX_DEF_MAXTAN;
+    o->min_thickness = 1.0; /* the cube about the envelope */
+}
+
+/* What the pixel path needs before it starts: frames, a calibrated photometric scale, and a
+ * box (the cube about the envelope unless one is given). */
+static cls_status px_check(cls_ctx *ctx, const char *name, const cls_frame_source *src, const cls_rig *rig,
+                           cls_box envelope, int have_box, cls_box *box) {
+    if (src->n == 0) return cls_error(ctx, CLS_ERR_INPUT, name, 0, "no frames to resample");
+    if (!(rig->p[CLS_RIG_PHOT_SCALE] > 0 && isfinite(rig->p[CLS_RIG_PHOT_SCALE])))
+        return cls_error(ctx, CLS_ERR_INPUT, name, 0, "the rig's photometric scale %g is not positive — calibrate it first",
+                         rig->p[CLS_RIG_PHOT_SCALE]);
+    return have_box ? CLS_OK : px_cube(ctx, name, envelope, box);
+}
+
+/* The frames pass's shared state: the slab geometry (*geo, the caller frees it), the
+ * samples' quantisation range, the limits, and room for every frame's angles. */
+static cls_status px_pass_init(cls_ctx *ctx, px_pass *ps, const cls_rig *rig, cls_frame_source *src, cls_box box,
+                               double h, double max_tan, cls_lightfield **geo) {
+    cls_lf_params gp;
+    memset(&gp, 0, sizeof gp);
+    gp.nu = gp.nv = 1; gp.ns = gp.nt = 2;
+    gp.box = box; gp.h = h; gp.quantity = src->quantity; gp.geometry_only = 1; /* slabs and h only */
+    cls_status st = cls_lf_create(geo, ctx, &gp);
+    if (st) return st;
+    ps->rig = rig;
+    ps->geo = *geo;
+    ps->src = src;
+    ps->max_tan = max_tan;
+    ps->max_samples = cls_ctx_limits(ctx)->max_rays;
+    ps->max_pixels = cls_ctx_limits(ctx)->max_image_pixels;
+    for (int k = 0; k < CLS_SLABS; k++) {
+        const cls_slab *sl = &(*geo)->slab[k];
+        ps->qt.Ts[k] = max_tan + (sl->u1 - sl->u0) / sl->h;
+        ps->qt.Tt[k] = max_tan + (sl->v1 - sl->v0) / sl->h;
+    }
+    ps->angles = malloc(src->n * 2 * sizeof(double));
+    ps->seen = calloc(src->n, 1);
+    if (!ps->angles || !ps->seen) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
+    return CLS_OK;
+}
+
+cls_status cls_resample_pixels(cls_lightfield **out, cls_ctx *ctx, const cls_rig *rig, cls_box envelope,
+                               cls_frame_source *src, const cls_resample_opts *opts,
+                               cls_resample_report *rep_out) {
+    if (!out || !rig || !src || !src->get)
+        return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "cls_resample_pixels: missing argument");
+    *out = NULL;
+    const char *name = src->name ? src->name : "frames";
+    cls_resample_opts c;
+    px_resolve(&c, opts);
+    int nu = c.nu, nv = c.nv, ns = c.ns, nt = c.nt, kk = c.k, have_box = c.have_box;
+    double quantile = c.window_quantile, max_tan = c.max_tan, hopt = c.h;
+    cls_box box = have_box ? c.box : envelope;
+    void (*progress)(void *, double) = c.progress_fn;
+    void *puser = c.progress_user;
+    cls_resample_report rep;
+    memset(&rep, 0, sizeof rep);
+    rep.nu = nu; rep.nv = nv; rep.ns = ns; rep.nt = nt; rep.k = kk;
+    rep.flux_in = NAN;
+    rep.flux_missed_box = NAN;
+    rep.flux_missed_window = NAN;
+    double t_start = omp_get_wtime();
+    cls_status bs = px_check(ctx, name, src, rig, envelope, have_box, &box);
+    if (bs) {
+        if (rep_out) *rep_out = rep;
+        return bs;
+    }
+
+    cls_status st = CLS_OK;
+    cls_lightfield *geo = NULL, *lf = NULL;
+    px_thread *ths = NULL;
+    int nth = omp_get_max_threads();
+    px_pass ps;
+    memset(&ps, 0, sizeof ps);
+    float *var[CLS_SLABS] = {0};
+
+    size_t nframes = src->n;
+    st = px_pass_init(ctx, &ps, rig, src, box, hopt, max_tan, &geo);
+    if (st) goto done;
+    ths = calloc((size_t)nth, sizeof *ths);
+    if (!ths) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
+
+    /* 1. the pass over the frames */
+    int stop = px_frames_pass(ctx, &ps, ths, nth, name, progress, puser);
+    if (stop) { st = cls_ctx_status(ctx) ? cls_ctx_status(ctx) : CLS_ERR_INTERNAL; goto done; }
+    rep.seconds_pass1 = omp_get_wtime() - t_start;
+
+    /* merge the per-thread histograms and counts */
+    uint64_t n_box = 0;
+    size_t nblocks = 0;
+    px_merge(ths, nth, &n_box, &nblocks);
+    if (n_box == 0) {
+        st = cls_error(ctx, CLS_ERR_INPUT, name, 0,
+                       "no usable pixel: none of the %zu frames has a finite pixel whose line meets the box", nframes);
+        goto done;
+    }
+
+    /* 2. st windows: radiance-weighted quantiles, grown by one st cell */
+    cls_lf_params p;
+    px_windows(&p, geo, &ths[0], nu, nv, ns, nt, quantile, max_tan);
+    p.box = box; p.h = hopt; p.quantity = src->quantity; p.with_stats = 1;
     st = cls_lf_create(&lf, ctx, &p);
     if (st) goto done;
     if (progress) progress(puser, 0.65);
 
     /* 3. cell means (sums into L, weight and sigma, then divided) */
     double t_bin0 = omp_get_wtime();
-    blist = malloc((nblocks ? nblocks : 1) * sizeof *blist);
-    bslab = malloc((nblocks ? nblocks : 1) * sizeof *bslab);
-    if (!blist || !bslab) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
-    nblocks = 0;
-    for (int t = 0; t < nth; t++)
-        for (int k = 0; k < CLS_SLABS; k++)
-            for (px_block *b = ths[t].blocks[k]; b; b = b->next) { blist[nblocks] = b; bslab[nblocks++] = k; }
     uint64_t n_in = 0;
     double w_in = 0;
-#pragma omp parallel for schedule(dynamic) reduction(+ : n_in, w_in)
-    for (size_t bi = 0; bi < nblocks; bi++) {
-        const px_block *b = blist[bi];
-        int k = bslab[bi];
-        const cls_slab *sl = &lf->slab[k];
-        double Ts = ps.qt.Ts[k], Tt = ps.qt.Tt[k];
-        float *Lk = lf->L[k], *Wk = lf->weight[k], *Vk = lf->sigma[k];
-        for (size_t j = 0; j < b->n; j++) {
-            const px_sample *s = &b->s[j];
-            double u = sl->u0 + dq16(s->q[0]) * (sl->u1 - sl->u0);
-            double v = sl->v0 + dq16(s->q[1]) * (sl->v1 - sl->v0);
-            double ss = u + sl->h * (-Ts + dq16(s->q[2]) * 2 * Ts);
-            double tt = v + sl->h * (-Tt + dq16(s->q[3]) * 2 * Tt);
-            if (!(ss >= sl->s0 && ss <= sl->s1 && tt >= sl->t0 && tt <= sl->t1)) continue;
-            size_t idx = cls_lf_index(lf, rs_cell_of(u, sl->u0, sl->u1, lf->nu), rs_cell_of(v, sl->v0, sl->v1, lf->nv),
-                                      rs_cell_of(ss, sl->s0, sl->s1, lf->ns), rs_cell_of(tt, sl->t0, sl->t1, lf->nt));
-#pragma omp atomic
-            Lk[idx] += s->L;
-#pragma omp atomic
-            Wk[idx] += 1.0f;
-#pragma omp atomic
-            Vk[idx] += s->var;
-            n_in++;
-            if (s->L > 0) w_in += s->L;
-        }
-    }
+    st = px_cell_sums(ctx, lf, &ps, ths, nth, nblocks, &n_in, &w_in);
+    if (st) goto done;
     /* the samples are no longer needed */
     for (int t = 0; t < nth; t++)
         for (int k = 0; k < CLS_SLABS; k++) { free_blocks(ths[t].blocks[k]); ths[t].blocks[k] = NULL; }
-    free(blist); blist = NULL;
-    free(bslab); bslab = NULL;
     if (n_in == 0) {
         st = cls_error(ctx, CLS_ERR_INPUT, name, 0, "no usable pixel: no sample falls inside the st windows");
         goto done;
@@ -767,69 +909,15 @@ cls_status cls_resample_pixels(cls_lightfield **out, cls_ctx *ctx, const cls_rig
     if (progress) progress(puser, 0.75);
 
     /* 4. regression of the empty nodes the frames cover */
-    size_t ncube = (size_t)6 * PX_CUBE * PX_CUBE;
-    covered = malloc(ncube);
-    if (!covered) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
-    size_t nseen = 0;
-    for (size_t i = 0; i < nframes; i++)
-        if (ps.seen[i]) { ps.angles[2 * nseen] = ps.angles[2 * i]; ps.angles[2 * nseen + 1] = ps.angles[2 * i + 1]; nseen++; }
-    double parallax = 0;
-    st = coverage_map(ctx, rig, lf, ps.angles, nseen, covered, &parallax, &rep.seconds_index, &rep.seconds_query);
-    if (st) goto done;
     size_t n_empty = 0;
-    for (int k = 0; k < CLS_SLABS; k++) {
-        size_t filled = 0, empty = 0;
-        st = fill_slab(ctx, lf, k, kk, covered, var[k], &filled, &empty, &rep.seconds_index, &rep.seconds_query);
-        if (st) goto done;
-        rep.nodes_smoothed += filled;
-        n_empty += empty;
-    }
+    st = px_regress(ctx, rig, lf, &ps, nframes, kk, (float *const *)var, &n_empty, &rep);
+    if (st) goto done;
     if (progress) progress(puser, 0.9);
 
     /* 5. sigma: statistics, photometric scale, geometry (in quadrature) */
-    double S = rig->p[CLS_RIG_PHOT_SCALE];
-    double relS = rig->sigma[CLS_RIG_PHOT_SCALE] > 0 && isfinite(rig->sigma[CLS_RIG_PHOT_SCALE]) ? rig->sigma[CLS_RIG_PHOT_SCALE] / S : 0.0;
-    cls_vec3 centre = cls_v3_scale(cls_v3_add(box.min, box.max), 0.5);
-    double sx = lateral_sigma(rig, centre, ps.angles[0], ps.angles[1]);
-    for (int k = 0; k < CLS_SLABS; k++) {
-        const cls_slab *sl = &lf->slab[k];
-        const float *Lk = lf->L[k];
-        float *Vk = var[k];
-        double du = (sl->u1 - sl->u0) / nu, dv = (sl->v1 - sl->v0) / nv;
-        double ds = (sl->s1 - sl->s0) / ns, dt = (sl->t1 - sl->t0) / nt;
-        size_t su = (size_t)nt * ns, sv = su * nu, sst = 1, stt = (size_t)ns;
-#pragma omp parallel for schedule(static)
-        for (size_t i = 0; i < cells; i++) {
-            double v = Vk[i];
-            if (isnan(v)) continue; /* no information: sigma stays NaN */
-            int q[4];
-            rs_unindex(lf, i, q);
-            double g1 = grid_diff(Lk, i, su, q[0], nu, du) + grid_diff(Lk, i, sst, q[2], ns, ds);
-            double g2 = grid_diff(Lk, i, sv, q[1], nv, dv) + grid_diff(Lk, i, stt, q[3], nt, dt);
-            double Lr = Lk[i] * relS, geo2 = sx * sx * (g1 * g1 + g2 * g2);
-            Vk[i] = (float)sqrt(v + Lr * Lr + geo2); /* now sigma, in place */
-        }
-    }
+    px_sigma(lf, rig, box, ps.angles, (float *const *)var);
     /* var[] aliases lf->sigma: it now holds sigma */
-    rep.rays = n_in;
-    /* coverage: the radiance-weighted fraction of the in-box samples inside the windows
-       (the pixel analogue of the ray path's flux fraction); by count when all are dark */
-    double w_box = 0;
-    for (int k = 0; k < CLS_SLABS; k++) w_box += ths[0].weight[k];
-    rep.coverage = w_box > 0 ? w_in / w_box : (double)n_in / (double)n_box;
-    if (rep.coverage > 1) rep.coverage = 1;
-    rep.nodes_total = cells * CLS_SLABS;
-    for (int k = 0; k < CLS_SLABS; k++)
-        for (size_t i = 0; i < cells; i++) rep.nodes_nonzero += lf->L[k][i] != 0;
-    if (n_empty > 0)
-        cls_warn(ctx, name, 0,
-                 "%zu of %zu nodes (%.2f %%) look in directions no frame observed: they hold 0 with weight 0 "
-                 "and sigma NaN — add frames there for a complete light field",
-                 n_empty, rep.nodes_total, 100.0 * (double)n_empty / (double)rep.nodes_total);
-    lf->quantity = src->quantity;
-    lf->coverage = rep.coverage;
-    lf->flux = cls_lf_flux(lf);
-    rep.flux_out = lf->flux;
+    px_finish(ctx, lf, name, src->quantity, &ths[0], n_in, w_in, n_box, n_empty, &rep);
     rep.seconds_total = omp_get_wtime() - t_start;
     if (progress) progress(puser, 1.0);
     *out = lf;
@@ -840,11 +928,8 @@ done:
             for (int k = 0; k < CLS_SLABS; k++) free_blocks(ths[t].blocks[k]);
         free(ths);
     }
-    free(blist);
-    free(bslab);
     free(ps.angles);
     free(ps.seen);
-    free(covered);
     cls_lf_free(geo);
     cls_lf_free(lf);
     if (rep_out) *rep_out = rep;

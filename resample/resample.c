@@ -491,6 +491,7 @@ typedef struct {
  * be worked on concurrently, then the odd ones. The stripes are fixed by the grid, so the
  * numbers do not depend on the number of threads. */
 enum { R_STRIPE = 8 };
+_Static_assert(R_STRIPE > 2 * R_MAX - 1, "the balls of stripes i and i + 2 must not share a node");
 
 static void balls_free(rs_balls *b) {
     free(b->node);
@@ -874,6 +875,215 @@ static cls_status finish_slab(cls_lightfield *lf, rs_work *w, const deposit_stat
     return CLS_OK;
 }
 
+/* Pass A: the rays' extent and flux, and the box: o->box, or the extent grown to
+ * o->min_thickness x its longest edge on every axis, plus 1 %. */
+static cls_status pass_box(cls_ctx *ctx, cls_ray_source *src, cls_ray *buf, const cls_resample_opts *o, extent_state *ex,
+                           cls_box *box) {
+    *ex = (extent_state){{{INFINITY, INFINITY, INFINITY}, {-INFINITY, -INFINITY, -INFINITY}}, 0, 0};
+    cls_status st = stream_rays(ctx, src, buf, extent_fn, ex);
+    if (st) return st;
+    if (ex->n == 0) return cls_error(ctx, CLS_ERR_INPUT, src->name, 0, "no rays to resample");
+    if (!(ex->flux > 0)) return cls_error(ctx, CLS_ERR_INPUT, src->name, 0, "the rays carry no flux — nothing to resample");
+    *box = o->box;
+    if (o->have_box) return CLS_OK;
+    *box = ex->b;
+    double big = cls_box_size(*box);
+    if (!(big > 0)) return cls_error(ctx, CLS_ERR_INPUT, src->name, 0, "all rays start at one point — give --box");
+    for (int a = 0; a < 3; a++) {
+        double mn = cls_v3_get(box->min, a), mx = cls_v3_get(box->max, a);
+        double need = o->min_thickness * big, ext = mx - mn;
+        if (ext < need) { mn -= 0.5 * (need - ext); mx += 0.5 * (need - ext); }
+        double pad = 0.01 * big; /* keep start points strictly inside */
+        cls_v3_set(&box->min, a, mn - pad);
+        cls_v3_set(&box->max, a, mx + pad);
+    }
+    return CLS_OK;
+}
+
+/* Pass B: per slab, where the rays cross the st plane (ws, filled), and the light field's
+ * parameters *p with st windows that hold all but o->window_quantile of the flux on each
+ * side, widened by 2 % and never thinner than +-RS_MIN_TAN. */
+static cls_status pass_windows(cls_ctx *ctx, cls_ray_source *src, cls_ray *buf, const cls_resample_opts *o, cls_box box,
+                               double flux, window_state *ws, cls_lf_params *p) {
+    cls_lf_params gp;
+    memset(&gp, 0, sizeof gp);
+    gp.nu = gp.nv = 1; gp.ns = gp.nt = 2;
+    gp.box = box; gp.h = o->h; gp.quantity = src->quantity; gp.geometry_only = 1;
+    cls_lightfield *geo = NULL;
+    cls_status st = cls_lf_create(&geo, ctx, &gp);
+    if (st) return st;
+    ws->geo = geo;
+    ws->max_tan = o->max_tan;
+    st = stream_rays(ctx, src, buf, window_fn, ws);
+    ws->geo = NULL;
+    cls_lf_free(geo);
+    if (st) return st;
+    memset(p, 0, sizeof *p);
+    p->nu = o->nu; p->nv = o->nv; p->ns = o->ns; p->nt = o->nt;
+    p->box = box; p->h = o->h; p->quantity = src->quantity;
+    double allow = o->window_quantile * flux;
+    for (int k = 0; k < CLS_SLABS; k++) {
+        double t[4];
+        for (int side = 0; side < 4; side++) {
+            int upper = side & 1;
+            t[side] = ws->face_flux[k] > 0 ? rs_window_edge(ws->hist[k][side], upper, allow, o->max_tan) : (upper ? 1.0 : -1.0);
+        }
+        for (int ax = 0; ax < 2; ax++) {
+            double lo = t[2 * ax], hi = t[2 * ax + 1];
+            double m = 0.02 * (hi - lo);
+            lo -= m; hi += m;
+            if (lo > -RS_MIN_TAN) lo = -RS_MIN_TAN;
+            if (hi < RS_MIN_TAN) hi = RS_MIN_TAN;
+            if (lo < -o->max_tan) lo = -o->max_tan;
+            if (hi > o->max_tan) hi = o->max_tan;
+            p->st_tan[k][2 * ax] = lo;
+            p->st_tan[k][2 * ax + 1] = hi;
+        }
+    }
+    return CLS_OK;
+}
+
+/* The baseline build (CLS_RESAMPLE_NODE_KNN): every ray held, one FLANN query a node. */
+static cls_status build_knn(cls_ctx *ctx, cls_ray_source *src, cls_ray *buf, cls_lightfield *lf, const cls_resample_opts *o,
+                            double flux_in, cls_resample_report *rep) {
+    collect_state col;
+    memset(&col, 0, sizeof col);
+    col.lf = lf;
+    double t_bin0 = omp_get_wtime();
+    cls_status st = stream_rays(ctx, src, buf, collect_fn, &col);
+    if (st && col.oom) st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory holding the rays");
+    if (!st) {
+        rep->seconds_bin = omp_get_wtime() - t_bin0;
+        st = node_knn(ctx, lf, &col, o->k, rep);
+    }
+    if (!st) {
+        size_t cells = cls_lf_slab_cells(lf);
+        rep->flux_missed_box = col.missed_box;
+        rep->flux_missed_window = col.missed_window;
+        rep->coverage = col.inside / flux_in;
+        lf->flux = cls_lf_flux(lf);
+        for (int k = 0; k < CLS_SLABS; k++)
+            for (size_t i = 0; i < cells; i++) rep->nodes_nonzero += lf->L[k][i] != 0;
+    }
+    for (int k = 0; k < CLS_SLABS; k++) {
+        free(col.pts[k]);
+        free(col.flux[k]);
+    }
+    return st;
+}
+
+/* Steps 1-3 on every slab that holds flux, and the light field's total flux. Slabs are
+ * finished one after another with all threads, or, when no slab holds half the listed
+ * nodes, side by side with a thread each (the serial steps of one slab then overlap
+ * another's): the same numbers either way. Largest first. */
+static cls_status finish_slabs(cls_ctx *ctx, cls_lightfield *lf, rs_work *w, const deposit_state *dep,
+                               const cls_resample_opts *o, int scoring, cls_resample_report *rep) {
+    slab_done sd[CLS_SLABS];
+    memset(sd, 0, sizeof sd);
+    int order[CLS_SLABS], nsl = 0;
+    size_t listed = 0, most = 0;
+    for (int k = 0; k < CLS_SLABS; k++)
+        if (dep->phi[k]) {
+            order[nsl++] = k;
+            listed += w->ntouched[k];
+            if (w->ntouched[k] > most) most = w->ntouched[k];
+        }
+    for (int i = 1; i < nsl; i++)
+        for (int j = i; j > 0 && w->ntouched[order[j]] > w->ntouched[order[j - 1]]; j--) {
+            int t = order[j]; order[j] = order[j - 1]; order[j - 1] = t;
+        }
+    int side_by_side = nsl > 1 && 2 * most <= listed && omp_get_max_threads() > 1;
+#pragma omp parallel for schedule(dynamic, 1) if (side_by_side)
+    for (int j = 0; j < nsl; j++)
+        sd[order[j]].st = finish_slab(lf, w, dep, order[j], o->method, o->k, scoring, &sd[order[j]]);
+    double slab_flux[CLS_SLABS] = {0};
+    for (int j = 0; j < nsl; j++) {
+        int k = order[j];
+        if (sd[k].st)
+            return cls_error(ctx, sd[k].st, NULL, 0, "out of memory for the adaptive smoothing of slab %s (%zu cells)",
+                             cls_face_name(k), cls_lf_slab_cells(lf));
+        slab_flux[k] = sd[k].flux;
+        rep->nodes_nonzero += sd[k].nonzero;
+        rep->nodes_smoothed += sd[k].spread;
+        rep->seconds_index += sd[k].t_index;
+        rep->seconds_query += sd[k].t_query;
+    }
+    double total = 0;
+    for (int k = 0; k < CLS_SLABS; k++) total += slab_flux[k];
+    lf->flux = total;
+    return CLS_OK;
+}
+
+/* Pass C of the default and kernel estimates: each ray's flux deposited on the nodes (the hat,
+ * the nearest node, or the focus-aware kernel), then the slabs finished. A scoring build's
+ * light field has no arrays (borrowed: its radiance stays in w). */
+static cls_status build_deposit(cls_ctx *ctx, cls_ray_source *src, cls_ray *buf, cls_lightfield *lf, rs_work *w,
+                                const window_state *ws, const cls_resample_opts *o, double flux_in, int scoring,
+                                cls_resample_report *rep) {
+    size_t cells = cls_lf_slab_cells(lf);
+    int borrow = lf->L[0] == NULL;
+    deposit_state dep;
+    memset(&dep, 0, sizeof dep);
+    dep.lf = lf;
+    dep.w = w;
+    cls_status st = CLS_OK;
+    double t_bin0 = omp_get_wtime();
+    rs_kde_params kp;
+    if (o->method != CLS_RESAMPLE_KDE && o->deposit != CLS_DEPOSIT_NEAREST) {
+        dep.nthreads = omp_get_max_threads();
+        dep.fresh_cap = 16 * (size_t)RS_SUB;
+        dep.rec = malloc(RS_BLOCK * sizeof(dep_rec));
+        dep.fresh = malloc((size_t)dep.nthreads * dep.fresh_cap * sizeof(size_t));
+        dep.nfresh = calloc((size_t)dep.nthreads, sizeof(size_t));
+        if (!dep.rec || !dep.fresh || !dep.nfresh) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the deposit"); goto done; }
+    }
+    for (int k = 0; k < CLS_SLABS; k++) {
+        if (ws->face_flux[k] <= 0) continue;
+        if (!work_slab(w, k, cells, borrow)) {
+            st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the deposit grid (%zu cells per slab)", cells);
+            goto done;
+        }
+        w->used[k] = 1;
+        dep.phi[k] = w->phi[k];
+        dep.phi2[k] = borrow ? NULL : w->phi2[k];
+        dep.cnt[k] = w->cnt[k];
+    }
+    if (o->method == CLS_RESAMPLE_KDE) {
+        double big = cls_box_size(lf->box);
+        for (int k = 0; k < CLS_SLABS; k++) {
+            const cls_slab *sl = &lf->slab[k];
+            kp.depth[k] = rs_focus_depth(&ws->focus[k], big);
+            kp.sigma_x[k] = o->smooth_uv * 0.5 * ((sl->u1 - sl->u0) / lf->nu + (sl->v1 - sl->v0) / lf->nv);
+            kp.sigma_tau[k] = o->smooth_st * 0.5 * ((sl->s1 - sl->s0) / lf->ns + (sl->t1 - sl->t0) / lf->nt) / sl->h;
+            rep->focus_depth[k] = kp.depth[k];
+        }
+        rep->smooth_uv = o->smooth_uv;
+        rep->smooth_st = o->smooth_st;
+        dep.kde = &kp;
+        dep.scratch = rs_kde_scratch_new();
+        if (!dep.scratch) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
+    }
+    /* rays of a face that saw no flux in pass B cannot appear in pass C */
+    st = stream_rays(ctx, src, buf,
+                     o->method == CLS_RESAMPLE_KDE ? deposit_kde_fn
+                     : o->deposit == CLS_DEPOSIT_NEAREST ? deposit_nearest_fn : deposit_fn, &dep);
+    if (dep.oom) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the list of nodes holding flux"); goto done; }
+    if (st) goto done;
+    rep->seconds_bin = omp_get_wtime() - t_bin0;
+    if (o->progress_fn) o->progress_fn(o->progress_user, 0.7);
+    st = finish_slabs(ctx, lf, w, &dep, o, scoring, rep);
+    if (st) goto done;
+    rep->flux_missed_box = dep.missed_box;
+    rep->flux_missed_window = dep.missed_window;
+    rep->coverage = dep.inside / flux_in;
+done:
+    rs_kde_scratch_free(dep.scratch);
+    free(dep.rec);
+    free(dep.fresh);
+    free(dep.nfresh);
+    return st;
+}
+
 /* One build from the rays of src with resolved options (min_thickness >= 0). */
 /* scoring: a validation candidate, only scored and freed (its etendue table may be coarse, it
  * has no weight and sigma). work: the deposit grids to use (NULL: the build's own); on
@@ -891,190 +1101,42 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
     cls_ray *buf = malloc(RS_BLOCK * sizeof(cls_ray));
     if (!buf) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
     cls_status st = CLS_OK;
-    cls_lightfield *geo = NULL, *lf = NULL;
+    cls_lightfield *lf = NULL;
     window_state *ws = NULL;
-    deposit_state dep;
-    memset(&dep, 0, sizeof dep);
-    collect_state col;
-    memset(&col, 0, sizeof col);
     rs_work local;
     memset(&local, 0, sizeof local);
     rs_work *w = work ? work : &local;
     for (int k = 0; k < CLS_SLABS; k++) w->used[k] = 0;
 
     /* A: extent and flux */
-    extent_state ex = {{{INFINITY, INFINITY, INFINITY}, {-INFINITY, -INFINITY, -INFINITY}}, 0, 0};
-    st = stream_rays(ctx, src, buf, extent_fn, &ex);
+    extent_state ex;
+    cls_box box;
+    st = pass_box(ctx, src, buf, &o, &ex, &box);
     if (st) goto done;
-    if (ex.n == 0) { st = cls_error(ctx, CLS_ERR_INPUT, src->name, 0, "no rays to resample"); goto done; }
-    if (!(ex.flux > 0)) { st = cls_error(ctx, CLS_ERR_INPUT, src->name, 0, "the rays carry no flux — nothing to resample"); goto done; }
     rep.rays = ex.n;
     rep.flux_in = ex.flux;
-    cls_box box = o.box;
-    if (!o.have_box) {
-        box = ex.b;
-        double big = cls_box_size(box);
-        if (!(big > 0)) { st = cls_error(ctx, CLS_ERR_INPUT, src->name, 0, "all rays start at one point — give --box"); goto done; }
-        for (int a = 0; a < 3; a++) {
-            double mn = cls_v3_get(box.min, a), mx = cls_v3_get(box.max, a);
-            double need = o.min_thickness * big, ext = mx - mn;
-            if (ext < need) { mn -= 0.5 * (need - ext); mx += 0.5 * (need - ext); }
-            double pad = 0.01 * big; /* keep start points strictly inside */
-            cls_v3_set(&box.min, a, mn - pad);
-            cls_v3_set(&box.max, a, mx + pad);
-        }
-    }
     rep.seconds_pass1 = omp_get_wtime() - t_start;
     if (o.progress_fn) o.progress_fn(o.progress_user, 0.2);
 
     /* B: st windows */
-    cls_lf_params gp;
-    memset(&gp, 0, sizeof gp);
-    gp.nu = gp.nv = 1; gp.ns = gp.nt = 2;
-    gp.box = box; gp.h = o.h; gp.quantity = src->quantity; gp.geometry_only = 1;
-    st = cls_lf_create(&geo, ctx, &gp);
-    if (st) goto done;
+    cls_lf_params p;
     ws = calloc(1, sizeof *ws);
     if (!ws) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
-    ws->geo = geo;
-    ws->max_tan = o.max_tan;
-    st = stream_rays(ctx, src, buf, window_fn, ws);
+    st = pass_windows(ctx, src, buf, &o, box, ex.flux, ws, &p);
     if (st) goto done;
-    cls_lf_params p;
-    memset(&p, 0, sizeof p);
-    p.nu = o.nu; p.nv = o.nv; p.ns = o.ns; p.nt = o.nt;
-    p.box = box; p.h = o.h; p.quantity = src->quantity; p.with_stats = !scoring;
+    p.with_stats = !scoring;
     /* a scoring build's light field has no arrays: its radiance is phi / G in the work
      * (fresh arrays would be faulted in again by every build) */
     int borrow = scoring && o.method != CLS_RESAMPLE_NODE_KNN;
     p.geometry_only = borrow;
-    double allow = o.window_quantile * ex.flux;
-    for (int k = 0; k < CLS_SLABS; k++) {
-        double t[4];
-        for (int side = 0; side < 4; side++) {
-            int upper = side & 1;
-            t[side] = ws->face_flux[k] > 0 ? rs_window_edge(ws->hist[k][side], upper, allow, o.max_tan) : (upper ? 1.0 : -1.0);
-        }
-        /* a margin of 2 % of the window, and never thinner than +-RS_MIN_TAN */
-        for (int ax = 0; ax < 2; ax++) {
-            double lo = t[2 * ax], hi = t[2 * ax + 1];
-            double m = 0.02 * (hi - lo);
-            lo -= m; hi += m;
-            if (lo > -RS_MIN_TAN) lo = -RS_MIN_TAN;
-            if (hi < RS_MIN_TAN) hi = RS_MIN_TAN;
-            if (lo < -o.max_tan) lo = -o.max_tan;
-            if (hi > o.max_tan) hi = o.max_tan;
-            p.st_tan[k][2 * ax] = lo;
-            p.st_tan[k][2 * ax + 1] = hi;
-        }
-    }
     st = cls_lf_create(&lf, ctx, &p);
     if (st) goto done;
     if (o.progress_fn) o.progress_fn(o.progress_user, 0.4);
 
     size_t cells = cls_lf_slab_cells(lf);
-    double t_bin0 = omp_get_wtime();
-    if (o.method == CLS_RESAMPLE_NODE_KNN) {
-        col.lf = lf;
-        st = stream_rays(ctx, src, buf, collect_fn, &col);
-        if (st) { if (col.oom) st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory holding the rays"); goto done; }
-        rep.seconds_bin = omp_get_wtime() - t_bin0;
-        st = node_knn(ctx, lf, &col, o.k, &rep);
-        if (st) goto done;
-        rep.flux_missed_box = col.missed_box;
-        rep.flux_missed_window = col.missed_window;
-        rep.coverage = col.inside / ex.flux;
-        lf->flux = cls_lf_flux(lf);
-        for (int k = 0; k < CLS_SLABS; k++)
-            for (size_t i = 0; i < cells; i++) rep.nodes_nonzero += lf->L[k][i] != 0;
-    } else {
-        dep.lf = lf;
-        dep.w = w;
-        if (o.method != CLS_RESAMPLE_KDE && o.deposit != CLS_DEPOSIT_NEAREST) {
-            dep.nthreads = omp_get_max_threads();
-            dep.fresh_cap = 16 * (size_t)RS_SUB;
-            dep.rec = malloc(RS_BLOCK * sizeof(dep_rec));
-            dep.fresh = malloc((size_t)dep.nthreads * dep.fresh_cap * sizeof(size_t));
-            dep.nfresh = calloc((size_t)dep.nthreads, sizeof(size_t));
-            if (!dep.rec || !dep.fresh || !dep.nfresh) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the deposit"); goto done; }
-        }
-        for (int k = 0; k < CLS_SLABS; k++) {
-            if (ws->face_flux[k] <= 0) continue;
-            if (!work_slab(w, k, cells, borrow)) {
-                st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the deposit grid (%zu cells per slab)", cells);
-                goto done;
-            }
-            w->used[k] = 1;
-            dep.phi[k] = w->phi[k];
-            dep.phi2[k] = borrow ? NULL : w->phi2[k];
-            dep.cnt[k] = w->cnt[k];
-        }
-        rs_kde_params kp;
-        if (o.method == CLS_RESAMPLE_KDE) {
-            double big = cls_box_size(box);
-            for (int k = 0; k < CLS_SLABS; k++) {
-                const cls_slab *sl = &lf->slab[k];
-                kp.depth[k] = rs_focus_depth(&ws->focus[k], big);
-                kp.sigma_x[k] = o.smooth_uv * 0.5 * ((sl->u1 - sl->u0) / lf->nu + (sl->v1 - sl->v0) / lf->nv);
-                kp.sigma_tau[k] = o.smooth_st * 0.5 * ((sl->s1 - sl->s0) / lf->ns + (sl->t1 - sl->t0) / lf->nt) / sl->h;
-                rep.focus_depth[k] = kp.depth[k];
-            }
-            rep.smooth_uv = o.smooth_uv;
-            rep.smooth_st = o.smooth_st;
-            dep.kde = &kp;
-            dep.scratch = rs_kde_scratch_new();
-            if (!dep.scratch) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
-        }
-        /* rays of a face that saw no flux in pass B cannot appear in pass C */
-        st = stream_rays(ctx, src, buf,
-                         o.method == CLS_RESAMPLE_KDE ? deposit_kde_fn
-                         : o.deposit == CLS_DEPOSIT_NEAREST ? deposit_nearest_fn : deposit_fn, &dep);
-        if (dep.oom) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the list of nodes holding flux"); goto done; }
-        if (st) goto done;
-        rep.seconds_bin = omp_get_wtime() - t_bin0;
-        if (o.progress_fn) o.progress_fn(o.progress_user, 0.7);
-        /* Slabs are finished one after another with all threads, or, when no slab holds
-         * half the listed nodes, side by side with a thread each (the serial steps of one
-         * slab then overlap another's): the same numbers either way. Largest first. */
-        slab_done sd[CLS_SLABS];
-        memset(sd, 0, sizeof sd);
-        int order[CLS_SLABS], nsl = 0;
-        size_t listed = 0, most = 0;
-        for (int k = 0; k < CLS_SLABS; k++)
-            if (dep.phi[k]) {
-                order[nsl++] = k;
-                listed += w->ntouched[k];
-                if (w->ntouched[k] > most) most = w->ntouched[k];
-            }
-        for (int i = 1; i < nsl; i++)
-            for (int j = i; j > 0 && w->ntouched[order[j]] > w->ntouched[order[j - 1]]; j--) {
-                int t = order[j]; order[j] = order[j - 1]; order[j - 1] = t;
-            }
-        int side_by_side = nsl > 1 && 2 * most <= listed && omp_get_max_threads() > 1;
-#pragma omp parallel for schedule(dynamic, 1) if (side_by_side)
-        for (int j = 0; j < nsl; j++)
-            sd[order[j]].st = finish_slab(lf, w, &dep, order[j], o.method, o.k, scoring, &sd[order[j]]);
-        double slab_flux[CLS_SLABS] = {0};
-        for (int j = 0; j < nsl; j++) {
-            int k = order[j];
-            if (sd[k].st) {
-                st = cls_error(ctx, sd[k].st, NULL, 0, "out of memory for the adaptive smoothing of slab %s (%zu cells)",
-                               cls_face_name(k), cells);
-                goto done;
-            }
-            slab_flux[k] = sd[k].flux;
-            rep.nodes_nonzero += sd[k].nonzero;
-            rep.nodes_smoothed += sd[k].spread;
-            rep.seconds_index += sd[k].t_index;
-            rep.seconds_query += sd[k].t_query;
-        }
-        double total = 0;
-        for (int k = 0; k < CLS_SLABS; k++) total += slab_flux[k];
-        lf->flux = total;
-        rep.flux_missed_box = dep.missed_box;
-        rep.flux_missed_window = dep.missed_window;
-        rep.coverage = dep.inside / ex.flux;
-    }
+    st = o.method == CLS_RESAMPLE_NODE_KNN ? build_knn(ctx, src, buf, lf, &o, ex.flux, &rep)
+                                           : build_deposit(ctx, src, buf, lf, w, ws, &o, ex.flux, scoring, &rep);
+    if (st) goto done;
     rep.nodes_total = cells * CLS_SLABS;
     lf->coverage = rep.coverage;
     rep.flux_out = lf->flux;
@@ -1083,18 +1145,9 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
     *out = lf;
     lf = NULL;
 done:
-    for (int k = 0; k < CLS_SLABS; k++) {
-        free(col.pts[k]);
-        free(col.flux[k]);
-    }
-    rs_kde_scratch_free(dep.scratch);
-    free(dep.rec);
-    free(dep.fresh);
-    free(dep.nfresh);
     work_free(&local);
     free(ws);
     free(buf);
-    cls_lf_free(geo);
     cls_lf_free(lf);
     if (rep_out) *rep_out = rep;
     return st;
@@ -1179,6 +1232,51 @@ static cls_status score_candidate(cls_ctx *ctx, cls_ray_source *half, rs_val *v,
     c->coverage = rc.coverage;
     c->gain = c->gain_sd = NAN;
     return CLS_OK;
+}
+
+/* The validation's outcome into the report and the light field (its checks and the
+ * "validation" text), with a warning when the near field is unknown or poor. */
+static cls_status record_validation(cls_lightfield *lf, cls_ctx *ctx, const cls_ray_source *src, cls_resample_report *rep,
+                                    const rs_cand *cand, int ncand, int best, const rs_val *v, uint64_t nrays, int nu,
+                                    int nv) {
+    rep->n_candidates = ncand;
+    for (int c = 0; c < ncand; c++) {
+        rep->candidate_thickness[c] = cand[c].thickness;
+        rep->candidate_res[c][0] = nu;
+        rep->candidate_res[c][1] = nv;
+        rep->candidate_res[c][2] = cand[c].ns;
+        rep->candidate_res[c][3] = cand[c].nt;
+        rep->candidate_score[c] = cand[c].score;
+        rep->candidate_coverage[c] = cand[c].coverage;
+        rep->candidate_gain[c] = cand[c].gain;
+        rep->candidate_gain_sd[c] = cand[c].gain_sd;
+    }
+    rep->chosen = best;
+    lf->n_checks = 0;
+    for (int p = 0; p < v->n; p++) {
+        if (!isfinite(cand[best].err[p])) continue;
+        cls_lf_check *ck = &lf->checks[lf->n_checks++];
+        ck->face = v->p[p].face;
+        ck->distance_m = v->p[p].dist;
+        ck->side_m = v->p[p].side;
+        ck->error = cand[best].err[p];
+        ck->noise = cand[best].noise[p];
+    }
+    rep->n_checks = lf->n_checks;
+    if (!isfinite(cand[best].score))
+        cls_warn(ctx, src->name, 0,
+                 "too few rays to validate the near field (%llu rays; every receiver plane needs %d held-out rays): "
+                 "its accuracy is unknown", (unsigned long long)nrays, RS_VAL_MIN_RAYS);
+    else if (cand[best].score > RS_VAL_WARN)
+        cls_warn(ctx, src->name, 0,
+                 "the held-out near-field error is %.1f %% (RMS over %d planes at 1, 2 and 5 box sizes) with %llu rays: "
+                 "too few rays for an accurate near field", 100 * cand[best].score, lf->n_checks, (unsigned long long)nrays);
+    memcpy(rep->checks, lf->checks, sizeof rep->checks);
+    char how[256];
+    snprintf(how, sizeof how,
+             "split-half: built from the even rays, odd rays binned on %dx%d cells; error = sqrt(rel_l2^2 - noise^2 - lines^2)",
+             RS_VAL_N, RS_VAL_N);
+    return cls_lf_set_text(lf, ctx, "validation", how);
 }
 
 cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source *src,
@@ -1275,46 +1373,8 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
     cls_resample_report rep;
     st = resample_once(out, ctx, src, &o, &rep, 0, &work);
     if (st) { if (rep_out) *rep_out = rep; goto done; }
-    cls_lightfield *lf = *out;
-    rep.n_candidates = ncand;
-    for (int c = 0; c < ncand; c++) {
-        rep.candidate_thickness[c] = cand[c].thickness;
-        rep.candidate_res[c][0] = o.nu;
-        rep.candidate_res[c][1] = o.nv;
-        rep.candidate_res[c][2] = cand[c].ns;
-        rep.candidate_res[c][3] = cand[c].nt;
-        rep.candidate_score[c] = cand[c].score;
-        rep.candidate_coverage[c] = cand[c].coverage;
-        rep.candidate_gain[c] = cand[c].gain;
-        rep.candidate_gain_sd[c] = cand[c].gain_sd;
-    }
-    rep.chosen = best;
-    lf->n_checks = 0;
-    for (int p = 0; p < v->n; p++) {
-        if (!isfinite(cand[best].err[p])) continue;
-        cls_lf_check *ck = &lf->checks[lf->n_checks++];
-        ck->face = v->p[p].face;
-        ck->distance_m = v->p[p].dist;
-        ck->side_m = v->p[p].side;
-        ck->error = cand[best].err[p];
-        ck->noise = cand[best].noise[p];
-    }
-    rep.n_checks = lf->n_checks;
-    if (!isfinite(cand[best].score))
-        cls_warn(ctx, src->name, 0,
-                 "too few rays to validate the near field (%llu rays; every receiver plane needs %d held-out rays): "
-                 "its accuracy is unknown", (unsigned long long)ds.n, RS_VAL_MIN_RAYS);
-    else if (cand[best].score > RS_VAL_WARN)
-        cls_warn(ctx, src->name, 0,
-                 "the held-out near-field error is %.1f %% (RMS over %d planes at 1, 2 and 5 box sizes) with %llu rays: "
-                 "too few rays for an accurate near field", 100 * cand[best].score, lf->n_checks, (unsigned long long)ds.n);
-    memcpy(rep.checks, lf->checks, sizeof rep.checks);
-    char how[256];
-    snprintf(how, sizeof how,
-             "split-half: built from the even rays, odd rays binned on %dx%d cells; error = sqrt(rel_l2^2 - noise^2 - lines^2)",
-             RS_VAL_N, RS_VAL_N);
-    st = cls_lf_set_text(lf, ctx, "validation", how);
-    if (st) { cls_lf_free(lf); *out = NULL; goto done; }
+    st = record_validation(*out, ctx, src, &rep, cand, ncand, best, v, ds.n, o.nu, o.nv);
+    if (st) { cls_lf_free(*out); *out = NULL; goto done; }
     rep.seconds_validation = t_val;
     rep.seconds_total = omp_get_wtime() - t0;
     if (rep_out) *rep_out = rep;

@@ -126,7 +126,6 @@ int rs_val_predict(rs_val *v, const cls_lightfield *lf, const double *const phi[
             const double *ph = phi[k];
             double du = (sl->u1 - sl->u0) / lf->nu, dv = (sl->v1 - sl->v0) / lf->nv;
             double ds = (sl->s1 - sl->s0) / lf->ns, dt = (sl->t1 - sl->t0) / lf->nt;
-            int a1 = (sl->axis + 1) % 3, a2 = (sl->axis + 2) % 3;
             const size_t *lk = list[k];
 #pragma omp for schedule(dynamic, 256)
             for (size_t j = 0; j < nlist[k]; j++) {
@@ -146,13 +145,8 @@ int rs_val_predict(rs_val *v, const cls_lightfield *lf, const double *const phi[
                     double vv = fold(sl->v0 + (q[1] + 0.5 + tri(&g)) * dv, sl->v0, sl->v1);
                     double s = fold(sl->s0 + (q[2] + 0.5 + tri(&g)) * ds, sl->s0, sl->s1);
                     double t = fold(sl->t0 + (q[3] + 0.5 + tri(&g)) * dt, sl->t0, sl->t1);
-                    cls_vec3 x = cls_v3(0, 0, 0), d = cls_v3(0, 0, 0);
-                    cls_v3_set(&x, sl->axis, sl->w);
-                    cls_v3_set(&x, a1, u);
-                    cls_v3_set(&x, a2, vv);
-                    cls_v3_set(&d, sl->axis, sl->sign * sl->h);
-                    cls_v3_set(&d, a1, s - u);
-                    cls_v3_set(&d, a2, t - vv);
+                    cls_vec3 x, d;
+                    cls_slab_line(sl, u, vv, s, t, &x, &d);
                     for (int p = 0; p < v->n; p++) {
                         int c = plane_cell(&v->p[p], x, d);
                         if (c >= 0) mine[(size_t)p * RS_VAL_CELLS + c] += 1.0;
