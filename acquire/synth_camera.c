@@ -181,13 +181,6 @@ static void prog_step(progress *pr) {
 
 /* ---------------------------------------------------------------- directories */
 
-static char *str_dup(const char *s) {
-    size_t n = strlen(s) + 1;
-    char *d = malloc(n);
-    if (d) memcpy(d, s, n);
-    return d;
-}
-
 static char *path_join(const char *a, const char *b) {
     size_t na = strlen(a), nb = strlen(b);
     char *p = malloc(na + nb + 2);
@@ -1040,14 +1033,14 @@ static cls_status run(job *J) {
     if ((st = write_darks(J))) goto done;
 
     /* manifest and truth */
-    set.dir = str_dup(J->tmp);
+    set.dir = strdup(J->tmp);
     set.manifest_path = path_join(J->tmp, "manifest.json");
     char name[128];
     snprintf(name, sizeof name, "synthetic %s, seed %llu", cls_lamp_name(lamp), (unsigned long long)J->o.seed);
-    set.name = str_dup(name);
-    set.gonio_type = str_dup("lamp-rotating-two-axis");
-    set.camera_model = str_dup("cls synthetic 640x480 12-bit monochrome");
-    set.lamp_description = str_dup(cls_lamp_description(lamp) ? cls_lamp_description(lamp) : cls_lamp_name(lamp));
+    set.name = strdup(name);
+    set.gonio_type = strdup("lamp-rotating-two-axis");
+    set.camera_model = strdup("cls synthetic 640x480 12-bit monochrome");
+    set.lamp_description = strdup(cls_lamp_description(lamp) ? cls_lamp_description(lamp) : cls_lamp_name(lamp));
     if (!set.dir || !set.manifest_path || !set.name || !set.gonio_type || !set.camera_model || !set.lamp_description) {
         st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
         goto done;

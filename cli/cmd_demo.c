@@ -56,6 +56,20 @@ static void print_calibration_errors(const cls_rig *cal, const cls_rig *truth, d
 
 static void path_join(char *buf, size_t cap, const char *dir, const char *name) { snprintf(buf, cap, "%s/%s", dir, name); }
 
+static void demo_help(void) {
+    printf("usage: cls demo [--out DIR] [--from camera|rays]\n\n"
+           "The main job on the embedded default, the synthetic '%s' lamp (a small emitter\n"
+           "in the focus of a parabolic mirror):\n"
+           "  camera (default): a simulated camera-goniophotometer measurement -> calibration\n"
+           "         (camera, goniometer, lamp offset, photometric scale; errors against the\n"
+           "         simulator's truth) -> resampling of the calibrated pixels;\n"
+           "  rays:   %d synthetic rays in a TM-25 file -> resampling;\n"
+           "then the canned light source (.cls.exr) -> verification against the exact lamp ->\n"
+           "a picture comparing truth, canned light source and point source on one scale ->\n"
+           "IES and EULUMDAT exports. Writes into DIR (default cls-demo) and prints a summary.\n",
+           DEMO_LAMP, DEMO_RAYS);
+}
+
 int cmd_demo(int argc, char **argv) {
     const char *dir = "cls-demo";
     int from_rays = 0;
@@ -73,17 +87,7 @@ int cmd_demo(int argc, char **argv) {
             else if (!strcmp(a.value, "camera")) from_rays = 0;
             else rc = cli_usage_error("demo", "--from is camera or rays, not '%s'", a.value);
         } else if (o == O_HELP) {
-            printf("usage: cls demo [--out DIR] [--from camera|rays]\n\n"
-                   "The main job on the embedded default, the synthetic '%s' lamp (a small emitter\n"
-                   "in the focus of a parabolic mirror):\n"
-                   "  camera (default): a simulated camera-goniophotometer measurement -> calibration\n"
-                   "         (camera, goniometer, lamp offset, photometric scale; errors against the\n"
-                   "         simulator's truth) -> resampling of the calibrated pixels;\n"
-                   "  rays:   %d synthetic rays in a TM-25 file -> resampling;\n"
-                   "then the canned light source (.cls.exr) -> verification against the exact lamp ->\n"
-                   "a picture comparing truth, canned light source and point source on one scale ->\n"
-                   "IES and EULUMDAT exports. Writes into DIR (default cls-demo) and prints a summary.\n",
-                   DEMO_LAMP, DEMO_RAYS);
+            demo_help();
             cli_args_free(&a);
             return 0;
         }

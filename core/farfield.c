@@ -149,13 +149,6 @@ double cls_farfield_flux(const cls_farfield *ff) {
     return sum;
 }
 
-static char *dupstr(const char *s) {
-    size_t n = strlen(s) + 1;
-    char *d = malloc(n);
-    if (d) memcpy(d, s, n);
-    return d;
-}
-
 cls_status cls_farfield_from_lightfield(cls_farfield **out, cls_ctx *ctx, cls_lightfield *lf, double dc, double dg) {
     *out = NULL;
     if (!(dc > 0 && dc <= 90 && dg > 0 && dg <= 90) || fmod(360.0, dc) > 1e-9 || fmod(180.0, dg) > 1e-9)
@@ -163,8 +156,8 @@ cls_status cls_farfield_from_lightfield(cls_farfield **out, cls_ctx *ctx, cls_li
     int nh = (int)lround(360.0 / dc), nv = (int)lround(180.0 / dg) + 1;
     cls_farfield *ff = calloc(1, sizeof *ff);
     if (!ff) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
-    ff->format = dupstr("cls");
-    ff->version = dupstr("LM-63-2019");
+    ff->format = strdup("cls");
+    ff->version = strdup("LM-63-2019");
     ff->type = CLS_PHOT_C;
     ff->symmetry = CLS_SYM_NONE;
     ff->nh = nh;
@@ -194,7 +187,7 @@ cls_status cls_farfield_from_lightfield(cls_farfield **out, cls_ctx *ctx, cls_li
     ff->width_m = lf->box.max.x - lf->box.min.x;
     ff->length_m = lf->box.max.y - lf->box.min.y;
     ff->height_m = lf->box.max.z - lf->box.min.z;
-    if (lf->source_name) ff->source = dupstr(lf->source_name);
+    if (lf->source_name) ff->source = strdup(lf->source_name);
     *out = ff;
     return CLS_OK;
 }

@@ -207,13 +207,6 @@ static cls_status add_quad(parser *p, cls_scene *s, int *cap, cls_vec3 o, cls_ve
     return CLS_OK;
 }
 
-static char *dup_str(const char *a) {
-    size_t n = strlen(a) + 1;
-    char *d = malloc(n);
-    if (d) memcpy(d, a, n);
-    return d;
-}
-
 /* Rotation whose columns are the lamp axes in world: z = aim, y = up made perpendicular,
  * x = y x z (right-handed). */
 static int make_pose(cls_scene_light *l, cls_vec3 aim, cls_vec3 up, int have_up) {
@@ -260,7 +253,7 @@ static cls_status open_source(parser *p, cls_scene_light *l, const char *spec, c
                              "or pass --allow-outside", spec, dir);
         }
     } else {
-        full = dup_str(spec);
+        full = strdup(spec);
         if (!full) return cls_error(p->ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
     }
     st = cls_lf_read_exr(&l->lf, p->ctx, full);
@@ -341,7 +334,7 @@ static cls_status parse_light(parser *p, cls_scene *s, int *cap, const char *dir
     if (pr == -2) return perr(p, "the light's up is zero or parallel to its aim%s%s", "", "");
     l->t = pos;
     l->scale = scale;
-    l->spec = dup_str(spec);
+    l->spec = strdup(spec);
     if (!l->spec) return cls_error(p->ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
     s->nlights++; /* owned from here on, freed with the scene */
     return open_source(p, l, spec, sdir);
@@ -384,9 +377,9 @@ cls_status cls_scene_load(cls_scene **out, cls_ctx *ctx, const char *path, const
         return cls_error(ctx, CLS_ERR_IO, path, 0, "cannot open the scene file: %s", cls_input_error(e));
     }
     cls_scene *s = calloc(1, sizeof *s);
-    char *dir = dup_str(path);
+    char *dir = strdup(path);
     if (!s || !dir) { fclose(f); free(s); free(dir); return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); }
-    s->path = dup_str(path);
+    s->path = strdup(path);
     char *slash = strrchr(dir, '/');
     if (slash) { if (slash == dir) slash[1] = '\0'; else *slash = '\0'; } else { dir[0] = '.'; dir[1] = '\0'; }
     parser p = {ctx, path, 0, NULL, NULL};
