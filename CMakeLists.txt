@@ -58,6 +58,7 @@ file(GLOB ACQUIRE_SRC CONFIGURE_DEPENDS acquire/*.c)
 file(GLOB CALIBRATE_SRC CONFIGURE_DEPENDS calibrate/*.c calibrate/*.cpp)
 file(GLOB RESAMPLE_SRC CONFIGURE_DEPENDS resample/*.c)
 file(GLOB EXPORT_SRC CONFIGURE_DEPENDS export/*.c)
+file(GLOB PHOTOMETRY_SRC CONFIGURE_DEPENDS photometry/*.c)
 file(GLOB RENDER_SRC CONFIGURE_DEPENDS render/*.c)
 
 add_library(cls_core STATIC ${CORE_SRC})
@@ -83,12 +84,16 @@ add_library(cls_export STATIC ${EXPORT_SRC})
 target_include_directories(cls_export PUBLIC export)
 target_link_libraries(cls_export PUBLIC cls_core PRIVATE PkgConfig::OPENEXR PkgConfig::CAIRO)
 
+add_library(cls_photometry STATIC ${PHOTOMETRY_SRC})
+target_include_directories(cls_photometry PUBLIC photometry)
+target_link_libraries(cls_photometry PUBLIC cls_core)
+
 add_library(cls_render STATIC ${RENDER_SRC})
 target_include_directories(cls_render PUBLIC render)
 target_link_libraries(cls_render PUBLIC cls_core PRIVATE ${EGL_LIB} ${OPENGL_LIB})
 
 add_library(cls INTERFACE)
-target_link_libraries(cls INTERFACE cls_acquire cls_calibrate cls_resample cls_export cls_render cls_core)
+target_link_libraries(cls INTERFACE cls_acquire cls_calibrate cls_resample cls_photometry cls_export cls_render cls_core)
 # the tests and benchmarks read OpenEXR and JSON themselves
 target_link_libraries(cls INTERFACE PkgConfig::OPENEXR PkgConfig::JSONC)
 

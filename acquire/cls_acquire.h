@@ -1,5 +1,7 @@
-/* cls_acquire.h — the acquire module: input of measurements. For now IES TM-25-13 ray
- * files (reader and writer). Depends on core only.
+/* cls_acquire.h — the acquire module: input of measurements. IES TM-25-13 ray files (reader
+ * and writer), camera measurement sets (manifest, raw images, dark frames, HDR merge) and
+ * the simulator that writes them. IES and EULUMDAT files are the photometry module's
+ * (cls_photometry.h). Depends on core only.
  *
  * TM-25 conventions (docs/TM25.md): little-endian; positions in the file are millimetres
  * and become metres here; directions are normalised on reading; each ray's flux is the
@@ -240,41 +242,6 @@ typedef struct cls_synth_camera_opts {
 void cls_synth_camera_opts_default(cls_synth_camera_opts *o);
 cls_status cls_synth_camera(cls_ctx *ctx, const cls_lamp *lamp, const cls_synth_camera_opts *o,
                             const char *dir);
-
-/* ---------------------------------------------------------------- IES LM-63 and EULUMDAT */
-
-/* Structured diagnostics for `cls validate`: a stable code ("ies.premature_eof",
- * "ldt.flux_mismatch", ... listed in docs/VALIDATE.md), the 1-based line (0 when none),
- * the message and a hint. */
-typedef enum cls_diag_severity { CLS_DIAG_WARNING = 0, CLS_DIAG_ERROR = 1 } cls_diag_severity;
-typedef struct cls_diag {
-    cls_diag_severity severity;
-    char code[40];
-    long line;
-    char *message; /* owned */
-    char *hint;    /* owned, may be NULL */
-} cls_diag;
-typedef struct cls_diags { size_t n, cap; cls_diag *items; } cls_diags;
-/* Appends a diagnostic (copies the strings). */
-void cls_diags_add(cls_diags *d, cls_diag_severity sev, const char *code, long line,
-                   const char *hint, const char *fmt, ...)
-#if defined(__GNUC__)
-    __attribute__((format(printf, 6, 7)))
-#endif
-    ;
-void cls_diags_clear(cls_diags *d); /* frees the items; the struct can be reused */
-size_t cls_diags_errors(const cls_diags *d);
-
-/* Reads an IES LM-63 file of any dialect (1986 free text, IESNA91, LM-63-1995, -2002,
- * -2019; types A, B, C; TILT NONE, INCLUDE, <file>; docs/PHOTOMETRY.md). Units become
- * metres. On success *out owns the table. Warnings and the error that stopped the reader go
- * to `diags` when given; an error is also the context's message "path:line: what — hint". */
-cls_status cls_ies_read(cls_farfield **out, cls_ctx *ctx, const char *path, cls_diags *diags);
-/* Reads a EULUMDAT file (all symmetry types, several lamp sets, decimal commas). */
-cls_status cls_ldt_read(cls_farfield **out, cls_ctx *ctx, const char *path, cls_diags *diags);
-/* Checks of a table that was read (stated versus integrated flux, a type-C table whose first
- * vertical angle suggests type B, zero luminous dimensions, ...), appended to diags. */
-void cls_farfield_check(const cls_farfield *ff, cls_diags *diags);
 
 #ifdef __cplusplus
 }

@@ -8,6 +8,7 @@
 #include "cls_acquire.h"
 #include "cls_resample.h"
 #include "cls_export.h"
+#include "cls_photometry.h"
 
 #include <json-c/json.h>
 #include <stdio.h>

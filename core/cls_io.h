@@ -32,6 +32,10 @@ void cls_out_abort(cls_out *o);
 /* A stdio stream on a duplicate of o->fd (o->fd stays open for the commit): fclose it, and
  * check its errors, before cls_out_commit. NULL with errno on failure. */
 FILE *cls_out_stream(cls_out *o);
+/* write(2) of the whole buffer, retrying short writes and EINTR; 0 ok, -1 with errno. */
+int cls_write_all(int fd, const void *buf, size_t n);
+/* Records a CLS_ERR_IO for dest from errno `err`: "what: strerror — hint" (cls_output_hint). */
+cls_status cls_output_error(cls_ctx *ctx, const char *dest, int err, const char *what);
 /* A hint for an errno met while writing an output ("check that the directory exists", "free
  * some disk space ...") for messages of the form "what: strerror — hint". */
 const char *cls_output_hint(int err);

@@ -416,3 +416,22 @@ int cls_path_inside(const char *dir, const char *name, char **resolved) {
     free(root);
     return inside ? 0 : 1;
 }
+
+cls_status cls_output_error(cls_ctx *ctx, const char *dest, int err, const char *what) {
+    return cls_error(ctx, CLS_ERR_IO, dest, 0, "%s: %s — %s", what, strerror(err), cls_output_hint(err));
+}
+
+int cls_write_all(int fd, const void *buf, size_t n) {
+    const char *p = buf;
+    while (n > 0) {
+        ssize_t w = write(fd, p, n);
+        if (w < 0) {
+            if (errno == EINTR) continue;
+            return -1;
+        }
+        if (w == 0) { errno = EIO; return -1; }
+        p += w;
+        n -= (size_t)w;
+    }
+    return 0;
+}

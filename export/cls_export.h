@@ -1,5 +1,5 @@
 /* cls_export.h — the export module: writers. Receiver-plane illuminance grids (CSV, EXR,
- * PNG) and false-colour comparison pictures; photometric files (IES LM-63-2019, EULUMDAT);
+ * PNG) and false-colour comparison pictures;
  * rays drawn from a canned source (for TM-25); pbrt-v4 lights (goniometric, and the near
  * field as projectors); images and plots (polar, Cartesian, isolux). Depends on core only.
  * Every writer goes through a temporary file and a rename. */
@@ -46,14 +46,6 @@ typedef struct cls_panel {
 } cls_panel;
 cls_status cls_export_panels_png(cls_ctx *ctx, const char *path, const cls_panel *panels,
                                  int npanels, double vmax, const char *caption);
-
-/* ---------------------------------------------------------------- photometric files */
-
-/* IES LM-63-2019 (all required keywords; [TEST] [TESTLAB] [ISSUEDATE] [MANUFAC] taken from
- * the table's keywords or filled with stated defaults) and EULUMDAT writers of a far-field
- * table; IES <-> EULUMDAT conversion goes through cls_farfield. */
-cls_status cls_export_ies(cls_ctx *ctx, const char *path, const cls_farfield *ff);
-cls_status cls_export_ldt(cls_ctx *ctx, const char *path, const cls_farfield *ff);
 
 /* ---------------------------------------------------------------- rays and renderers */
 

@@ -44,7 +44,7 @@ int cls_draw_step_decimals(double step) {
 
 cairo_status_t cls_draw_sink_write(void *closure, const unsigned char *data, unsigned int len) {
     cls_draw_sink *s = closure;
-    if (cls_export_write_all(s->fd, data, len) != 0) {
+    if (cls_write_all(s->fd, data, len) != 0) {
         if (!s->err) s->err = errno ? errno : EIO;
         return CAIRO_STATUS_WRITE_ERROR;
     }

@@ -105,7 +105,7 @@ cls_status cls_export_image(cls_ctx *ctx, const char *path, int w, int h, const 
         cairo_status_t cs = cairo_surface_write_to_png_stream(surf, cls_draw_sink_write, &s);
         if (cs != CAIRO_STATUS_SUCCESS || s.err) {
             cls_out_abort(&t);
-            st = s.err ? cls_export_io_error(ctx, path, s.err, "cannot write")
+            st = s.err ? cls_output_error(ctx, path, s.err, "cannot write")
                        : cls_draw_cairo_fail(ctx, path, cs);
         } else st = cls_out_commit(&t, ctx);
     }

@@ -8,11 +8,8 @@
 
 #include <cairo.h>
 
-/* Every export output is a core cls_out opened with CLS_OUT_SYNC (whole or not at all). */
-/* write(2) of the whole buffer, retrying short writes and EINTR; 0 ok, -1 with errno. */
-int cls_export_write_all(int fd, const void *buf, size_t n);
-/* Records a CLS_ERR_IO for dest from errno `err`, with a hint that suits the errno. */
-cls_status cls_export_io_error(cls_ctx *ctx, const char *dest, int err, const char *what);
+/* Every export output is a core cls_out opened with CLS_OUT_SYNC (whole or not at all),
+ * written with cls_write_all, its errors worded by cls_output_error (core). */
 
 /* Checks one grid before anything is written: a grid and values present, n >= 1, n*n
  * within the context's max_image_pixels, a finite positive size and finite z, and every

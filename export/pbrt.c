@@ -64,7 +64,7 @@ cls_status cls_export_pbrt_goniometric(cls_ctx *ctx, const char *prefix, const c
         int err = errno;
         cls_out_abort(&t);
         remove(exr);
-        return cls_export_io_error(ctx, scene, err, "cannot write");
+        return cls_output_error(ctx, scene, err, "cannot write");
     }
     const char *base = strrchr(exr, '/');
     base = base ? base + 1 : exr;
@@ -84,7 +84,7 @@ cls_status cls_export_pbrt_goniometric(cls_ctx *ctx, const char *prefix, const c
             CLS_VERSION_STRING, comment ? " from " : "", comment ? comment : "", base, res, res, flux, flux, base);
     int bad = ferror(f);
     if (fclose(f) != 0) bad = 1;
-    if (bad) { cls_out_abort(&t); remove(exr); return cls_export_io_error(ctx, scene, EIO, "cannot write"); }
+    if (bad) { cls_out_abort(&t); remove(exr); return cls_output_error(ctx, scene, EIO, "cannot write"); }
     st = cls_out_commit(&t, ctx);
     if (st) remove(exr);
     return st;
@@ -196,7 +196,7 @@ cls_status cls_export_pbrt_nearfield(cls_ctx *ctx, const char *prefix, cls_light
     if (st) return st;
     if (mkdir(dir, 0777) != 0 && errno != EEXIST) {
         cls_pbrt_projectors_free(p, n);
-        return cls_export_io_error(ctx, dir, errno, "cannot create the image directory");
+        return cls_output_error(ctx, dir, errno, "cannot create the image directory");
     }
     const char *dbase = strrchr(dir, '/');
     dbase = dbase ? dbase + 1 : dir;
@@ -237,10 +237,10 @@ cls_status cls_export_pbrt_nearfield(cls_ctx *ctx, const char *prefix, cls_light
     cls_out t;
     st = cls_out_open(&t, ctx, scene, CLS_OUT_SYNC);
     if (!st) {
-        if (cls_export_write_all(t.fd, text, len) != 0) {
+        if (cls_write_all(t.fd, text, len) != 0) {
             int err = errno;
             cls_out_abort(&t);
-            st = cls_export_io_error(ctx, scene, err, "cannot write");
+            st = cls_output_error(ctx, scene, err, "cannot write");
         } else st = cls_out_commit(&t, ctx);
     }
     free(text);

@@ -460,7 +460,7 @@ cls_status cls_export_render_png(cls_ctx *ctx, const char *path, const cls_panel
     cs = cairo_surface_write_to_png_stream(surf, cls_draw_sink_write, &sink);
     if (cs != CAIRO_STATUS_SUCCESS || sink.err) {
         cls_out_abort(&t);
-        st = sink.err ? cls_export_io_error(ctx, path, sink.err, "cannot write") : cls_draw_cairo_fail(ctx, path, cs);
+        st = sink.err ? cls_output_error(ctx, path, sink.err, "cannot write") : cls_draw_cairo_fail(ctx, path, cs);
         goto done;
     }
     st = cls_out_commit(&t, ctx);

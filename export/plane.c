@@ -18,24 +18,6 @@
 
 /* ---------------------------------------------------------------- I/O helpers */
 
-cls_status cls_export_io_error(cls_ctx *ctx, const char *dest, int err, const char *what) {
-    return cls_error(ctx, CLS_ERR_IO, dest, 0, "%s: %s — %s", what, strerror(err), cls_output_hint(err));
-}
-
-int cls_export_write_all(int fd, const void *buf, size_t n) {
-    const char *p = buf;
-    while (n > 0) {
-        ssize_t w = write(fd, p, n);
-        if (w < 0) {
-            if (errno == EINTR) continue;
-            return -1;
-        }
-        if (w == 0) { errno = EIO; return -1; }
-        p += w;
-        n -= (size_t)w;
-    }
-    return 0;
-}
 
 /* ---------------------------------------------------------------- checks */
 
@@ -84,7 +66,7 @@ static cls_status write_csv(cls_ctx *ctx, const char *path, const cls_plane_grid
     if (!f) {
         int err = errno;
         cls_out_abort(&t);
-        return cls_export_io_error(ctx, path, err, "cannot write");
+        return cls_output_error(ctx, path, err, "cannot write");
     }
     setvbuf(f, NULL, _IOFBF, 1 << 16);
     /* The caller may have set a locale with a decimal comma; CSV needs '.'. */
@@ -107,7 +89,7 @@ static cls_status write_csv(cls_ctx *ctx, const char *path, const cls_plane_grid
     if (fclose(f) != 0 && !bad) { bad = 1; err = errno; } /* the commit flushes t.fd to disk */
     if (bad) {
         cls_out_abort(&t);
-        return cls_export_io_error(ctx, path, err ? err : EIO, "cannot write");
+        return cls_output_error(ctx, path, err ? err : EIO, "cannot write");
     }
     return cls_out_commit(&t, ctx);
 }
@@ -151,7 +133,7 @@ static void exr_sink_error(exr_const_context_t ectx, exr_result_t code, const ch
 }
 
 static cls_status exr_fail(cls_ctx *ctx, const char *path, exr_sink *s, exr_result_t rv, const char *what) {
-    if (s->err) return cls_export_io_error(ctx, path, s->err, "cannot write");
+    if (s->err) return cls_output_error(ctx, path, s->err, "cannot write");
     return cls_error(ctx, rv == EXR_ERR_OUT_OF_MEMORY ? CLS_ERR_NOMEM : CLS_ERR_INTERNAL, path, 0,
                      "OpenEXR failed to %s: %s — this is a bug or a broken OpenEXR installation",
                      what, s->msg[0] ? s->msg : exr_get_default_error_message(rv));

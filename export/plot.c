@@ -114,7 +114,7 @@ static cls_status plot_write(cls_ctx *ctx, const char *path, int kind, int w, in
                 cs = cairo_surface_write_to_png_stream(surf, cls_draw_sink_write, &sk);
                 if (cs != CAIRO_STATUS_SUCCESS || sk.err) {
                     cls_out_abort(&t);
-                    st = sk.err ? cls_export_io_error(ctx, path, sk.err, "cannot write") : cls_draw_cairo_fail(ctx, path, cs);
+                    st = sk.err ? cls_output_error(ctx, path, sk.err, "cannot write") : cls_draw_cairo_fail(ctx, path, cs);
                 } else {
                     st = cls_out_commit(&t, ctx);
                 }
@@ -141,7 +141,7 @@ static cls_status plot_write(cls_ctx *ctx, const char *path, int kind, int w, in
             cairo_surface_destroy(surf);
             if (cs != CAIRO_STATUS_SUCCESS || sk.err) {
                 cls_out_abort(&t);
-                st = sk.err ? cls_export_io_error(ctx, path, sk.err, "cannot write") : cls_draw_cairo_fail(ctx, path, cs);
+                st = sk.err ? cls_output_error(ctx, path, sk.err, "cannot write") : cls_draw_cairo_fail(ctx, path, cs);
             } else {
                 st = cls_out_commit(&t, ctx);
             }

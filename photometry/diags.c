@@ -1,6 +1,6 @@
 /* Structured diagnostics (codes, lines, messages, hints) for `cls validate`. Appending never
  * fails loudly: a diagnostic lost to a failed allocation is better than a failed read. */
-#include "cls_acquire.h"
+#include "cls_photometry.h"
 
 #include <stdio.h>
 #include <stdlib.h>

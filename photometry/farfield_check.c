@@ -1,7 +1,7 @@
 /* Checks of a far-field table that was read, shared by the IES and EULUMDAT readers: they
  * look only at cls_farfield, so codes carry the table's format as prefix ("ies.", "ldt.").
  * Every finding is a warning: the table was read, these are reasons to doubt it. */
-#include "cls_acquire.h"
+#include "cls_photometry.h"
 
 #include <ctype.h>
 #include <stdio.h>

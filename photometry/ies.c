@@ -8,7 +8,7 @@
  * took 14 bytes of memory per byte of input). Counts are checked against fixed sanity bounds
  * and the context's limits, and against the tokens actually present, before any table is
  * allocated. */
-#include "cls_acquire.h"
+#include "cls_photometry.h"
 
 #include <ctype.h>
 #include <errno.h>

@@ -1,7 +1,7 @@
 /* EULUMDAT (.ldt) reader: one value per line, read into the IES-normalised cls_farfield
  * layout that core/farfield.c evaluates (docs/PHOTOMETRY.md, "EULUMDAT"; diagnostic codes
  * in docs/VALIDATE.md). */
-#include "cls_acquire.h"
+#include "cls_photometry.h"
 
 #include <errno.h>
 #include <stdio.h>

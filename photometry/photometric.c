@@ -1,7 +1,7 @@
 /* photometric.c — far-field tables (cls_farfield) to IES LM-63-2019 and EULUMDAT files.
  *
  * Both writers build the whole file in memory (tables are small), then write it through the
- * temporary + rename of internal_export.h, so a refused table or a full disk never leaves a
+ * whole-or-nothing output of core (cls_out), so a refused table or a full disk never leaves a
  * file behind. Numbers are printed in the C locale with %.7g (relative round-off < 5e-8,
  * far inside the 1e-4 round trip promised), lines end in CR LF as both formats ask.
  *
@@ -19,7 +19,7 @@
  * 0.5 deg (C) or 0.25 deg (gamma) is the table really approximated on the coarser grid.
  * Resampling is recorded in line 12 (date/user) and as a context warning. Type A/B tables
  * are converted to type C (C 0..355 step 5, gamma 0..180 step 2.5) through directions. */
-#include "internal_export.h"
+#include "cls_photometry.h"
 
 #include <errno.h>
 #include <locale.h>
@@ -159,10 +159,10 @@ static cls_status commit_buffer(cls_ctx *ctx, const char *path, sbuf *b) {
     cls_out t;
     cls_status st = cls_out_open(&t, ctx, path, CLS_OUT_SYNC);
     if (st) return st;
-    if (cls_export_write_all(t.fd, b->p, b->len) != 0) {
+    if (cls_write_all(t.fd, b->p, b->len) != 0) {
         int err = errno ? errno : EIO;
         cls_out_abort(&t);
-        return cls_export_io_error(ctx, path, err, "cannot write");
+        return cls_output_error(ctx, path, err, "cannot write");
     }
     return cls_out_commit(&t, ctx);
 }

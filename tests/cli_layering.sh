@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
-# docs/ARCHITECTURE.md §2: the modules acquire/, calibrate/, resample/, export/ and render/ include only
+# docs/ARCHITECTURE.md §2: the modules acquire/, calibrate/, resample/, photometry/, export/ and render/ include only
 # core's header, their own public header and their own internal headers; never each other.
 # (Run by ctest like the other tests/cli_*.sh; the arguments are not needed here.)
 set -u
 root="$(cd "$(dirname "$0")/.." && pwd)"
 bad=0
-for mod in acquire calibrate resample export render; do
+for mod in acquire calibrate resample photometry export render; do
     own="cls_${mod}.h"
     for f in "$root/$mod"/*.c "$root/$mod"/*.cpp "$root/$mod"/*.h; do
         [ -e "$f" ] || continue
@@ -20,7 +20,7 @@ for mod in acquire calibrate resample export render; do
 done
 # core includes no module header
 for f in "$root"/core/*.c "$root"/core/*.h; do
-    if grep -qE '#[[:space:]]*include[[:space:]]*"cls_(acquire|calibrate|resample|export|render)\.h"' "$f"; then
+    if grep -qE '#[[:space:]]*include[[:space:]]*"cls_(acquire|calibrate|resample|photometry|export|render)\.h"' "$f"; then
         echo "layering: ${f#$root/} (core) includes a module header"; bad=1
     fi
 done

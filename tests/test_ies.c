@@ -2,6 +2,7 @@
  * need no corpus, then every .ies under ../shared/corpus/ies and the ies rows of
  * EXPECTED.tsv, which the test parses itself. Prints flux and summary of every corpus file. */
 #include "cls_acquire.h"
+#include "cls_photometry.h"
 #include "testutil.h"
 
 #include <ctype.h>

@@ -2,6 +2,7 @@
  * made from, hand-made broken files, and every .ldt of ../shared/corpus/ldt with the ldt rows
  * of EXPECTED.tsv, the Isym 3 mirror and the symmetry of every symmetric file. */
 #include "cls_acquire.h"
+#include "cls_photometry.h"
 #include "testutil.h"
 
 #include <ctype.h>

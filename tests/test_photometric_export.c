@@ -7,6 +7,7 @@
 #include "testutil.h"
 
 #include "cls_acquire.h"
+#include "cls_photometry.h"
 #include "cls_export.h"
 
 #include <dirent.h>

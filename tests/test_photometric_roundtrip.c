@@ -3,6 +3,7 @@
  * pass our own validator with no errors; IES -> LDT and LDT -> IES keep the intensity in every
  * stored direction (a conversion, so within 1e-4 of the table maximum). */
 #include "cls_acquire.h"
+#include "cls_photometry.h"
 #include "cls_export.h"
 #include "testutil.h"
 #include <dirent.h>
