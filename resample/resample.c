@@ -1015,13 +1015,12 @@ static cls_status finish_slabs(cls_ctx *ctx, cls_lightfield *lf, rs_work *w, con
 }
 
 /* Pass C of the default and kernel estimates: each ray's flux deposited on the nodes (the hat,
- * the nearest node, or the focus-aware kernel), then the slabs finished. A scoring build's
- * light field has no arrays (borrowed: its radiance stays in w). */
+ * the nearest node, or the focus-aware kernel), then the slabs finished. A scoring build
+ * keeps no phi2 and its light field has no arrays: its radiance stays in w. */
 static cls_status build_deposit(cls_ctx *ctx, cls_ray_source *src, cls_ray *buf, cls_lightfield *lf, rs_work *w,
                                 const window_state *ws, const cls_resample_opts *o, double flux_in, int scoring,
                                 cls_resample_report *rep) {
     size_t cells = cls_lf_slab_cells(lf);
-    int borrow = lf->L[0] == NULL;
     deposit_state dep;
     memset(&dep, 0, sizeof dep);
     dep.lf = lf;
@@ -1039,13 +1038,13 @@ static cls_status build_deposit(cls_ctx *ctx, cls_ray_source *src, cls_ray *buf,
     }
     for (int k = 0; k < CLS_SLABS; k++) {
         if (ws->face_flux[k] <= 0) continue;
-        if (!work_slab(w, k, cells, borrow)) {
+        if (!work_slab(w, k, cells, scoring)) {
             st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the deposit grid (%zu cells per slab)", cells);
             goto done;
         }
         w->used[k] = 1;
         dep.phi[k] = w->phi[k];
-        dep.phi2[k] = borrow ? NULL : w->phi2[k];
+        dep.phi2[k] = scoring ? NULL : w->phi2[k];
         dep.cnt[k] = w->cnt[k];
     }
     if (o->method == CLS_RESAMPLE_KDE) {
@@ -1127,8 +1126,7 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
     p.with_stats = !scoring;
     /* a scoring build's light field has no arrays: its radiance is phi / G in the work
      * (fresh arrays would be faulted in again by every build) */
-    int borrow = scoring && o.method != CLS_RESAMPLE_NODE_KNN;
-    p.geometry_only = borrow;
+    p.geometry_only = scoring && o.method != CLS_RESAMPLE_NODE_KNN;
     st = cls_lf_create(&lf, ctx, &p);
     if (st) goto done;
     if (o.progress_fn) o.progress_fn(o.progress_user, 0.4);
