@@ -60,6 +60,8 @@ file(GLOB RESAMPLE_SRC CONFIGURE_DEPENDS resample/*.c)
 file(GLOB EXPORT_SRC CONFIGURE_DEPENDS export/*.c)
 file(GLOB PHOTOMETRY_SRC CONFIGURE_DEPENDS photometry/*.c)
 file(GLOB RENDER_SRC CONFIGURE_DEPENDS render/*.c)
+file(GLOB GENERATORS_SRC CONFIGURE_DEPENDS generators/*.c)
+file(GLOB VERIFY_SRC CONFIGURE_DEPENDS verify/*.c)
 
 add_library(cls_core STATIC ${CORE_SRC})
 target_include_directories(cls_core PUBLIC core)
@@ -92,8 +94,19 @@ add_library(cls_render STATIC ${RENDER_SRC})
 target_include_directories(cls_render PUBLIC render)
 target_link_libraries(cls_render PUBLIC cls_core PRIVATE ${EGL_LIB} ${OPENGL_LIB})
 
+# Above the stages: the generators (synthetic lamps, ray synthesis, the camera simulator),
+# which write acquire's files, and the verification, which reads every kind of source.
+add_library(cls_generators STATIC ${GENERATORS_SRC})
+target_include_directories(cls_generators PUBLIC generators)
+target_link_libraries(cls_generators PUBLIC cls_acquire cls_core PRIVATE PkgConfig::JSONC)
+
+add_library(cls_verify STATIC ${VERIFY_SRC})
+target_include_directories(cls_verify PUBLIC verify)
+target_link_libraries(cls_verify PUBLIC cls_generators cls_photometry cls_acquire cls_core)
+
 add_library(cls INTERFACE)
-target_link_libraries(cls INTERFACE cls_acquire cls_calibrate cls_resample cls_photometry cls_export cls_render cls_core)
+target_link_libraries(cls INTERFACE cls_verify cls_generators cls_acquire cls_calibrate cls_resample cls_photometry
+                      cls_export cls_render cls_core)
 # the tests and benchmarks read OpenEXR and JSON themselves
 target_link_libraries(cls INTERFACE PkgConfig::OPENEXR PkgConfig::JSONC)
 
@@ -105,7 +118,7 @@ add_executable(cls_all ${CLI_SRC})
 set_target_properties(cls_all PROPERTIES OUTPUT_NAME cls-all)
 target_link_libraries(cls_all PRIVATE cls PkgConfig::JSONC PkgConfig::CRYPTO)
 target_compile_definitions(cls_all PRIVATE CLS_GIT_VERSION="${PROJECT_VERSION}")
-set(CLI_LIGHT_SRC cli/main.c cli/args.c cli/common.c cli/inputs.c cli/sources.c cli/cmd_info.c cli/cmd_validate.c cli/cmd_lamps.c)
+set(CLI_LIGHT_SRC cli/main.c cli/args.c cli/common.c cli/inputs.c cli/cmd_info.c cli/cmd_validate.c cli/cmd_lamps.c)
 add_executable(cls_cli ${CLI_LIGHT_SRC})
 set_target_properties(cls_cli PROPERTIES OUTPUT_NAME cls)
 target_link_options(cls_cli PRIVATE -Wl,--as-needed)

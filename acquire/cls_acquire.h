@@ -65,6 +65,9 @@ const char *cls_tm25_additional_text(const cls_tm25_reader *r);
 cls_status cls_tm25_read(cls_tm25_reader *r, cls_ray *out, size_t max, size_t *n);
 /* Back to the first ray. */
 cls_status cls_tm25_rewind(cls_tm25_reader *r);
+/* The reader as a ray stream (cls_geom.h's cls_ray_source) for the resampler and the
+ * verification: *rs borrows r, which must outlive it; `name` is for messages. */
+void cls_tm25_ray_source(cls_ray_source *rs, cls_tm25_reader *r, const char *name);
 
 /* Sums over every ray, in one streaming pass (from the current position to the end). */
 typedef struct cls_tm25_summary {
@@ -223,25 +226,6 @@ typedef struct cls_mset_coverage {
     double cap_spacing_deg;  /* median nearest-neighbour spacing within 20 deg of +z */
 } cls_mset_coverage;
 void cls_mset_coverage_of(const cls_mset *set, const cls_rig *rig, cls_mset_coverage *out);
-
-/* Simulator: `cls synth camera` (docs/MEASUREMENT_SET.md §Simulator). Renders a measurement
- * of a synthetic lamp into `dir` (created; must not exist or be empty): manifest, images,
- * and truth.json holding every true parameter. */
-typedef struct cls_synth_camera_opts {
-    uint64_t seed;          /* 0: default */
-    double cap_step_deg;    /* angular step in the dense cap around +z; <= 0 default */
-    double sphere_step_deg; /* angular step where the survey saw light; <= 0 default */
-    double survey_step_deg; /* angular step of the survey of the whole sphere; <= 0 default */
-    int n_target;           /* target poses; <= 0 default */
-    int n_exposures;        /* per position (>= 3); <= 0 default */
-    double distance_m;      /* nominal camera distance; <= 0 default */
-    void (*progress_fn)(void *user, double fraction);
-    void *progress_user;
-    cls_rig *truth_out;     /* optional: receives the true rig (what truth.json holds) */
-} cls_synth_camera_opts;
-void cls_synth_camera_opts_default(cls_synth_camera_opts *o);
-cls_status cls_synth_camera(cls_ctx *ctx, const cls_lamp *lamp, const cls_synth_camera_opts *o,
-                            const char *dir);
 
 #ifdef __cplusplus
 }

@@ -778,3 +778,18 @@ cls_status cls_tm25_scan(cls_tm25_reader *r, cls_tm25_summary *out) {
     }
     return CLS_OK;
 }
+
+/* ---------------------------------------------------------------- as a ray stream */
+
+static cls_status tm25_read_cb(void *user, cls_ray *buf, size_t max, size_t *n) {
+    return cls_tm25_read((cls_tm25_reader *)user, buf, max, n);
+}
+static cls_status tm25_rewind_cb(void *user) { return cls_tm25_rewind((cls_tm25_reader *)user); }
+
+void cls_tm25_ray_source(cls_ray_source *rs, cls_tm25_reader *r, const char *name) {
+    rs->read = tm25_read_cb;
+    rs->rewind = tm25_rewind_cb;
+    rs->user = r;
+    rs->quantity = cls_tm25_quantity(r);
+    rs->name = name;
+}

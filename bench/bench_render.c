@@ -10,6 +10,7 @@
 #include "cls_core.h"
 #include "cls_render.h"
 #include "cls_resample.h"
+#include "cls_generators.h"
 #include "internal_render.h"
 
 #include <EGL/egl.h>
@@ -109,7 +110,7 @@ int main(int argc, char **argv) {
         snprintf(exr, sizeof exr, "%s/lf.cls.exr", dir);
         if (cls_lf_write_exr(ctx, exr, lf)) return die(ctx, "write");
         cls_scene *s;
-        if (cls_scene_load(&s, ctx, scene, exr)) return die(ctx, "scene");
+        if (cls_scene_load(&s, ctx, scene, &(cls_scene_opts){.light_override = exr, .open_emitter = cls_lamp_open_emitter})) return die(ctx, "scene");
         remove(exr);
         rmdir(dir);
         int nonzero = 0;

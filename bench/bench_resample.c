@@ -11,6 +11,7 @@
 #include "cls_acquire.h"
 #include "cls_core.h"
 #include "cls_resample.h"
+#include "cls_generators.h"
 
 #include <omp.h>
 #include <stdio.h>

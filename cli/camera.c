@@ -103,7 +103,7 @@ int cli_synth_camera(int argc, char **argv) {
     o.progress_fn = cli_progress;
     o.progress_user = (void *)"synth camera";
     cls_status st = cls_lamp_create(&lamp, ctx, lamp_name);
-    if (!st) st = cls_synth_camera(ctx, lamp, &o, out);
+    if (!st) st = cls_synth_camera(ctx, out, lamp, &o);
     rc = 0;
     if (st) rc = cli_fail(ctx, st);
     else {

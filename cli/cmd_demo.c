@@ -112,11 +112,11 @@ int cmd_demo(int argc, char **argv) {
     double t0 = omp_get_wtime(), t;
     cls_lamp *lamp = NULL;
     cls_lightfield *lf = NULL;
-    cli_source ref;
+    cls_source ref;
     memset(&ref, 0, sizeof ref);
     double *E[3] = {NULL, NULL, NULL};
     cls_resample_report rep;
-    cli_verify_result vr;
+    cls_verify_result vr;
     cls_farfield *ff = NULL;
     cls_status st = cls_lamp_create(&lamp, ctx, DEMO_LAMP);
     if (st) goto done;
@@ -127,7 +127,7 @@ int cmd_demo(int argc, char **argv) {
     int step = 1;
     if (from_rays) {
         t = omp_get_wtime();
-        st = cli_synth_rays(ctx, lamp, DEMO_RAYS, 1, rays);
+        st = cls_lamp_write_rays(ctx, rays, lamp, DEMO_RAYS, 1, cli_progress, "rays");
         if (st) goto done;
         printf("  %d. %d rays sampled -> %s (%.1f s)\n", step++, DEMO_RAYS, rays, omp_get_wtime() - t);
         t = omp_get_wtime();
@@ -145,7 +145,7 @@ int cmd_demo(int argc, char **argv) {
         so.truth_out = &truth;
         so.progress_fn = cli_progress;
         so.progress_user = (void *)"synth camera";
-        st = cls_synth_camera(ctx, lamp, &so, setdir);
+        st = cls_synth_camera(ctx, setdir, lamp, &so);
         if (st) goto done;
         cls_mset *set = NULL;
         size_t nf = 0, nimg = 0, nt = 0;
@@ -175,11 +175,11 @@ int cmd_demo(int argc, char **argv) {
     printf("  %d. resampled %s to a %d,%d,%d,%d grid on six slabs -> %s (%.1f s)\n", step++,
            from_rays ? "rays" : "calibrated pixels", rep.nu, rep.nv, rep.ns, rep.nt, exr, omp_get_wtime() - t);
     t = omp_get_wtime();
-    st = cli_source_open(&ref, ctx, "lamp:" DEMO_LAMP);
+    st = cls_source_open(&ref, ctx, "lamp:" DEMO_LAMP);
     if (st) goto done;
-    cli_verify_opts vo;
-    cli_verify_opts_default(&vo);
-    st = cli_verify_run(ctx, lf, &ref, &vo, &vr);
+    cls_verify_opts vo;
+    cls_verify_opts_default(&vo);
+    st = cls_verify_run(ctx, lf, &ref, &vo, &vr);
     if (st) goto done;
     printf("  %d. verified against the exact lamp (%.1f s):\n", step++, omp_get_wtime() - t);
     printf("     flux error %+.3f %%, far-field I(C,gamma) error %.2f %%\n", 100 * vr.flux_rel_err, 100 * vr.farfield_rel_l2);
@@ -189,23 +189,23 @@ int cmd_demo(int argc, char **argv) {
                100 * vr.planes[i].E_rel_l2, 100 * vr.planes[i].E_rel_l2_ps);
     /* picture at one box size: truth, canned light source, point source */
     t = omp_get_wtime();
-    cli_plane pl;
-    cli_verify_plane_geometry(lf, 1, &pl, 160);
+    cls_receiver pl;
+    cls_verify_plane_geometry(lf, 1, &pl, 160);
     pl.size_m = 0.5 * pl.size_m; /* the beam: zoom on the middle half */
     size_t cells = (size_t)pl.n * pl.n;
     for (int i = 0; i < 3; i++)
         if (!(E[i] = malloc(cells * sizeof(double)))) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
-    cli_source self = {.kind = SRC_CLS, .lf = lf, .quantity = lf->quantity, .box = lf->box, .spec = exr};
+    cls_source self = {.kind = CLS_SRC_CANNED, .lf = lf, .quantity = lf->quantity, .box = lf->box, .spec = exr};
     pl.sub = 0; /* a picture: point values */
-    st = cli_source_plane(&ref, ctx, &pl, E[0], NULL, NULL);
-    if (!st) st = cli_source_plane(&self, ctx, &pl, E[1], NULL, NULL);
+    st = cls_source_receiver(&ref, ctx, &pl, E[0], NULL, NULL);
+    if (!st) st = cls_source_receiver(&self, ctx, &pl, E[1], NULL, NULL);
     if (st) goto done;
     for (size_t c = 0; c < cells; c++) {
-        cls_vec3 p = cli_plane_point(&pl, (int)(c % pl.n), (int)(c / pl.n));
+        cls_vec3 p = cls_receiver_point(&pl, (int)(c % pl.n), (int)(c / pl.n));
         double d = cls_v3_len(p);
         E[2][c] = cls_lamp_intensity(lamp, cls_v3_scale(p, 1 / d)) * (p.z / d) / (d * d);
     }
-    double e1 = cli_rel_l2(E[1], E[0], cells), e2 = cli_rel_l2(E[2], E[0], cells);
+    double e1 = cls_rel_l2(E[1], E[0], cells), e2 = cls_rel_l2(E[2], E[0], cells);
     char t1[128], t2[128], t3[128], cap[256];
     snprintf(t1, sizeof t1, "exact lamp");
     snprintf(t2, sizeof t2, "canned light source (%.1f %%)", 100 * e1);
@@ -236,7 +236,7 @@ done:;
     rc = st ? cli_fail(ctx, st) : 0;
     if (!st) cli_print_warnings(ctx);
     for (int i = 0; i < 3; i++) free(E[i]);
-    cli_source_close(&ref);
+    cls_source_close(&ref);
     cls_farfield_free(ff);
     cls_lf_free(lf);
     cls_lamp_free(lamp);

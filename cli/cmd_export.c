@@ -96,14 +96,14 @@ static int export_one(const char *in, const char *out, const export_opts *eo, in
     const double dc = eo->dc, dg = eo->dg;
     cls_ctx *ctx;
     if (cli_ctx_create(&ctx)) return 3;
-    cli_source src;
-    cls_status st = cli_source_open(&src, ctx, in);
-    if (!st && src.kind != SRC_CLS && src.kind != SRC_FARFIELD)
+    cls_source src;
+    cls_status st = cls_source_open(&src, ctx, in);
+    if (!st && src.kind != CLS_SRC_CANNED && src.kind != CLS_SRC_FARFIELD)
         st = cls_error(ctx, CLS_ERR_INPUT, in, 0, "export takes a .cls.exr or an IES / EULUMDAT file");
     cls_farfield *ff = NULL;
     int own_ff = 0;
     if (!st && (want[0] || want[1] || want[3])) {
-        if (src.kind == SRC_FARFIELD) ff = src.ff;
+        if (src.kind == CLS_SRC_FARFIELD) ff = src.ff;
         else if (!(st = cls_farfield_from_lightfield(&ff, ctx, src.lf, dc, dg))) own_ff = 1;
     }
     char *copy = strdup(in);
@@ -129,17 +129,17 @@ static int export_one(const char *in, const char *out, const export_opts *eo, in
         else if (k == 2) {
             cls_tm25_write_info info = {.quantity = src.quantity, .creation_method = 0, .name = base,
                                         .manufacturer = "cls export", .creator = "cls " CLS_VERSION_STRING,
-                                        .additional_info = src.kind == SRC_CLS ? "importance-sampled from a canned light source"
+                                        .additional_info = src.kind == CLS_SRC_CANNED ? "importance-sampled from a canned light source"
                                                                                : "uniform luminous opening of a far-field file"};
-            if (src.kind == SRC_CLS) {
+            if (src.kind == CLS_SRC_CANNED) {
                 cls_lf_sampler *smp = NULL;
                 st = cls_lf_sampler_create(&smp, ctx, src.lf);
-                if (!st) st = cli_write_rays(ctx, path, &info, (uint64_t)rays, (uint64_t)seed, draw_lf, smp);
+                if (!st) st = cls_rays_write(ctx, path, &info, (uint64_t)rays, (uint64_t)seed, draw_lf, smp, cli_progress, "rays");
                 cls_lf_sampler_free(smp);
             } else {
                 cls_ff_sampler *smp = NULL;
                 st = cls_ff_sampler_create(&smp, ctx, src.ff);
-                if (!st) st = cli_write_rays(ctx, path, &info, (uint64_t)rays, (uint64_t)seed, draw_ff, smp);
+                if (!st) st = cls_rays_write(ctx, path, &info, (uint64_t)rays, (uint64_t)seed, draw_ff, smp, cli_progress, "rays");
                 cls_ff_sampler_free(smp);
             }
         } else {
@@ -147,7 +147,7 @@ static int export_one(const char *in, const char *out, const export_opts *eo, in
             snprintf(prefix, sizeof prefix, "%s", path);
             prefix[strlen(prefix) - strlen(".pbrt")] = 0;
             st = cls_export_pbrt_goniometric(ctx, prefix, ff, (int)pres, base);
-            if (!st && src.kind == SRC_CLS) {
+            if (!st && src.kind == CLS_SRC_CANNED) {
                 st = cls_export_pbrt_nearfield(ctx, prefix, src.lf, (int)nres, base);
                 if (!st) {
                     char nf[4200];
@@ -162,7 +162,7 @@ static int export_one(const char *in, const char *out, const export_opts *eo, in
             char more[4200];
             snprintf(more, sizeof more, "%.*s-goniometric.exr", (int)stem, final);
             json_object_array_add(written, json_object_new_string(more));
-            if (src.kind == SRC_CLS) {
+            if (src.kind == CLS_SRC_CANNED) {
                 snprintf(more, sizeof more, "%.*s-nearfield/", (int)stem, final);
                 json_object_array_add(written, json_object_new_string(more));
             }
@@ -193,14 +193,14 @@ static int export_one(const char *in, const char *out, const export_opts *eo, in
         json_object_object_add(o, "input", json_object_new_string(in));
         json_object_object_add(o, "written", written);
         if (ff) json_object_object_add(o, "farfield_flux_lm", cli_json_num(cls_farfield_flux(ff)));
-        if (src.kind == SRC_CLS) {
+        if (src.kind == CLS_SRC_CANNED) {
             cls_lf_prepare(src.lf, ctx);
             json_object_object_add(o, "flux", cli_json_num(cls_lf_flux(src.lf)));
         }
         cli_print_json(o);
     }
     if (own_ff) cls_farfield_free(ff);
-    cli_source_close(&src);
+    cls_source_close(&src);
     cls_ctx_free(ctx);
     return rc;
 }

@@ -6,7 +6,7 @@
 
 static json_object *str_or_null(const char *s) { return s ? json_object_new_string(s) : NULL; }
 
-static int info_tm25(cls_ctx *ctx, cli_source *s, int json) {
+static int info_tm25(cls_ctx *ctx, cls_source *s, int json) {
     const cls_tm25_header *h = cls_tm25_get_header(s->tm25);
     cls_tm25_summary sum;
     cls_status st = cls_tm25_rewind(s->tm25);
@@ -63,7 +63,7 @@ static int info_tm25(cls_ctx *ctx, cli_source *s, int json) {
     return 0;
 }
 
-static int info_cls(cls_ctx *ctx, cli_source *s, int json) {
+static int info_cls(cls_ctx *ctx, cls_source *s, int json) {
     cls_lightfield *lf = s->lf;
     cls_status st = cls_lf_prepare(lf, ctx);
     if (st) return cli_fail(ctx, st);
@@ -128,7 +128,7 @@ static int info_cls(cls_ctx *ctx, cli_source *s, int json) {
     return 0;
 }
 
-static int info_farfield(cls_ctx *ctx, cli_source *s, int json) {
+static int info_farfield(cls_ctx *ctx, cls_source *s, int json) {
     const cls_farfield *ff = s->ff;
     cls_farfield_summary sm;
     cls_farfield_summarize(ff, &sm);
@@ -188,12 +188,12 @@ static int info_farfield(cls_ctx *ctx, cli_source *s, int json) {
 static int info_one(const char *in, int json) {
     cls_ctx *ctx;
     if (cli_ctx_create(&ctx)) return 3;
-    cli_source s;
+    cls_source s;
     memset(&s, 0, sizeof s);
     int rc;
     cls_status st = !strncmp(in, "lamp:", 5)
                         ? cls_error(ctx, CLS_ERR_USAGE, in, 0, "info reads files; for lamps use 'cls lamps'")
-                        : cli_source_open_unscanned(&s, ctx, in); /* info_tm25 makes the one pass */
+                        : cls_source_open_unscanned(&s, ctx, in); /* info_tm25 makes the one pass */
     if (st) {
         rc = cli_fail(ctx, st);
         if (json) {
@@ -204,10 +204,10 @@ static int info_one(const char *in, int json) {
             cli_print_json(o);
         }
     }
-    else if (s.kind == SRC_TM25) rc = info_tm25(ctx, &s, json);
-    else if (s.kind == SRC_FARFIELD) rc = info_farfield(ctx, &s, json);
+    else if (s.kind == CLS_SRC_TM25) rc = info_tm25(ctx, &s, json);
+    else if (s.kind == CLS_SRC_FARFIELD) rc = info_farfield(ctx, &s, json);
     else rc = info_cls(ctx, &s, json);
-    cli_source_close(&s);
+    cls_source_close(&s);
     cls_ctx_free(ctx);
     return rc;
 }

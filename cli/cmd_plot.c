@@ -56,32 +56,32 @@ int cmd_plot(int argc, char **argv) {
     if (cli_same_file(in, out)) return cli_usage_error("plot", "the output '%s' is the input — choose another name", out);
     cls_ctx *ctx;
     if (cli_ctx_create(&ctx)) return 3;
-    cli_source s;
-    cls_status st = cli_source_open(&s, ctx, in);
+    cls_source s;
+    cls_status st = cls_source_open(&s, ctx, in);
     char title[512];
     const char *slash = strrchr(in, '/');
     snprintf(title, sizeof title, "%s", slash ? slash + 1 : in);
     if (!st && k < 2) {
         cls_farfield *ff = NULL;
         int own = 0;
-        if (s.kind == SRC_FARFIELD) ff = s.ff;
-        else if (s.kind == SRC_CLS) { st = cls_farfield_from_lightfield(&ff, ctx, s.lf, 2.5, 1); own = !st; }
+        if (s.kind == CLS_SRC_FARFIELD) ff = s.ff;
+        else if (s.kind == CLS_SRC_CANNED) { st = cls_farfield_from_lightfield(&ff, ctx, s.lf, 2.5, 1); own = !st; }
         else st = cls_error(ctx, CLS_ERR_INPUT, in, 0, "a candela diagram needs an IES / EULUMDAT file or a .cls.exr");
         if (!st) st = k == 0 ? cls_plot_polar(ctx, out, ff, title) : cls_plot_cartesian(ctx, out, ff, title);
         if (own) cls_farfield_free(ff);
     } else if (!st) {
-        cli_plane pl = {z, size, (int)res, cli_plane_default_sub((int)res)};
-        if (!isfinite(size)) pl.size_m = cli_plane_default_size(s.box, z);
+        cls_receiver pl = {z, size, (int)res, cls_receiver_default_sub((int)res)};
+        if (!isfinite(size)) pl.size_m = cls_receiver_default_size(s.box, z);
         double *E = malloc((size_t)res * res * sizeof(double));
         if (!E) st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
-        if (!st) st = cli_source_plane(&s, ctx, &pl, E, NULL, NULL);
+        if (!st) st = cls_source_receiver(&s, ctx, &pl, E, NULL, NULL);
         cls_plane_grid g = {pl.n, pl.size_m, pl.z_m, E, s.quantity == CLS_RADIANCE ? "W/m^2" : "lx"};
         if (!st) st = cls_plot_isolux(ctx, out, &g, title);
         free(E);
     }
     rc = st ? cli_fail(ctx, st) : 0;
     if (!st) { cli_print_warnings(ctx); fprintf(stderr, "cls: wrote %s\n", out); }
-    cli_source_close(&s);
+    cls_source_close(&s);
     cls_ctx_free(ctx);
     return rc;
 }

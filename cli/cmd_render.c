@@ -75,7 +75,7 @@ static int render_scene(const render_args *r) {
     cls_scene *sc = NULL;
     float *img = NULL;
     int w = 0, h = 0;
-    cls_status st = cls_scene_load(&sc, ctx, scene, light);
+    cls_status st = cls_scene_load(&sc, ctx, scene, &(cls_scene_opts){.light_override = light, .open_emitter = cls_lamp_open_emitter});
     cls_render_opts o = {(int)W, (int)H, (int)sub, 0};
     double t0 = 0;
 #ifdef _OPENMP
@@ -140,21 +140,21 @@ static int render_plane(const render_args *r) {
         return cli_usage_error("render", "the output's extension picks the format: .csv, .png or .exr ('%s')", out);
     cls_ctx *ctx;
     if (cli_ctx_create(&ctx)) return 3;
-    cli_source s;
-    cls_status st = cli_source_open(&s, ctx, in);
+    cls_source s;
+    cls_status st = cls_source_open(&s, ctx, in);
     double *E = NULL;
-    cli_plane pl = {z, size, (int)res, sub < 0 ? cli_plane_default_sub((int)res) : (int)sub};
+    cls_receiver pl = {z, size, (int)res, sub < 0 ? cls_receiver_default_sub((int)res) : (int)sub};
     double quad = NAN;
     char values[64];
     if (!st) {
-        if (!isfinite(size)) pl.size_m = cli_plane_default_size(s.box, z);
+        if (!isfinite(size)) pl.size_m = cls_receiver_default_size(s.box, z);
         if (z <= s.box.max.z)
             cls_warn(ctx, in, 0, "the plane z = %g m cuts the source's box (top at z = %g m); values there are not meaningful",
                      z, s.box.max.z);
         E = malloc((size_t)res * res * sizeof(double));
         if (!E) st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for a %ld x %ld grid", res, res);
     }
-    if (!st) st = cli_source_plane(&s, ctx, &pl, E, NULL, &quad);
+    if (!st) st = cls_source_receiver(&s, ctx, &pl, E, NULL, &quad);
     cls_plane_grid g = {pl.n, pl.size_m, pl.z_m, E, s.quantity == CLS_RADIANCE ? "W/m^2" : "lx"};
     if (!st) st = cls_export_plane(ctx, out, &g);
     if (st) rc = cli_fail(ctx, st);
@@ -171,8 +171,8 @@ static int render_plane(const render_args *r) {
             json_object_object_add(o, "size_m", cli_json_num(pl.size_m));
             json_object_object_add(o, "res", json_object_new_int(pl.n));
             json_object_object_add(o, "unit", json_object_new_string(g.unit));
-            json_object_object_add(o, "values", json_object_new_string(s.kind == SRC_TM25 || pl.sub >= 1 ? "cell means" : "point values"));
-            if (s.kind != SRC_TM25) json_object_object_add(o, "points_per_cell", json_object_new_int(pl.sub >= 1 ? pl.sub * pl.sub : 1));
+            json_object_object_add(o, "values", json_object_new_string(s.kind == CLS_SRC_TM25 || pl.sub >= 1 ? "cell means" : "point values"));
+            if (s.kind != CLS_SRC_TM25) json_object_object_add(o, "points_per_cell", json_object_new_int(pl.sub >= 1 ? pl.sub * pl.sub : 1));
             if (isfinite(quad)) json_object_object_add(o, "quadrature_rel_l2", cli_json_num(quad));
             json_object_object_add(o, "E_max", cli_json_num(mx));
             json_object_object_add(o, "E_mean", cli_json_num(sum / cells));
@@ -182,13 +182,13 @@ static int render_plane(const render_args *r) {
         } else {
             printf("%s: plane z = %g m, %g m square, %d x %d cells; E max %.6g %s, flux on the plane %.6g -> %s\n", in,
                    pl.z_m, pl.size_m, pl.n, pl.n, mx, g.unit, sum * cell * cell, out);
-            printf("  values: %s", cli_plane_values(&s, &pl, values, sizeof values));
-            if (isfinite(quad) && s.kind != SRC_TM25) printf(", estimated quadrature error %.3g %%", 100 * quad);
+            printf("  values: %s", cls_receiver_values(&s, &pl, values, sizeof values));
+            if (isfinite(quad) && s.kind != CLS_SRC_TM25) printf(", estimated quadrature error %.3g %%", 100 * quad);
             printf("\n");
         }
     }
     free(E);
-    cli_source_close(&s);
+    cls_source_close(&s);
     cls_ctx_free(ctx);
     return rc;
 }

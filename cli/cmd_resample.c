@@ -139,24 +139,24 @@ json_object *cli_resample_report_json(const cls_resample_report *r, const cls_li
  * shared with the demo. */
 cls_status cli_resample_file(cls_ctx *ctx, const char *in, const cls_resample_opts *o, uint64_t ff_rays, int half,
                              cls_lightfield **lf, cls_resample_report *rep) {
-    cli_source src;
-    cls_status st = cli_source_open(&src, ctx, in);
-    if (st) { cli_source_close(&src); return st; }
-    if (src.kind != SRC_TM25 && src.kind != SRC_FARFIELD) {
-        cli_source_close(&src);
+    cls_source src;
+    cls_status st = cls_source_open(&src, ctx, in);
+    if (st) { cls_source_close(&src); return st; }
+    if (src.kind != CLS_SRC_TM25 && src.kind != CLS_SRC_FARFIELD) {
+        cls_source_close(&src);
         return cls_error(ctx, CLS_ERR_INPUT, in, 0, "resample takes a TM-25 ray file or an IES / EULUMDAT file");
     }
-    if (half >= 0 && src.kind != SRC_TM25) {
-        cli_source_close(&src);
+    if (half >= 0 && src.kind != CLS_SRC_TM25) {
+        cls_source_close(&src);
         return cls_error(ctx, CLS_ERR_USAGE, in, 0, "--half takes a TM-25 ray file's rays, not a far-field file's");
     }
     cls_ray_source rs;
-    if (src.kind == SRC_TM25) {
-        if (half >= 0) st = cli_source_half(&src, ctx, half, NULL);
+    if (src.kind == CLS_SRC_TM25) {
+        if (half >= 0) st = cls_source_half(&src, ctx, half, NULL);
         rs = src.rays; /* borrows src */
     } else
-        st = cli_ff_ray_source(&rs, ctx, src.ff, ff_rays, 1);
-    if (st) { cli_source_close(&src); return st; }
+        st = cls_ff_ray_source(&rs, ctx, src.ff, ff_rays, 1);
+    if (st) { cls_source_close(&src); return st; }
     cls_resample_opts oo = *o;
     oo.progress_fn = cli_progress;
     oo.progress_user = (void *)"resample";
@@ -164,10 +164,10 @@ cls_status cli_resample_file(cls_ctx *ctx, const char *in, const cls_resample_op
      * 1-5 box sizes) prefer the flat opening's extent box, whose wide top window then costs
      * the far field — the one thing such a file states (test_cli_farfield: 11.4 % against
      * 10 %). Validation still reports the opening's errors. */
-    if (src.kind == SRC_FARFIELD && oo.min_thickness < 0 && !oo.have_box) oo.min_thickness = 1.0;
+    if (src.kind == CLS_SRC_FARFIELD && oo.min_thickness < 0 && !oo.have_box) oo.min_thickness = 1.0;
     st = cls_resample_rays(lf, ctx, &rs, &oo, rep);
-    if (src.kind == SRC_FARFIELD) cli_ff_ray_source_free(&rs);
-    cli_source_close(&src);
+    if (src.kind == CLS_SRC_FARFIELD) cls_ff_ray_source_free(&rs);
+    cls_source_close(&src);
     if (st) return st;
     char hex[65];
     char *copy = strdup(in);

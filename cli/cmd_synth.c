@@ -4,8 +4,6 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define SYNTH_BLOCK 65536
-
 static void synth_help(FILE *f) {
     fprintf(f, "usage: cls synth rays LAMP -n N [--seed S] -o F.tm25ray [--json]\n"
                "       cls synth camera LAMP -o SETDIR [...]   (cls synth camera --help)\n\n"
@@ -13,52 +11,6 @@ static void synth_help(FILE *f) {
                "writes them as an IES TM-25-13 ray file (positions in mm, luminous flux per ray).\n"
                "The same N and seed give the same file. Default seed 1. -o a folder (or a name\n"
                "ending in '/'): FOLDER/LAMP.tm25ray.\n");
-}
-
-/* Writes n rays drawn by `draw` (block by block, two blocks in parallel, written in order)
- * to a TM-25 file; shared by synth, export and the demo. */
-cls_status cli_write_rays(cls_ctx *ctx, const char *out, const cls_tm25_write_info *info, uint64_t n,
-                          uint64_t seed, cli_draw_fn draw, const void *user) {
-    cls_tm25_writer *w = NULL;
-    cls_status st = cls_tm25_writer_open(&w, ctx, out, info);
-    if (st) return st;
-    cls_ray *buf = malloc(2 * SYNTH_BLOCK * sizeof(cls_ray));
-    if (!buf) { cls_tm25_writer_abort(w); return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); }
-    uint64_t nblocks = (n + SYNTH_BLOCK - 1) / SYNTH_BLOCK;
-    for (uint64_t b = 0; b < nblocks && !st; b += 2) {
-        size_t cnt[2] = {0, 0};
-#pragma omp parallel for
-        for (int j = 0; j < 2; j++) {
-            uint64_t blk = b + (uint64_t)j;
-            if (blk >= nblocks) continue;
-            uint64_t first = blk * SYNTH_BLOCK;
-            cnt[j] = (size_t)(n - first < SYNTH_BLOCK ? n - first : SYNTH_BLOCK);
-            draw(user, seed, blk, first, cnt[j], n, buf + (size_t)j * SYNTH_BLOCK);
-        }
-        for (int j = 0; j < 2 && !st; j++)
-            if (cnt[j]) st = cls_tm25_writer_write(w, buf + (size_t)j * SYNTH_BLOCK, cnt[j]);
-        if (b % 16 == 0) cli_progress("rays", (double)(b + 2) / nblocks > 1 ? 1.0 : (double)(b + 2) / nblocks);
-    }
-    free(buf);
-    if (st) { cls_tm25_writer_abort(w); return st; }
-    cli_progress("rays", 1.0);
-    return cls_tm25_writer_finish(w);
-}
-
-/* Lamp blocks carry the lamp's whole flux (flux/cnt per ray): rescale to flux/n_total. */
-static void draw_lamp(const void *user, uint64_t seed, uint64_t stream, uint64_t first, size_t cnt, uint64_t n_total,
-                      cls_ray *out) {
-    (void)first; /* measurements: independent rays, Poisson noise like a real ray file's */
-    cls_lamp_sample_rays((const cls_lamp *)user, seed, stream, cnt, out);
-    double scale = (double)cnt / (double)n_total;
-    for (size_t i = 0; i < cnt; i++) out[i].flux *= scale;
-}
-
-cls_status cli_synth_rays(cls_ctx *ctx, cls_lamp *lamp, uint64_t n, uint64_t seed, const char *out) {
-    cls_tm25_write_info info = {.quantity = cls_lamp_quantity(lamp), .creation_method = 0,
-                                .name = cls_lamp_name(lamp), .manufacturer = "cls synthetic lamp",
-                                .creator = "cls " CLS_VERSION_STRING, .additional_info = cls_lamp_description(lamp)};
-    return cli_write_rays(ctx, out, &info, n, seed, draw_lamp, lamp);
 }
 
 int cmd_synth(int argc, char **argv) {
@@ -102,7 +54,7 @@ int cmd_synth(int argc, char **argv) {
     if (cli_ctx_create(&ctx)) return 3;
     cls_lamp *lamp = NULL;
     cls_status st = cls_lamp_create(&lamp, ctx, lamp_name);
-    if (!st) st = cli_synth_rays(ctx, lamp, (uint64_t)n, (uint64_t)seed, out);
+    if (!st) st = cls_lamp_write_rays(ctx, out, lamp, (uint64_t)n, (uint64_t)seed, cli_progress, "rays");
     if (st) rc = cli_fail(ctx, st);
     else if (json) {
         json_object *o = json_object_new_object();

@@ -18,7 +18,7 @@ static int validate_one(const char *in, int json) {
     int is_ldt = 0;
     cls_farfield *ff = NULL;
     cls_status st;
-    if (!cli_is_farfield_file(in, &is_ldt)) {
+    if (!cls_is_farfield_file(in, &is_ldt)) {
         int fd = cls_open_input(in);
         st = fd >= 0 ? cls_error(ctx, CLS_ERR_INPUT, in, 0, "not an IES or EULUMDAT file — expected a .ies or .ldt name or an IESNA first line")
                      : cls_error(ctx, CLS_ERR_IO, in, 0, "cannot open the file: %s", cls_input_error(errno));

@@ -1,14 +1,14 @@
 /* cls_core.h — the core module of libcls: status and context, geometry, rays, the
- * two-plane light field (canned light source), its .cls.exr file format, and the
- * synthetic lamps whose light field is known exactly. An umbrella over the topic headers:
+ * two-plane light field (canned light source), its .cls.exr file format, far-field
+ * tables and the camera model. An umbrella over the topic headers:
  *   cls_ctx.h        status, context, limits, size arithmetic
  *   cls_io.h         output and input files, paths inside files, JSON keys, memory hint
- *   cls_geom.h       vectors, boxes, rays, frames, quantities, random streams
+ *   cls_geom.h       vectors, boxes, rays and ray streams, emitters, frames, quantities,
+ *                    random streams
  *   cls_lightfield.h the light field and its .cls.exr file
  *   cls_farfield.h   far-field intensity tables
  *   cls_camera.h     the camera and goniometer rig
  *   cls_exr.h        OpenEXR float images and the ZIP encoder guard
- *   cls_lamp.h       the synthetic lamps
  *
  * Conventions (docs/ARCHITECTURE.md §9): every fallible function returns cls_status and keeps the
  * message in a cls_ctx; out-parameters come first; whatever a caller receives through
@@ -26,7 +26,6 @@
 #include "cls_farfield.h"
 #include "cls_camera.h"
 #include "cls_exr.h"
-#include "cls_lamp.h"
 
 #include <math.h>
 #include <stdio.h>

@@ -1,4 +1,5 @@
-/* cls_geom.h — vectors, boxes, rays, frames, the photometric quantity and the random streams.
+/* cls_geom.h — vectors, boxes, rays and ray streams, frames, the photometric quantity, emitters
+ * known by their radiance function and the random streams.
  * Part of the core module; include "cls_core.h" for all of it (docs/ARCHITECTURE.md §2). */
 #ifndef CLS_GEOM_H
 #define CLS_GEOM_H
@@ -53,6 +54,38 @@ typedef struct cls_ray { cls_vec3 p, d; double flux; } cls_ray;
 typedef enum cls_quantity { CLS_LUMINANCE = 0, CLS_RADIANCE = 1 } cls_quantity;
 const char *cls_quantity_name(cls_quantity q);      /* "luminance" / "radiance" */
 const char *cls_quantity_flux_unit(cls_quantity q); /* "lm" / "W" */
+
+/* A stream of rays: read() fills up to max rays and sets *n (0 at the end); rewind()
+ * starts over (the resampler makes two passes). */
+typedef struct cls_ray_source {
+    cls_status (*read)(void *user, cls_ray *buf, size_t max, size_t *n);
+    cls_status (*rewind)(void *user);
+    void *user;
+    cls_quantity quantity;
+    const char *name; /* for messages */
+} cls_ray_source;
+
+/* Every other ray of `in`: those whose index (0, 1, 2, ... in the stream's order) has the
+ * given parity (0: even, 1: odd) — the halves of a split-half measurement (the validation
+ * builds from the even rays and scores on the odd ones). *out borrows `in`, which must
+ * outlive it; cls_ray_source_half_free releases what the call allocated. */
+cls_status cls_ray_source_half(cls_ray_source *out, cls_ctx *ctx, cls_ray_source *in, int parity);
+void cls_ray_source_half_free(cls_ray_source *out);
+
+/* A light known by its radiance function, not by a table: an exact synthetic lamp (the
+ * generators module makes one of a lamp, cls_lamp_emitter) or any other model a caller
+ * supplies. radiance() is the outgoing radiance along the line through x (lamp frame, m)
+ * with unit direction w; box encloses everything that emits. The renderer and the
+ * verification evaluate it without knowing what it is; free() (NULL: nothing to free)
+ * releases self. */
+typedef struct cls_emitter {
+    double (*radiance)(const void *self, cls_vec3 x, cls_vec3 w);
+    void (*free)(void *self);
+    void *self;
+    cls_box box;
+    cls_quantity quantity;
+    const char *name; /* for messages */
+} cls_emitter;
 
 /* Small, fast, seeded random numbers (xoshiro256**); deterministic across platforms. */
 typedef struct cls_rng { uint64_t s[4]; } cls_rng;

@@ -1,6 +1,7 @@
 /* cls_render.h — the render module: reconstruction of canned light sources in scenes, by
  * ray tracing on the CPU (quadrilinear, shadows toward the uv sample points) and by the
- * paper's OpenGL projective-texture method (headless EGL). Depends on core only.
+ * paper's OpenGL projective-texture method (headless EGL). Depends on core only: a light
+ * written lamp:NAME is an emitter (cls_geom.h) that the caller's opener makes.
  * Scene files are documented in docs/SCENE.md. */
 #ifndef CLS_RENDER_H
 #define CLS_RENDER_H
@@ -13,10 +14,22 @@ extern "C" {
 
 typedef struct cls_scene cls_scene;
 
-/* Loads a scene file. Lights named "@light" in the file are replaced by `light_override`
- * (a .cls.exr path or lamp:NAME; NULL leaves them, which is then an error). Errors name the
+/* How a scene file's lights are found. */
+typedef struct cls_scene_opts {
+    /* Replaces every light named "@light" in the file (a .cls.exr path or lamp:NAME, taken
+     * as given, not relative to the scene); NULL: such a light is an error. */
+    const char *light_override;
+    /* Opens a light written lamp:NAME (NAME without "lamp:") as an emitter that the scene
+     * then owns (its free is called with the scene's). NULL: such lights are refused. The
+     * generators module's cls_lamp_open_emitter opens the synthetic lamps. */
+    cls_status (*open_emitter)(cls_emitter *out, cls_ctx *ctx, const char *name, void *user);
+    void *open_user;
+} cls_scene_opts;
+/* No override, no opener. */
+void cls_scene_opts_default(cls_scene_opts *o);
+/* Loads a scene file (docs/SCENE.md); o NULL: cls_scene_opts_default's. Errors name the
  * file and line. */
-cls_status cls_scene_load(cls_scene **out, cls_ctx *ctx, const char *path, const char *light_override);
+cls_status cls_scene_load(cls_scene **out, cls_ctx *ctx, const char *path, const cls_scene_opts *o);
 void cls_scene_free(cls_scene *s);
 /* Image size the scene's camera asks for. */
 void cls_scene_resolution(const cls_scene *s, int *w, int *h);

@@ -110,7 +110,7 @@ double cls_render_light_illuminance(const cls_scene *s, const cls_scene_light *l
                     L = cls_lf_slab_lookup(l->lf, k, u, v, ss, tt);
                 } else {
                     cls_vec3 w = cls_v3_scale(cls_v3_sub(p, x), 1.0 / dist);
-                    L = cls_lamp_radiance(l->lamp, x, w);
+                    L = l->em.radiance(l->em.self, x, w);
                 }
                 if (L == 0) continue;
                 if (shadows && blocked(s, P, cls_light_to_world_point(l, x), &last)) continue;

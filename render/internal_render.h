@@ -15,16 +15,17 @@ typedef struct cls_quad {
     long line;            /* where the scene file defined it */
 } cls_quad;
 
-/* A light: a canned light source or an exact lamp, placed by a pose: world = R * lamp + t
- * (R a rotation, columns the lamp frame's axes in world coordinates). */
+/* A light: a canned light source or an emitter known by its radiance (an exact lamp), placed
+ * by a pose: world = R * lamp + t (R a rotation, columns the lamp frame's axes in world
+ * coordinates). */
 typedef struct cls_scene_light {
     char *spec;           /* as written (or the override) */
     cls_lightfield *lf;   /* .cls.exr, or NULL */
-    cls_lamp *lamp;       /* lamp:NAME, or NULL */
+    cls_emitter em;       /* lamp:NAME (em.radiance set), owned; else all zero */
     double R[3][3];
     cls_vec3 t;
     double scale;         /* multiplies the radiance */
-    cls_box box;          /* the light's box in its lamp frame (the lf's box or the lamp's) */
+    cls_box box;          /* the light's box in its lamp frame (the lf's or the emitter's) */
 } cls_scene_light;
 
 typedef struct cls_camera {

@@ -91,7 +91,7 @@ void cls_scene_free(cls_scene *s) {
     for (int i = 0; i < s->nlights; i++) {
         free(s->lights[i].spec);
         cls_lf_free(s->lights[i].lf);
-        cls_lamp_free(s->lights[i].lamp);
+        if (s->lights[i].em.free) s->lights[i].em.free(s->lights[i].em.self);
     }
     free(s->lights);
     free(s->quads);
@@ -107,6 +107,7 @@ typedef struct parser {
     long line;
     char *cur;          /* next token position in the current line */
     const char *stmt;   /* statement keyword, for messages */
+    cls_scene_opts opts;
 } parser;
 
 static char *next_token(parser *p) {
@@ -232,14 +233,19 @@ static int make_pose(cls_scene_light *l, cls_vec3 aim, cls_vec3 up, int have_up)
 static cls_status open_source(parser *p, cls_scene_light *l, const char *spec, const char *dir) {
     cls_status st;
     if (!strncmp(spec, "lamp:", 5)) {
-        st = cls_lamp_create(&l->lamp, p->ctx, spec + 5);
+        if (!p->opts.open_emitter)
+            return cls_error(p->ctx, CLS_ERR_USAGE, p->path, p->line,
+                             "light '%s': this program opens no lamp:NAME lights (cls_scene_opts.open_emitter is "
+                             "NULL) — give a canned source (.cls.exr)", spec);
+        st = p->opts.open_emitter(&l->em, p->ctx, spec + 5, p->opts.open_user);
+        if (!st && !l->em.radiance) st = cls_error(p->ctx, CLS_ERR_INTERNAL, NULL, 0, "the emitter has no radiance");
         if (st) {
             /* keep the registry's list of names, add where it was asked for */
             char msg[1024];
             snprintf(msg, sizeof msg, "%s", cls_ctx_message(p->ctx));
             return cls_error(p->ctx, CLS_ERR_INPUT, p->path, p->line, "light '%s': %s", spec, msg);
         }
-        l->box = cls_lamp_box(l->lamp);
+        l->box = l->em.box;
         return CLS_OK;
     }
     char *full;
@@ -294,7 +300,8 @@ static cls_status parse_camera(parser *p, cls_scene *s, cls_ctx *ctx) {
     return CLS_OK;
 }
 
-static cls_status parse_light(parser *p, cls_scene *s, int *cap, const char *dir, const char *override) {
+static cls_status parse_light(parser *p, cls_scene *s, int *cap, const char *dir) {
+    const char *override = p->opts.light_override;
     char *src = next_token(p);
     if (!src) return perr(p, "'light' expects a source (F.cls.exr, lamp:NAME or @light)%s%s", "", "");
     cls_vec3 pos = cls_v3(0, 0, 0), aim = cls_v3(0, 0, -1), up = cls_v3(0, 1, 0);
@@ -366,7 +373,9 @@ static ssize_t read_line(FILE *f, char **buf, size_t *cap, size_t max) {
     return n == 0 && (feof(f) || ferror(f)) ? -1 : (ssize_t)n;
 }
 
-cls_status cls_scene_load(cls_scene **out, cls_ctx *ctx, const char *path, const char *light_override) {
+void cls_scene_opts_default(cls_scene_opts *o) { *o = (cls_scene_opts){0}; }
+
+cls_status cls_scene_load(cls_scene **out, cls_ctx *ctx, const char *path, const cls_scene_opts *o) {
     if (!out || !path) return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "cls_scene_load: NULL argument");
     *out = NULL;
     int fd = cls_open_input(path);
@@ -382,7 +391,8 @@ cls_status cls_scene_load(cls_scene **out, cls_ctx *ctx, const char *path, const
     s->path = strdup(path);
     char *slash = strrchr(dir, '/');
     if (slash) { if (slash == dir) slash[1] = '\0'; else *slash = '\0'; } else { dir[0] = '.'; dir[1] = '\0'; }
-    parser p = {ctx, path, 0, NULL, NULL};
+    parser p = {ctx, path, 0, NULL, NULL, {0}};
+    if (o) p.opts = *o;
     int qcap = 0, lcap = 0, have_cam = 0;
     cls_status st = s->path ? CLS_OK : cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
     size_t maxs = cls_ctx_limits(ctx)->max_string;
@@ -429,7 +439,7 @@ cls_status cls_scene_load(cls_scene **out, cls_ctx *ctx, const char *path, const
                 }
             }
         } else if (!strcmp(kw, "light")) {
-            st = parse_light(&p, s, &lcap, dir, light_override);
+            st = parse_light(&p, s, &lcap, dir);
         } else {
             st = perr(&p, "unknown statement '%s' (known: camera, quad, box, light)%s", kw, "");
         }

@@ -1,6 +1,6 @@
 /* cls_resample.h — the resample module: scattered samples to the two-plane grid, with
- * FLANN. Depends on core only; rays arrive through a callback so that any reader (TM-25,
- * a synthetic sampler) can stream them without this module knowing it. */
+ * FLANN. Depends on core only; rays arrive through core's cls_ray_source callback so that any
+ * reader (TM-25, a synthetic sampler) can stream them without this module knowing it. */
 #ifndef CLS_RESAMPLE_H
 #define CLS_RESAMPLE_H
 
@@ -9,23 +9,6 @@
 #ifdef __cplusplus
 extern "C" {
 #endif
-
-/* A stream of rays: read() fills up to max rays and sets *n (0 at the end); rewind()
- * starts over (the resampler makes two passes). */
-typedef struct cls_ray_source {
-    cls_status (*read)(void *user, cls_ray *buf, size_t max, size_t *n);
-    cls_status (*rewind)(void *user);
-    void *user;
-    cls_quantity quantity;
-    const char *name; /* for messages */
-} cls_ray_source;
-
-/* Every other ray of `in`: those whose index (0, 1, 2, ... in the stream's order) has the
- * given parity (0: even, 1: odd) — the halves of a split-half measurement (the validation
- * builds from the even rays and scores on the odd ones). *out borrows `in`, which must
- * outlive it; cls_ray_source_half_free releases what the call allocated. */
-cls_status cls_ray_source_half(cls_ray_source *out, cls_ctx *ctx, cls_ray_source *in, int parity);
-void cls_ray_source_half_free(cls_ray_source *out);
 
 typedef enum cls_resample_method {
     CLS_RESAMPLE_BINNED = 0,   /* default: tent-deposit histogram, FLANN kNN over occupied

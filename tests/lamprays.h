@@ -5,6 +5,7 @@
 #define CLS_TEST_LAMPRAYS_H
 #include "cls_core.h"
 #include "cls_resample.h"
+#include "cls_generators.h"
 
 #define LAMPRAYS_BLOCK 65536
 typedef struct lamp_rays { const cls_lamp *lamp; size_t n, done; uint64_t blk, seed; } lamp_rays;

@@ -93,7 +93,7 @@ static void test_basics(const cls_lamp *l) {
     cls__projector_flux_two(l, &fc, &ff);
     printf("  flux by 6x6 / 16x16 Gauss points per pixel: %.12g / %.12g (rel diff %.1e)\n", fc, ff,
            fabs(fc - ff) / ff);
-    /* slide orientation, as drawn in core/lamp_projector.c (row 0 = +y, column 0 = -x):
+    /* slide orientation, as drawn in generators/lamp_projector.c (row 0 = +y, column 0 = -x):
      * rows 0-1 "########", row 3 "##......", row 5 "#####...", row 7 "##....##" */
     double q = 0.5 * g.hs / 4.0; /* block (col c, row r) centre: (-hs + (2c+1) q, hs - (2r+1) q) */
 #define BLK(c, r) cls__projector_slide_transmittance(l, -g.hs + (2 * (c) + 1) * q, g.hs - (2 * (r) + 1) * q)

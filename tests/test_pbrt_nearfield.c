@@ -2,6 +2,7 @@
  * (looked up as pbrt does, nearest pixel) is the light field's far field; frames are
  * right-handed with z along each face's outward normal. */
 #include "cls_export.h"
+#include "cls_generators.h"
 #include "testutil.h"
 
 int main(void) {

@@ -8,6 +8,7 @@
 #include "lamprays.h"
 #include "internal_render.h"
 #include "cls_resample.h"
+#include "cls_generators.h"
 
 #include <omp.h>
 
@@ -28,7 +29,7 @@ static void expect_error(cls_ctx *ctx, const char *dir, const char *name, const 
     snprintf(path, sizeof path, "%s/%s", dir, name);
     write_text(path, text);
     cls_scene *s = NULL;
-    cls_status st = cls_scene_load(&s, ctx, path, NULL);
+    cls_status st = cls_scene_load(&s, ctx, path, &(cls_scene_opts){.light_override = NULL, .open_emitter = cls_lamp_open_emitter});
     const char *msg = cls_ctx_message(ctx);
     if (line > 0) snprintf(where, sizeof where, "%s:%ld: ", path, line);
     else snprintf(where, sizeof where, "%s: ", path);
@@ -85,7 +86,7 @@ static void test_parse(cls_ctx *ctx, const char *tmp) {
                      "box min -100mm -10cm -0.1 max 0.1m 0.1 0.1 reflectance 0.25\n"
                      "light @light position 0 0 0.5 aim 1 0 0 up 0 0 1 scale 2\n");
     cls_scene *s = NULL;
-    cls_status st = cls_scene_load(&s, ctx, path, "lamp:disk");
+    cls_status st = cls_scene_load(&s, ctx, path, &(cls_scene_opts){.light_override = "lamp:disk", .open_emitter = cls_lamp_open_emitter});
     CHECK_MSG(st == CLS_OK, "%s", cls_ctx_message(ctx));
     if (st) return;
     int w, h;
@@ -102,7 +103,7 @@ static void test_parse(cls_ctx *ctx, const char *tmp) {
     CHECK_NEAR(y.z, 1, 1e-12);
     cls_vec3 q = cls_world_to_light_point(l, cls_light_to_world_point(l, cls_v3(0.1, 0.2, 0.3)));
     CHECK_NEAR(q.x, 0.1, 1e-12); CHECK_NEAR(q.y, 0.2, 1e-12); CHECK_NEAR(q.z, 0.3, 1e-12);
-    CHECK(l->scale == 2 && l->lamp && !strcmp(l->spec, "lamp:disk"));
+    CHECK(l->scale == 2 && l->em.radiance && !strcmp(l->spec, "lamp:disk"));
     /* the centre ray hits the box's -y face at y = -0.1 */
     cls_vec3 o, d;
     cls_scene_camera_ray(s, 32, 24, 15.5, 11.5, &o, &d);
@@ -207,7 +208,7 @@ static void test_floor_wall(cls_ctx *ctx, const char *tmp) {
 static double compare(cls_ctx *ctx, const char *path, const char *exr, const char *label, int shadows_too) {
     cls_status st;
     cls_scene *se = NULL, *sc = NULL;
-    if ((st = cls_scene_load(&se, ctx, path, "lamp:parabolic")) || (st = cls_scene_load(&sc, ctx, path, exr))) {
+    if ((st = cls_scene_load(&se, ctx, path, &(cls_scene_opts){.light_override = "lamp:parabolic", .open_emitter = cls_lamp_open_emitter})) || (st = cls_scene_load(&sc, ctx, path, &(cls_scene_opts){.light_override = exr, .open_emitter = cls_lamp_open_emitter}))) {
         CHECK_MSG(0, "%s", cls_ctx_message(ctx));
         cls_scene_free(se);
         return 1;
@@ -282,10 +283,10 @@ static void test_energy(cls_ctx *ctx, const char *tmp, const char *lamp_name) {
     char spec[64];
     snprintf(spec, sizeof spec, "lamp:%s", lamp_name);
     cls_scene *s = NULL;
-    if (cls_scene_load(&s, ctx, path, spec)) { CHECK_MSG(0, "%s", cls_ctx_message(ctx)); return; }
+    if (cls_scene_load(&s, ctx, path, &(cls_scene_opts){.light_override = spec, .open_emitter = cls_lamp_open_emitter})) { CHECK_MSG(0, "%s", cls_ctx_message(ctx)); return; }
     /* the canned source of the same lamp, from 2e5 rays (the comparison is with its own
      * cls_lf_illuminance, so noise does not matter) */
-    lamp_rays lr = {s->lights[0].lamp, 200000, 0, 0, 20240611};
+    lamp_rays lr = {(cls_lamp *)s->lights[0].em.self, 200000, 0, 0, 20240611};
     cls_ray_source src = {lamp_rays_read, lamp_rays_rewind, &lr, CLS_LUMINANCE, "rays"};
     cls_resample_opts ro;
     cls_resample_opts_default(&ro);
@@ -294,8 +295,8 @@ static void test_energy(cls_ctx *ctx, const char *tmp, const char *lamp_name) {
     double secs;
     float *ie = render(ctx, s, 33, 33, 2, NULL, &secs);
     /* swap the light's source for the canned one (same pose) */
-    cls_lamp *keep = s->lights[0].lamp;
-    s->lights[0].lamp = NULL;
+    cls_emitter keep = s->lights[0].em;
+    s->lights[0].em = (cls_emitter){0};
     s->lights[0].lf = lf;
     s->lights[0].box = lf->box;
     float *ic = render(ctx, s, 33, 33, 2, NULL, &secs);
@@ -305,7 +306,7 @@ static void test_energy(cls_ctx *ctx, const char *tmp, const char *lamp_name) {
     CHECK(q == 0 && fabs(P.x) < 1e-9 && fabs(P.y) < 1e-9);
     /* the lamp frame: the point lies 0.5 m along +z, and the floor's normal faces -z */
     cls_vec3 pl = cls_world_to_light_point(&s->lights[0], P), nl = cls_world_to_light_dir(&s->lights[0], n);
-    double Ee = cls_lamp_illuminance(keep, pl, nl), Ec = cls_lf_illuminance(lf, pl, nl, 2);
+    double Ee = cls_lamp_illuminance(keep.self, pl, nl), Ec = cls_lf_illuminance(lf, pl, nl, 2);
     if (ie && ic) {
         double re = ie[16 * 33 + 16] * CLS_PI / refl, rc = ic[16 * 33 + 16] * CLS_PI / refl;
         printf("(d) %s 0.5 m above a floor, E below it: exact render %.3f lx vs cls_lamp_illuminance %.3f (%+.3f %%); "
@@ -314,7 +315,7 @@ static void test_energy(cls_ctx *ctx, const char *tmp, const char *lamp_name) {
         CHECK_REL(re, Ee, 0.01);
         CHECK_REL(rc, Ec, 1e-5); /* float image; the quadrature is the same one */
     }
-    s->lights[0].lamp = keep;
+    s->lights[0].em = keep;
     free(ie);
     free(ic);
     cls_scene_free(s); /* frees lf too */

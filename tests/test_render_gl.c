@@ -9,6 +9,7 @@
 #include "cls_core.h"
 #include "cls_render.h"
 #include "cls_resample.h"
+#include "cls_generators.h"
 #include "internal_render.h"
 
 #include <stdint.h>
@@ -217,7 +218,7 @@ static double part_c(cls_ctx *ctx, cls_lightfield *lf, const char *tag) {
     snprintf(exr, sizeof exr, "%s/render_gl_%s.cls.exr", t_tmpdir(), tag);
     if (cls_lf_write_exr(ctx, exr, lf)) { CHECK_MSG(0, "%s", cls_ctx_message(ctx)); return -1; }
     cls_scene *s = NULL;
-    if (cls_scene_load(&s, ctx, scene, exr)) { CHECK_MSG(0, "%s", cls_ctx_message(ctx)); return -1; }
+    if (cls_scene_load(&s, ctx, scene, &(cls_scene_opts){.light_override = exr, .open_emitter = cls_lamp_open_emitter})) { CHECK_MSG(0, "%s", cls_ctx_message(ctx)); return -1; }
     int W, H;
     cls_scene_resolution(s, &W, &H);
     const char *scale = getenv("CLS_TEST_SCALE");
@@ -326,7 +327,7 @@ int main(void) {
         cls_lamp *lamp;
         cls_lamp_create(&lamp, ctx, "disk");
         l.lf = NULL;
-        l.lamp = lamp;
+        cls_lamp_emitter(&l.em, lamp);
         s.nlights = 1;
         cls_ctx_clear(ctx);
         st = cls_render_gl(&img, &w, &h, NULL, ctx, &s, NULL);

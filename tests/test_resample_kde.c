@@ -4,6 +4,7 @@
  * CLS_TEST_SCALE=asan uses a quarter of the rays. */
 #include "cls_core.h"
 #include "cls_resample.h"
+#include "cls_generators.h"
 #include "testutil.h"
 #include "lamprays.h"
 

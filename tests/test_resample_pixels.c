@@ -6,6 +6,7 @@
  * usable pixel). */
 #include "cls_core.h"
 #include "cls_resample.h"
+#include "cls_generators.h"
 #include "testutil.h"
 
 #include <omp.h>

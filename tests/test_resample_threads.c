@@ -5,6 +5,7 @@
  * byte. Parabolic lamp, 2e5 rays (CLS_TEST_SCALE=asan: 5e4). */
 #include "cls_core.h"
 #include "cls_resample.h"
+#include "cls_generators.h"
 #include "testutil.h"
 #include "lamprays.h"
 

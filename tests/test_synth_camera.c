@@ -4,6 +4,7 @@
  * view, the flat field; refusal to write into a non-empty directory; no partial directory
  * after a failure; the same set for one thread and for several. */
 #include "cls_acquire.h"
+#include "cls_generators.h"
 #include "testutil.h"
 
 #include <dirent.h>
@@ -121,7 +122,7 @@ int main(void) {
     o.sphere_step_deg = asan ? 40.0 : 20.0;
     o.n_target = asan ? 4 : 8;
     o.progress_fn = on_progress;
-    cls_status st = cls_synth_camera(ctx, lamp, &o, dir);
+    cls_status st = cls_synth_camera(ctx, dir, lamp, &o);
     CHECK_MSG(st == CLS_OK, "%s", cls_ctx_message(ctx));
     CHECK(progress_calls > 2 && progress_backwards == 0 && last_progress == 1.0);
     CHECK(t_count_temporaries(tmp, "synth_disk.") == 0);
@@ -338,22 +339,22 @@ int main(void) {
     small.sphere_step_deg = 60.0;
     small.n_target = 2;
     cls_ctx_clear(ctx);
-    st = cls_synth_camera(ctx, lamp, &small, keep);
+    st = cls_synth_camera(ctx, keep, lamp, &small);
     CHECK(st == CLS_ERR_USAGE);
     CHECK(strstr(cls_ctx_message(ctx), "not empty") != NULL);
     CHECK(count_entries(keep) == 1 && exists(path));
     CHECK(t_count_temporaries(tmp, "synth_nonempty.") == 0);
     /* a file in the way, a missing parent, bad options */
     cls_ctx_clear(ctx);
-    CHECK(cls_synth_camera(ctx, lamp, &small, path) == CLS_ERR_USAGE);
+    CHECK(cls_synth_camera(ctx, path, lamp, &small) == CLS_ERR_USAGE);
     snprintf(path, sizeof path, "%s/no/such/parent", tmp);
-    CHECK(cls_synth_camera(ctx, lamp, &small, path) == CLS_ERR_IO);
+    CHECK(cls_synth_camera(ctx, path, lamp, &small) == CLS_ERR_IO);
     cls_synth_camera_opts bad = small;
     bad.n_exposures = 2;
-    CHECK(cls_synth_camera(ctx, lamp, &bad, keep) == CLS_ERR_USAGE);
+    CHECK(cls_synth_camera(ctx, keep, lamp, &bad) == CLS_ERR_USAGE);
     bad = small;
     bad.distance_m = 0.1;
-    CHECK(cls_synth_camera(ctx, lamp, &bad, keep) == CLS_ERR_USAGE);
+    CHECK(cls_synth_camera(ctx, keep, lamp, &bad) == CLS_ERR_USAGE);
     rm_tree(keep);
 
     /* a failure half-way (the full-sensor target images exceed the image limit, after the
@@ -364,7 +365,7 @@ int main(void) {
     cls_ctx_clear(ctx);
     size_t saved = cls_ctx_limits(ctx)->max_image_pixels;
     cls_ctx_limits(ctx)->max_image_pixels = 100000;
-    st = cls_synth_camera(ctx, lamp, &small, fail);
+    st = cls_synth_camera(ctx, fail, lamp, &small);
     cls_ctx_limits(ctx)->max_image_pixels = saved;
     CHECK(st == CLS_ERR_LIMIT);
     CHECK(!exists(fail));
@@ -381,11 +382,11 @@ int main(void) {
     omp_set_num_threads(1);
 #endif
     cls_ctx_clear(ctx);
-    CHECK_MSG(cls_synth_camera(ctx, lamp, &small, one) == CLS_OK, "%s", cls_ctx_message(ctx));
+    CHECK_MSG(cls_synth_camera(ctx, one, lamp, &small) == CLS_OK, "%s", cls_ctx_message(ctx));
 #ifdef _OPENMP
     omp_set_num_threads(nth > 1 ? nth : 2);
 #endif
-    CHECK_MSG(cls_synth_camera(ctx, lamp, &small, two) == CLS_OK, "%s", cls_ctx_message(ctx));
+    CHECK_MSG(cls_synth_camera(ctx, two, lamp, &small) == CLS_OK, "%s", cls_ctx_message(ctx));
 #ifdef _OPENMP
     omp_set_num_threads(nth);
 #endif

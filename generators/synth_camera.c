@@ -6,7 +6,7 @@
  * Everything is drawn from the seed with one cls_rng stream per image row, so a set is the
  * same whatever the thread count. The set is written into a sibling temporary directory
  * and renamed into place at the end: a failure leaves nothing behind. */
-#include "cls_acquire.h"
+#include "cls_generators.h"
 
 #include <dirent.h>
 #include <errno.h>
@@ -1086,8 +1086,7 @@ done:
     return st;
 }
 
-cls_status cls_synth_camera(cls_ctx *ctx, const cls_lamp *lamp, const cls_synth_camera_opts *opts,
-                            const char *dir) {
+cls_status cls_synth_camera(cls_ctx *ctx, const char *dir, const cls_lamp *lamp, const cls_synth_camera_opts *opts) {
     if (!lamp || !dir || !*dir)
         return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "cls_synth_camera: lamp and output directory are required");
     job J;

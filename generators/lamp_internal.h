@@ -1,5 +1,5 @@
-/* lamp_internal.h — private to core/lamps*.c (and tests/test_lamps.c, which checks the
- * internals the public numbers rest on). Not installed, not part of the API.
+/* lamp_internal.h — private to generators/lamps.c and lamp_<name>.c (and tests/test_lamps.c,
+ * which checks the internals the public numbers rest on). Not installed, not part of the API.
  *
  * A lamp is a table of operations plus the numbers every lamp has (box, flux, stated
  * errors, parameters); `impl` holds the lamp-specific geometry. All operations are const
@@ -7,7 +7,7 @@
 #ifndef CLS_LAMP_INTERNAL_H
 #define CLS_LAMP_INTERNAL_H
 
-#include "cls_core.h"
+#include "cls_generators.h"
 
 #ifndef M_PI
 #define M_PI 3.14159265358979323846

@@ -1,10 +1,12 @@
-/* The sources that `render` and `verify` evaluate: a canned light source (.cls.exr), a
- * TM-25 ray file (rays propagated to the plane and binned), or an exact synthetic lamp. */
-#include "cli.h"
+/* source.c — the sources that verification, `cls render` and `cls info` evaluate
+ * (cls_verify.h): a canned light source (.cls.exr), a TM-25 ray file (rays propagated to the
+ * plane and binned), an exact synthetic lamp, or a far-field file. */
+#include "cls_verify.h"
 
 #include <errno.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 #include <unistd.h>
 
 /* Up to n first bytes of a regular file (never waits on a FIFO): how many were read, or 0
@@ -26,9 +28,15 @@ static size_t file_head(const char *path, void *buf, size_t n, int *err) {
 
 
 
-int cli_is_farfield_file(const char *path, int *is_ldt) {
-    *is_ldt = cli_has_suffix(path, ".ldt");
-    if (*is_ldt || cli_has_suffix(path, ".ies")) return 1;
+/* Whether s ends in suffix, ignoring case (".IES" is an IES file). */
+static int has_suffix(const char *s, const char *suffix) {
+    size_t n = strlen(s), m = strlen(suffix);
+    return n >= m && !strcasecmp(s + n - m, suffix);
+}
+
+int cls_is_farfield_file(const char *path, int *is_ldt) {
+    *is_ldt = has_suffix(path, ".ldt");
+    if (*is_ldt || has_suffix(path, ".ies")) return 1;
     char line[64] = {0};
     int err;
     size_t n = file_head(path, line, sizeof line - 1, &err);
@@ -36,23 +44,23 @@ int cli_is_farfield_file(const char *path, int *is_ldt) {
     return strncmp(line, "IESNA", 5) == 0 || strncmp(line, "IES:", 4) == 0;
 }
 
-static cls_status source_open(cli_source *s, cls_ctx *ctx, const char *spec, cls_diags *diags, int scan);
+static cls_status source_open(cls_source *s, cls_ctx *ctx, const char *spec, cls_diags *diags, int scan);
 
-cls_status cli_source_open(cli_source *s, cls_ctx *ctx, const char *spec) { return source_open(s, ctx, spec, NULL, 1); }
-cls_status cli_source_open_diags(cli_source *s, cls_ctx *ctx, const char *spec, cls_diags *diags) {
+cls_status cls_source_open(cls_source *s, cls_ctx *ctx, const char *spec) { return source_open(s, ctx, spec, NULL, 1); }
+cls_status cls_source_open_diags(cls_source *s, cls_ctx *ctx, const char *spec, cls_diags *diags) {
     return source_open(s, ctx, spec, diags, 1);
 }
-cls_status cli_source_open_unscanned(cli_source *s, cls_ctx *ctx, const char *spec) {
+cls_status cls_source_open_unscanned(cls_source *s, cls_ctx *ctx, const char *spec) {
     return source_open(s, ctx, spec, NULL, 0);
 }
 
-cls_farfield *cli_source_farfield_table(cli_source *s) { return s->kind == SRC_FARFIELD ? s->ff : NULL; }
+cls_farfield *cls_source_farfield_table(cls_source *s) { return s->kind == CLS_SRC_FARFIELD ? s->ff : NULL; }
 
-static cls_status source_open(cli_source *s, cls_ctx *ctx, const char *spec, cls_diags *diags, int scan) {
+static cls_status source_open(cls_source *s, cls_ctx *ctx, const char *spec, cls_diags *diags, int scan) {
     memset(s, 0, sizeof *s);
     s->spec = spec;
     if (strncmp(spec, "lamp:", 5) == 0) {
-        s->kind = SRC_LAMP;
+        s->kind = CLS_SRC_LAMP;
         cls_status st = cls_lamp_create(&s->lamp, ctx, spec + 5);
         if (st) return st;
         s->quantity = cls_lamp_quantity(s->lamp);
@@ -61,8 +69,8 @@ static cls_status source_open(cli_source *s, cls_ctx *ctx, const char *spec, cls
     }
     unsigned char m[4];
     int is_ldt = 0;
-    if (cli_is_farfield_file(spec, &is_ldt)) {
-        s->kind = SRC_FARFIELD;
+    if (cls_is_farfield_file(spec, &is_ldt)) {
+        s->kind = CLS_SRC_FARFIELD;
         cls_status st = is_ldt ? cls_ldt_read(&s->ff, ctx, spec, diags) : cls_ies_read(&s->ff, ctx, spec, diags);
         if (st) return st;
         s->quantity = CLS_LUMINANCE;
@@ -80,7 +88,7 @@ static cls_status source_open(cli_source *s, cls_ctx *ctx, const char *spec, cls
         return cls_error(ctx, CLS_ERR_INPUT, spec, 0,
                          "%zu bytes: too short for a canned source (.cls.exr) or a TM-25 ray file", got);
     if (m[0] == 0x76 && m[1] == 0x2f && m[2] == 0x31 && m[3] == 0x01) {
-        s->kind = SRC_CLS;
+        s->kind = CLS_SRC_CANNED;
         cls_status st = cls_lf_read_exr(&s->lf, ctx, spec);
         if (st) return st;
         s->quantity = s->lf->quantity;
@@ -88,7 +96,7 @@ static cls_status source_open(cli_source *s, cls_ctx *ctx, const char *spec, cls
         return CLS_OK;
     }
     if (memcmp(m, "TM25", 4) == 0) {
-        s->kind = SRC_TM25;
+        s->kind = CLS_SRC_TM25;
         cls_status st = cls_tm25_open(&s->tm25, ctx, spec);
         if (st) return st;
         s->quantity = cls_tm25_quantity(s->tm25);
@@ -98,7 +106,7 @@ static cls_status source_open(cli_source *s, cls_ctx *ctx, const char *spec, cls
             if (st) return st;
             s->box = sum.bbox;
         }
-        cli_tm25_ray_source(&s->whole, s->tm25, spec);
+        cls_tm25_ray_source(&s->whole, s->tm25, spec);
         s->rays = s->whole;
         return CLS_OK;
     }
@@ -106,7 +114,7 @@ static cls_status source_open(cli_source *s, cls_ctx *ctx, const char *spec, cls
                      "not a canned light source (.cls.exr) or a TM-25 ray file — expected OpenEXR or 'TM25' magic bytes");
 }
 
-void cli_source_close(cli_source *s) {
+void cls_source_close(cls_source *s) {
     if (s->half) cls_ray_source_half_free(&s->rays);
     cls_lf_free(s->lf);
     cls_lamp_free(s->lamp);
@@ -115,35 +123,22 @@ void cli_source_close(cli_source *s) {
     memset(s, 0, sizeof *s);
 }
 
-#define CLI_BLOCK 65536
+#define SRC_BLOCK 65536
 
-static cls_status tm25_read_cb(void *user, cls_ray *buf, size_t max, size_t *n) {
-    return cls_tm25_read((cls_tm25_reader *)user, buf, max, n);
-}
-static cls_status tm25_rewind_cb(void *user) { return cls_tm25_rewind((cls_tm25_reader *)user); }
-
-void cli_tm25_ray_source(cls_ray_source *rs, cls_tm25_reader *r, const char *name) {
-    rs->read = tm25_read_cb;
-    rs->rewind = tm25_rewind_cb;
-    rs->user = r;
-    rs->quantity = cls_tm25_quantity(r);
-    rs->name = name;
-}
-
-cls_status cli_source_half(cli_source *s, cls_ctx *ctx, int parity, double *flux) {
-    if (s->kind != SRC_TM25) return cls_error(ctx, CLS_ERR_USAGE, s->spec, 0, "a split half needs a TM-25 ray file");
+cls_status cls_source_half(cls_source *s, cls_ctx *ctx, int parity, double *flux) {
+    if (s->kind != CLS_SRC_TM25) return cls_error(ctx, CLS_ERR_USAGE, s->spec, 0, "a split half needs a TM-25 ray file");
     if (s->half) cls_ray_source_half_free(&s->rays);
     s->half = 0;
     cls_status st = cls_ray_source_half(&s->rays, ctx, &s->whole, parity);
     if (st) { s->rays = s->whole; return st; }
     s->half = 1 + (parity & 1);
-    cls_ray *buf = malloc(CLI_BLOCK * sizeof(cls_ray));
+    cls_ray *buf = malloc(SRC_BLOCK * sizeof(cls_ray));
     if (!buf) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
     double sum = 0;
     st = s->rays.rewind(s->rays.user);
     while (!st) {
         size_t got = 0;
-        st = s->rays.read(s->rays.user, buf, CLI_BLOCK, &got);
+        st = s->rays.read(s->rays.user, buf, SRC_BLOCK, &got);
         if (st || got == 0) break;
         for (size_t i = 0; i < got; i++) sum += buf[i].flux;
     }
@@ -152,13 +147,13 @@ cls_status cli_source_half(cli_source *s, cls_ctx *ctx, int parity, double *flux
     return st;
 }
 
-int cli_plane_default_sub(int n) {
+int cls_receiver_default_sub(int n) {
     int k = n > 0 ? (256 + n - 1) / n : 8;
     return k < 2 ? 2 : k > 8 ? 8 : k;
 }
 
-const char *cli_plane_values(const cli_source *s, const cli_plane *pl, char *buf, size_t size) {
-    if (s->kind == SRC_TM25) snprintf(buf, size, "cell means (binned rays)");
+const char *cls_receiver_values(const cls_source *s, const cls_receiver *pl, char *buf, size_t size) {
+    if (s->kind == CLS_SRC_TM25) snprintf(buf, size, "cell means (binned rays)");
     else if (pl->sub >= 1) snprintf(buf, size, "cell means (%d x %d points per cell)", pl->sub, pl->sub);
     else snprintf(buf, size, "point values at cell centres");
     return buf;
@@ -166,21 +161,21 @@ const char *cli_plane_values(const cli_source *s, const cli_plane *pl, char *buf
 
 /* The source's illuminance at p (normal -z); ou, ov place a canned source's uv quadrature
  * points in their cells (0.5: the centres, with 2 x 2 points a cell for a single point). */
-static double point_value(const cli_source *s, cls_vec3 p, int spread, double ou, double ov) {
+static double point_value(const cls_source *s, cls_vec3 p, int spread, double ou, double ov) {
     cls_vec3 normal = cls_v3(0, 0, -1);
-    if (s->kind == SRC_CLS) return spread ? cls_lf_illuminance_offset(s->lf, p, normal, 1, ou, ov) : cls_lf_illuminance(s->lf, p, normal, 2);
-    if (s->kind == SRC_LAMP) return cls_lamp_illuminance(s->lamp, p, normal);
+    if (s->kind == CLS_SRC_CANNED) return spread ? cls_lf_illuminance_offset(s->lf, p, normal, 1, ou, ov) : cls_lf_illuminance(s->lf, p, normal, 2);
+    if (s->kind == CLS_SRC_LAMP) return cls_lamp_illuminance(s->lamp, p, normal);
     /* the far field as a point source at the origin: E = I cos / d^2 */
     double d = cls_v3_len(p);
     return d > 0 ? cls_farfield_intensity(s->ff, cls_v3_scale(p, 1 / d)) * (p.z / d) / (d * d) : 0;
 }
 
-double cli_plane_default_size(cls_box box, double z) {
+double cls_receiver_default_size(cls_box box, double z) {
     double ex = box.max.x - box.min.x, ey = box.max.y - box.min.y, d = z - box.max.z;
     return (ex > ey ? ex : ey) + 2 * (d > 0 ? d : z) * tan(60 * CLS_PI / 180);
 }
 
-double cli_cell_mean(const cli_plane *pl, int i, int j, int k, double (*f)(const void *user, cls_vec3 p, int m),
+double cls_receiver_cell_mean(const cls_receiver *pl, int i, int j, int k, double (*f)(const void *user, cls_vec3 p, int m),
                      const void *user) {
     double cell = pl->size_m / pl->n, x0 = -0.5 * pl->size_m + i * cell, y0 = -0.5 * pl->size_m + j * cell;
     double sum = 0;
@@ -201,17 +196,17 @@ static double centre_value(const void *user, cls_vec3 p, int m) {
 }
 
 /* Cell (i, j): its centre value (k = 0) or the mean of k x k points. */
-static double cell_value(const cli_source *s, const cli_plane *pl, int i, int j, int k) {
-    if (k < 1) return point_value(s, cli_plane_point(pl, i, j), 0, 0.5, 0.5);
-    return cli_cell_mean(pl, i, j, k, k > 1 ? spread_value : centre_value, s);
+static double cell_value(const cls_source *s, const cls_receiver *pl, int i, int j, int k) {
+    if (k < 1) return point_value(s, cls_receiver_point(pl, i, j), 0, 0.5, 0.5);
+    return cls_receiver_cell_mean(pl, i, j, k, k > 1 ? spread_value : centre_value, s);
 }
 
-cls_status cli_source_plane(cli_source *s, cls_ctx *ctx, const cli_plane *pl, double *E, double *noise2, double *quad) {
+cls_status cls_source_receiver(cls_source *s, cls_ctx *ctx, const cls_receiver *pl, double *E, double *noise2, double *quad) {
     int n = pl->n;
     size_t cells = (size_t)n * (size_t)n;
     if (noise2) memset(noise2, 0, cells * sizeof(double));
-    if (quad) *quad = s->kind == SRC_TM25 ? 0 : NAN;
-    if (s->kind != SRC_TM25) {
+    if (quad) *quad = s->kind == CLS_SRC_TM25 ? 0 : NAN;
+    if (s->kind != CLS_SRC_TM25) {
         int k = pl->sub;
 #pragma omp parallel for schedule(dynamic, 4)
         for (long c = 0; c < (long)cells; c++) E[c] = cell_value(s, pl, (int)(c % n), (int)(c / n), k);
@@ -230,13 +225,13 @@ cls_status cli_source_plane(cli_source *s, cls_ctx *ctx, const cli_plane *pl, do
     }
     /* TM-25: propagate each ray to the plane and bin its flux */
     memset(E, 0, cells * sizeof(double));
-    cls_ray *buf = malloc(CLI_BLOCK * sizeof(cls_ray));
+    cls_ray *buf = malloc(SRC_BLOCK * sizeof(cls_ray));
     if (!buf) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
     cls_status st = s->rays.rewind(s->rays.user);
     double cell = pl->size_m / n, area = cell * cell, half = 0.5 * pl->size_m;
     while (!st) {
         size_t got = 0;
-        st = s->rays.read(s->rays.user, buf, CLI_BLOCK, &got);
+        st = s->rays.read(s->rays.user, buf, SRC_BLOCK, &got);
         if (st || got == 0) break;
         for (size_t i = 0; i < got; i++) {
             const cls_ray *r = &buf[i];
@@ -277,18 +272,18 @@ static void ff_cell_bounds(int c, int g, double *c0, double *c1, double *g0, dou
     if (*g1 > 180) *g1 = 180;
 }
 
-cls_status cli_source_farfield(cli_source *s, cls_ctx *ctx, int cell_avg, double *I) {
-    size_t cells = CLI_FF_NC * CLI_FF_NG;
-    if (s->kind == SRC_FARFIELD) {
+cls_status cls_source_farfield(cls_source *s, cls_ctx *ctx, int cell_avg, double *I) {
+    size_t cells = CLS_VERIFY_FF_NC * CLS_VERIFY_FF_NG;
+    if (s->kind == CLS_SRC_FARFIELD) {
         for (size_t k = 0; k < cells; k++)
-            I[k] = cls_farfield_intensity(s->ff, cls_dir_from_cgamma((double)(k % CLI_FF_NC) * 5.0, (double)(k / CLI_FF_NC) * 5.0));
+            I[k] = cls_farfield_intensity(s->ff, cls_dir_from_cgamma((double)(k % CLS_VERIFY_FF_NC) * 5.0, (double)(k / CLS_VERIFY_FF_NC) * 5.0));
         return CLS_OK;
     }
-    if (s->kind == SRC_CLS || s->kind == SRC_LAMP) {
+    if (s->kind == CLS_SRC_CANNED || s->kind == CLS_SRC_LAMP) {
 #pragma omp parallel for schedule(dynamic, 4)
         for (long k = 0; k < (long)cells; k++) {
-            int c = (int)(k % CLI_FF_NC), g = (int)(k / CLI_FF_NC);
-            if (s->kind == SRC_LAMP) {
+            int c = (int)(k % CLS_VERIFY_FF_NC), g = (int)(k / CLS_VERIFY_FF_NC);
+            if (s->kind == CLS_SRC_LAMP) {
                 I[k] = cls_lamp_intensity(s->lamp, cls_dir_from_cgamma(c * 5.0, g * 5.0));
             } else if (cell_avg) {
                 double c0, c1, g0, g1;
@@ -301,45 +296,45 @@ cls_status cli_source_farfield(cli_source *s, cls_ctx *ctx, int cell_avg, double
         return CLS_OK;
     }
     memset(I, 0, cells * sizeof(double));
-    cls_ray *buf = malloc(CLI_BLOCK * sizeof(cls_ray));
+    cls_ray *buf = malloc(SRC_BLOCK * sizeof(cls_ray));
     if (!buf) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
     cls_status st = s->rays.rewind(s->rays.user);
     while (!st) {
         size_t got = 0;
-        st = s->rays.read(s->rays.user, buf, CLI_BLOCK, &got);
+        st = s->rays.read(s->rays.user, buf, SRC_BLOCK, &got);
         if (st || got == 0) break;
         for (size_t i = 0; i < got; i++) {
             double C, G;
             cls_dir_to_cgamma(buf[i].d, &C, &G);
-            int g = (int)floor(G / 5.0 + 0.5), c = (int)floor(C / 5.0 + 0.5) % CLI_FF_NC;
-            if (g >= CLI_FF_NG) g = CLI_FF_NG - 1;
-            I[(size_t)g * CLI_FF_NC + c] += buf[i].flux;
+            int g = (int)floor(G / 5.0 + 0.5), c = (int)floor(C / 5.0 + 0.5) % CLS_VERIFY_FF_NC;
+            if (g >= CLS_VERIFY_FF_NG) g = CLS_VERIFY_FF_NG - 1;
+            I[(size_t)g * CLS_VERIFY_FF_NC + c] += buf[i].flux;
         }
     }
     free(buf);
-    for (int g = 0; g < CLI_FF_NG; g++) {
+    for (int g = 0; g < CLS_VERIFY_FF_NG; g++) {
         double c0, c1, g0, g1;
         ff_cell_bounds(0, g, &c0, &c1, &g0, &g1);
         double omega = (5.0 * CLS_PI / 180) * (cos(g0 * CLS_PI / 180) - cos(g1 * CLS_PI / 180));
-        for (int c = 0; c < CLI_FF_NC; c++) I[(size_t)g * CLI_FF_NC + c] /= omega;
+        for (int c = 0; c < CLS_VERIFY_FF_NC; c++) I[(size_t)g * CLS_VERIFY_FF_NC + c] /= omega;
     }
     return st;
 }
 
-double cli_farfield_lookup(const double *I, cls_vec3 w) {
+double cls_verify_ff_lookup(const double *I, cls_vec3 w) {
     double C, G;
     cls_dir_to_cgamma(w, &C, &G);
     double gc = G / 5.0, cc = C / 5.0;
     int g0 = (int)floor(gc), c0 = (int)floor(cc);
     double fg = gc - g0, fc = cc - c0;
-    if (g0 >= CLI_FF_NG - 1) { g0 = CLI_FF_NG - 2; fg = 1; }
-    int c1 = (c0 + 1) % CLI_FF_NC;
-    c0 %= CLI_FF_NC;
-    const double *r0 = I + (size_t)g0 * CLI_FF_NC, *r1 = r0 + CLI_FF_NC;
+    if (g0 >= CLS_VERIFY_FF_NG - 1) { g0 = CLS_VERIFY_FF_NG - 2; fg = 1; }
+    int c1 = (c0 + 1) % CLS_VERIFY_FF_NC;
+    c0 %= CLS_VERIFY_FF_NC;
+    const double *r0 = I + (size_t)g0 * CLS_VERIFY_FF_NC, *r1 = r0 + CLS_VERIFY_FF_NC;
     return (1 - fg) * ((1 - fc) * r0[c0] + fc * r0[c1]) + fg * ((1 - fc) * r1[c0] + fc * r1[c1]);
 }
 
-double cli_rel_l2(const double *a, const double *ref, size_t n) {
+double cls_rel_l2(const double *a, const double *ref, size_t n) {
     double num = 0, den = 0;
     for (size_t i = 0; i < n; i++) {
         double d = a[i] - ref[i];
@@ -347,59 +342,4 @@ double cli_rel_l2(const double *a, const double *ref, size_t n) {
         den += ref[i] * ref[i];
     }
     return den > 0 ? sqrt(num / den) : NAN;
-}
-
-/* ---------------------------------------------------------------- far field -> rays */
-typedef struct ff_stream {
-    cls_ff_sampler *sampler;
-    uint64_t n, next, seed;
-    uint64_t block;
-} ff_stream;
-
-static cls_status ff_read_cb(void *user, cls_ray *buf, size_t max, size_t *n) {
-    ff_stream *f = user;
-    size_t k = f->n - f->next < max ? (size_t)(f->n - f->next) : max;
-    if (k) {
-        /* draw in sub-blocks of equal size so the stream does not depend on max */
-        size_t done = 0;
-        while (done < k) {
-            size_t m = k - done < 4096 ? k - done : 4096;
-            cls_ff_sampler_draw(f->sampler, f->seed, f->block++, m, f->n, buf + done);
-            done += m;
-        }
-    }
-    f->next += k;
-    *n = k;
-    return CLS_OK;
-}
-
-static cls_status ff_rewind_cb(void *user) {
-    ff_stream *f = user;
-    f->next = 0;
-    f->block = 0;
-    return CLS_OK;
-}
-
-cls_status cli_ff_ray_source(cls_ray_source *rs, cls_ctx *ctx, const cls_farfield *ff, uint64_t n, uint64_t seed) {
-    memset(rs, 0, sizeof *rs);
-    ff_stream *f = calloc(1, sizeof *f);
-    if (!f) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
-    cls_status st = cls_ff_sampler_create(&f->sampler, ctx, ff);
-    if (st) { free(f); return st; }
-    f->n = n;
-    f->seed = seed;
-    rs->read = ff_read_cb;
-    rs->rewind = ff_rewind_cb;
-    rs->user = f;
-    rs->quantity = CLS_LUMINANCE;
-    rs->name = ff->source;
-    return CLS_OK;
-}
-
-void cli_ff_ray_source_free(cls_ray_source *rs) {
-    ff_stream *f = rs->user;
-    if (!f) return;
-    cls_ff_sampler_free(f->sampler);
-    free(f);
-    rs->user = NULL;
 }

@@ -1,7 +1,6 @@
-/* ray_half.c — every other ray of a ray source (cls_ray_source_half): the split halves of
- * the held-out validation and of `cls verify --split-half`. Its own file so that a program
- * that only reads rays (the light `cls` command, cli/main.c) does not link the resampler. */
-#include "cls_resample.h"
+/* ray_half.c — every other ray of a ray source (cls_ray_source_half, cls_geom.h): the split
+ * halves of the resampler's held-out validation and of `cls verify --split-half`. */
+#include "cls_core.h"
 
 #include <stdint.h>
 #include <stdlib.h>

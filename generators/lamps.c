@@ -88,6 +88,30 @@ void cls_lamp_sample_rays(const cls_lamp *lamp, uint64_t seed, uint64_t stream, 
     lamp->ops->sample(lamp, &rng, n, out);
 }
 
+/* ---------------------------------------------------------------- the lamp as an emitter */
+
+static double emitter_radiance(const void *self, cls_vec3 x, cls_vec3 w) {
+    const cls_lamp *lamp = self;
+    return lamp->ops->radiance(lamp, x, w);
+}
+
+static void emitter_free(void *self) { cls_lamp_free(self); }
+
+void cls_lamp_emitter(cls_emitter *out, const cls_lamp *lamp) {
+    *out = (cls_emitter){.radiance = emitter_radiance, .free = NULL, .self = (void *)lamp, .box = lamp->box,
+                         .quantity = lamp->quantity, .name = lamp->name};
+}
+
+cls_status cls_lamp_open_emitter(cls_emitter *out, cls_ctx *ctx, const char *name, void *user) {
+    (void)user;
+    cls_lamp *lamp;
+    cls_status st = cls_lamp_create(&lamp, ctx, name);
+    if (st) return st;
+    cls_lamp_emitter(out, lamp);
+    out->free = emitter_free;
+    return CLS_OK;
+}
+
 /* ---------------------------------------------------------------- common numerics */
 
 void cls__lamp_add_param(cls_lamp *lamp, const char *name, double value) {

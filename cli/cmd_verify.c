@@ -1,161 +1,10 @@
-/* Verification (docs/ARCHITECTURE.md §8): a canned light source against an exact lamp or against the
- * rays of a TM-25 file, with the point-source baseline; `cls verify`. */
+/* cls verify: a canned source against a reference, as docs/VERIFY.md describes. */
 #include "cli.h"
 
 #include <stdlib.h>
 #include <string.h>
 
-void cli_verify_plane_geometry(const cls_lightfield *lf, double boxes, cli_plane *pl, int res) {
-    double bs = cls_box_size(lf->box);
-    double d = boxes * bs;
-    double ex = lf->box.max.x - lf->box.min.x, ey = lf->box.max.y - lf->box.min.y;
-    pl->z_m = lf->box.max.z + d;
-    pl->size_m = (ex > ey ? ex : ey) + 2 * d * tan(60 * CLS_PI / 180);
-    pl->n = res;
-    pl->sub = cli_plane_default_sub(res);
-}
-
-/* Point source at the lamp-frame origin with the reference's far-field intensity; cell
- * means from pl->sub x pl->sub points per cell (the centre when sub is 0). */
-typedef struct { cli_source *ref; const double *ff; } ps_src;
-
-static double pointsource_E(const void *user, cls_vec3 p, int m) {
-    const ps_src *q = user;
-    (void)m;
-    double d = cls_v3_len(p);
-    cls_vec3 w = cls_v3_scale(p, 1 / d);
-    double I = q->ref->kind == SRC_LAMP       ? cls_lamp_intensity(q->ref->lamp, w)
-               : q->ref->kind == SRC_FARFIELD ? cls_farfield_intensity(q->ref->ff, w)
-                                              : cli_farfield_lookup(q->ff, w);
-    return I * (p.z / d) / (d * d);
-}
-
-static void pointsource_plane(cli_source *ref, const double *ff, const cli_plane *pl, double *E) {
-    size_t cells = (size_t)pl->n * pl->n;
-    ps_src q = {ref, ff};
-#pragma omp parallel for schedule(dynamic, 16)
-    for (long c = 0; c < (long)cells; c++) {
-        int i = (int)(c % pl->n), j = (int)(c / pl->n);
-        E[c] = pl->sub < 1 ? pointsource_E(&q, cli_plane_point(pl, i, j), 0) : cli_cell_mean(pl, i, j, pl->sub, pointsource_E, &q);
-    }
-}
-
-void cli_verify_opts_default(cli_verify_opts *o) {
-    memset(o, 0, sizeof *o);
-    o->res = CLI_VERIFY_RES;
-    o->sub = -1;
-    o->nplanes = 4;
-    double b[4] = {1, 2, 5, 10};
-    for (int i = 0; i < 4; i++) o->boxes[i] = b[i];
-    o->flux_in = NAN;
-}
-
-static double true_error(double rel, double noise) {
-    return isfinite(noise) ? sqrt(rel * rel > noise * noise ? rel * rel - noise * noise : 0) : NAN;
-}
-
-cls_status cli_verify_run(cls_ctx *ctx, cls_lightfield *lf, cli_source *ref, const cli_verify_opts *o,
-                          cli_verify_result *out) {
-    memset(out, 0, sizeof *out);
-    int nplanes = o->nplanes > CLI_VERIFY_MAX_PLANES ? CLI_VERIFY_MAX_PLANES : o->nplanes;
-    int res = o->res;
-    out->sub = o->sub < 0 ? cli_plane_default_sub(res) : o->sub;
-    if (lf->quantity != ref->quantity)
-        return cls_error(ctx, CLS_ERR_INPUT, ref->spec, 0,
-                         "the reference carries %s but the canned light source %s — compare like with like",
-                         cls_quantity_name(ref->quantity), cls_quantity_name(lf->quantity));
-    cls_status st = cls_lf_prepare(lf, ctx);
-    if (st) return st;
-    out->flux = cls_lf_flux(lf);
-    out->ref_error = NAN;
-    if (isfinite(o->flux_in)) {
-        out->flux_ref = o->flux_in;
-    } else if (ref->kind == SRC_LAMP) {
-        out->flux_ref = cls_lamp_flux(ref->lamp);
-        out->ref_error = cls_lamp_illuminance_rel_error(ref->lamp);
-    } else if (ref->kind == SRC_TM25) {
-        cls_tm25_summary s;
-        st = cls_tm25_rewind(ref->tm25);
-        if (!st) st = cls_tm25_scan(ref->tm25, &s);
-        if (st) return st;
-        out->flux_ref = ref->quantity == CLS_LUMINANCE ? s.flux_lm : s.flux_W;
-    } else if (ref->kind == SRC_FARFIELD) {
-        out->flux_ref = cls_farfield_flux(ref->ff);
-    } else {
-        st = cls_lf_prepare(ref->lf, ctx);
-        if (st) return st;
-        out->flux_ref = cls_lf_flux(ref->lf);
-    }
-    out->flux_rel_err = (out->flux - out->flux_ref) / out->flux_ref;
-
-    size_t ffn = CLI_FF_NC * CLI_FF_NG;
-    double *ff_ref = malloc(ffn * sizeof(double)), *ff_lf = malloc(ffn * sizeof(double)), *ff_ps = NULL;
-    size_t cells = (size_t)res * res;
-    double *E = malloc(cells * sizeof(double)), *Er = malloc(cells * sizeof(double));
-    double *Ep = malloc(cells * sizeof(double)), *N2 = malloc(cells * sizeof(double));
-    if (o->raw && !(ff_ps = malloc(ffn * sizeof(double)))) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
-    if (!ff_ref || !ff_lf || !E || !Er || !Ep || !N2) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
-    int avg = ref->kind == SRC_TM25;
-    st = cli_source_farfield(ref, ctx, avg, ff_ref);
-    /* split half: the point source from the building half's far field, independent of the
-     * judging half's noise */
-    if (!st && o->raw) st = cli_source_farfield(o->raw, ctx, 1, ff_ps);
-    if (st) goto done;
-    cli_source self = {.kind = SRC_CLS, .lf = lf, .quantity = lf->quantity, .box = lf->box, .spec = "light field"};
-    st = cli_source_farfield(&self, ctx, avg, ff_lf);
-    if (st) goto done;
-    out->farfield_rel_l2 = cli_rel_l2(ff_lf, ff_ref, ffn);
-    for (int i = 0; i < nplanes; i++) {
-        cli_plane pl;
-        cli_verify_plane_geometry(lf, o->boxes[i], &pl, res);
-        if (o->z[i] > 0) {
-            pl.z_m = o->z[i];
-            pl.size_m = o->size[i] > 0 ? o->size[i] : cli_plane_default_size(lf->box, o->z[i]);
-            if (o->z[i] <= lf->box.max.z) cls_warn(ctx, NULL, 0, "the plane z = %g m cuts the canned source's box (top at z = %g m)", o->z[i], lf->box.max.z);
-        }
-        pl.sub = out->sub;
-        cli_verify_plane *vp = &out->planes[out->nplanes++];
-        vp->boxes = o->z[i] > 0 ? NAN : o->boxes[i];
-        vp->z_m = pl.z_m;
-        vp->size_m = pl.size_m;
-        st = cli_source_plane(&self, ctx, &pl, E, NULL, &vp->quad_rel);
-        if (!st) st = cli_source_plane(ref, ctx, &pl, Er, N2, NULL);
-        if (st) goto done;
-        pointsource_plane(ref, ff_ps ? ff_ps : ff_ref, &pl, Ep);
-        vp->E_rel_l2 = cli_rel_l2(E, Er, cells);
-        vp->E_rel_l2_ps = cli_rel_l2(Ep, Er, cells);
-        vp->noise_rel_l2 = vp->raw_rel_l2 = NAN;
-        vp->E_true_hi = NAN;
-        if (ref->kind == SRC_TM25) {
-            /* D = sum (E - Er)^2 - sum N2 estimates sum (E - T)^2 for the rays' true mean T;
-             * with Gaussian cell noise var D = 4 sum (E - T)^2 N2 + 2 sum N2^2 */
-            double n2 = 0, r2 = 0, d2 = 0, var = 0;
-            for (size_t c = 0; c < cells; c++) {
-                double e = (E[c] - Er[c]) * (E[c] - Er[c]);
-                n2 += N2[c];
-                r2 += Er[c] * Er[c];
-                d2 += e;
-                var += 4 * (e > N2[c] ? e - N2[c] : 0) * N2[c] + 2 * N2[c] * N2[c];
-            }
-            vp->noise_rel_l2 = r2 > 0 ? sqrt(n2 / r2) : NAN;
-            double hi = d2 - n2 + 1.6449 * sqrt(var);
-            vp->E_true_hi = r2 > 0 ? sqrt(hi > 0 ? hi / r2 : 0) : NAN;
-        }
-        if (o->raw) {
-            st = cli_source_plane(o->raw, ctx, &pl, E, NULL, NULL);
-            if (st) goto done;
-            vp->raw_rel_l2 = cli_rel_l2(E, Er, cells);
-        }
-        vp->E_true = true_error(vp->E_rel_l2, vp->noise_rel_l2);
-        vp->E_true_ps = true_error(vp->E_rel_l2_ps, vp->noise_rel_l2);
-        vp->raw_true = true_error(vp->raw_rel_l2, vp->noise_rel_l2);
-    }
-done:
-    free(ff_ref); free(ff_lf); free(ff_ps); free(E); free(Er); free(Ep); free(N2);
-    return st;
-}
-
-json_object *cli_verify_json(const cli_verify_result *r) {
+json_object *cli_verify_json(const cls_verify_result *r) {
     json_object *o = json_object_new_object();
     json_object_object_add(o, "flux", cli_json_num(r->flux));
     json_object_object_add(o, "flux_ref", cli_json_num(r->flux_ref));
@@ -166,7 +15,7 @@ json_object *cli_verify_json(const cli_verify_result *r) {
     json_object_object_add(o, "points_per_cell", json_object_new_int(r->sub >= 1 ? r->sub * r->sub : 1));
     json_object *a = json_object_new_array();
     for (int i = 0; i < r->nplanes; i++) {
-        const cli_verify_plane *p = &r->planes[i];
+        const cls_verify_plane *p = &r->planes[i];
         json_object *q = json_object_new_object();
         if (isfinite(p->boxes)) json_object_object_add(q, "box_sizes", cli_json_num(p->boxes));
         json_object_object_add(q, "z_m", cli_json_num(p->z_m));
@@ -218,7 +67,7 @@ static void verify_help(FILE *f) {
             "                   noise_rel_l2, E_true_rel_l2, E_true_rel_l2_upper95,\n"
             "                   E_true_rel_l2_pointsource, with\n"
             "                   --split-half E_rel_l2_raw, E_true_rel_l2_raw}]\n",
-            CLI_VERIFY_RES);
+            CLS_VERIFY_RES);
 }
 
 static void pct(double v) {
@@ -227,7 +76,7 @@ static void pct(double v) {
 }
 
 /* One --plane z=D[:S] into vo (the nz-th); 0, or the exit status of the usage error printed. */
-static int add_plane(cli_verify_opts *vo, int *nz, const char *v) {
+static int add_plane(cls_verify_opts *vo, int *nz, const char *v) {
     char zb[64];
     const char *colon = strchr(v, ':');
     double z = NAN, S = 0;
@@ -236,7 +85,7 @@ static int add_plane(cli_verify_opts *vo, int *nz, const char *v) {
     snprintf(zb, sizeof zb, "%.*s", colon ? (int)(colon - v - 2) : (int)strlen(v + 2), v + 2);
     if (!cli_parse_length(zb, &z) || !(z > 0) || (colon && (!cli_parse_length(colon + 1, &S) || !(S > 0))))
         return cli_usage_error("verify", "--plane wants z=D or z=D:S with positive lengths, not '%s'", v);
-    if (*nz == CLI_VERIFY_MAX_PLANES) return cli_usage_error("verify", "at most %d planes", CLI_VERIFY_MAX_PLANES);
+    if (*nz == CLS_VERIFY_MAX_PLANES) return cli_usage_error("verify", "at most %d planes", CLS_VERIFY_MAX_PLANES);
     vo->z[*nz] = z;
     vo->size[*nz] = S;
     (*nz)++;
@@ -246,8 +95,8 @@ static int add_plane(cli_verify_opts *vo, int *nz, const char *v) {
 int cmd_verify(int argc, char **argv) {
     const char *in = NULL, *against = NULL;
     int json = 0, split = 0;
-    cli_verify_opts vo;
-    cli_verify_opts_default(&vo);
+    cls_verify_opts vo;
+    cls_verify_opts_default(&vo);
     int nz = 0;
     enum { O_HELP, O_JSON, O_SPLIT, O_POINT, O_AGAINST, O_RES, O_CELLPTS, O_PLANE };
     static const cli_opt opts[] = {[O_HELP] = {"help", 'h', 0},      [O_JSON] = {"json", 0, 0},
@@ -285,20 +134,20 @@ int cmd_verify(int argc, char **argv) {
     if (nz) vo.nplanes = nz;
     cls_ctx *ctx;
     if (cli_ctx_create(&ctx)) { cli_err("out of memory"); return 3; }
-    cli_source src, ref, raw;
+    cls_source src, ref, raw;
     memset(&ref, 0, sizeof ref);
     memset(&raw, 0, sizeof raw);
-    cls_status st = cli_source_open(&src, ctx, in);
-    if (!st && src.kind != SRC_CLS) st = cls_error(ctx, CLS_ERR_INPUT, in, 0, "not a canned light source — verify takes a .cls.exr");
-    if (!st) st = cli_source_open(&ref, ctx, against);
-    if (!st && ref.kind == SRC_CLS) st = cls_error(ctx, CLS_ERR_USAGE, against, 0, "the reference must be lamp:NAME, a TM-25 file or an IES / EULUMDAT file");
-    if (!st && split && ref.kind != SRC_TM25)
+    cls_status st = cls_source_open(&src, ctx, in);
+    if (!st && src.kind != CLS_SRC_CANNED) st = cls_error(ctx, CLS_ERR_INPUT, in, 0, "not a canned light source — verify takes a .cls.exr");
+    if (!st) st = cls_source_open(&ref, ctx, against);
+    if (!st && ref.kind == CLS_SRC_CANNED) st = cls_error(ctx, CLS_ERR_USAGE, against, 0, "the reference must be lamp:NAME, a TM-25 file or an IES / EULUMDAT file");
+    if (!st && split && ref.kind != CLS_SRC_TM25)
         st = cls_error(ctx, CLS_ERR_USAGE, against, 0, "--split-half needs the TM-25 ray file the canned source was built from");
     double flux_odd = NAN;
     if (!st && split) {
-        st = cli_source_open(&raw, ctx, against);
-        if (!st) st = cli_source_half(&raw, ctx, 0, &vo.flux_in);
-        if (!st) st = cli_source_half(&ref, ctx, 1, &flux_odd);
+        st = cls_source_open(&raw, ctx, against);
+        if (!st) st = cls_source_half(&raw, ctx, 0, &vo.flux_in);
+        if (!st) st = cls_source_half(&ref, ctx, 1, &flux_odd);
         if (!st) {
             vo.raw = &raw;
             cls_lf_prepare(src.lf, ctx);
@@ -308,8 +157,8 @@ int cmd_verify(int argc, char **argv) {
                          "with `cls resample --half even`? Built from all rays, the odd half is no held-out judge", f, whole, vo.flux_in);
         }
     }
-    cli_verify_result r;
-    if (!st) st = cli_verify_run(ctx, src.lf, &ref, &vo, &r);
+    cls_verify_result r;
+    if (!st) st = cls_verify_run(ctx, src.lf, &ref, &vo, &r);
     rc = 0;
     if (st) rc = cli_fail(ctx, st);
     else {
@@ -331,17 +180,17 @@ int cmd_verify(int argc, char **argv) {
             printf("far field I(C,gamma) 5x5 deg: relative L2 %.4f %%\n", 100 * r.farfield_rel_l2);
             if (r.sub >= 1)
                 printf("planes: %d x %d cell means (rays binned; the canned source%s %d x %d points per cell)\n", vo.res, vo.res,
-                       ref.kind == SRC_TM25 ? "" : " and the reference", r.sub, r.sub);
+                       ref.kind == CLS_SRC_TM25 ? "" : " and the reference", r.sub, r.sub);
             else
                 printf("planes: %d x %d point values at cell centres (rays binned: cell means)\n", vo.res, vo.res);
-            int rays = ref.kind == SRC_TM25;
+            int rays = ref.kind == CLS_SRC_TM25;
             printf("%8s %10s %10s %12s %12s", "boxes", "z [m]", "size [m]", "E_rel_l2", "pointsource");
             if (rays) printf(" %12s %12s %12s %12s", "ray noise", "true", "true<=(95%)", "true_ps");
             if (split) printf(" %12s", "raw_true");
             if (r.sub > 1) printf(" %12s", "quadrature");
             printf("\n");
             for (int i = 0; i < r.nplanes; i++) {
-                const cli_verify_plane *p = &r.planes[i];
+                const cls_verify_plane *p = &r.planes[i];
                 if (isfinite(p->boxes)) printf("%8g", p->boxes);
                 else printf("%8s", "-");
                 printf(" %10.4g %10.4g", p->z_m, p->size_m);
@@ -359,9 +208,9 @@ int cmd_verify(int argc, char **argv) {
             if (isfinite(r.ref_error)) printf("stated relative error of the reference illuminance: %.3g %%\n", 100 * r.ref_error);
         }
     }
-    cli_source_close(&src);
-    cli_source_close(&ref);
-    cli_source_close(&raw);
+    cls_source_close(&src);
+    cls_source_close(&ref);
+    cls_source_close(&raw);
     cls_ctx_free(ctx);
     return rc;
 }
