@@ -166,7 +166,7 @@ int cmd_demo(int argc, char **argv) {
                omp_get_wtime() - t);
         print_calibration_errors(&cal, &truth, rms);
         t = omp_get_wtime();
-        o.nu = o.nv = o.ns = o.nt = 0; /* the pixel path's defaults */
+        cls_resample_pixels_opts_default(&o);
         st = cli_resample_set(ctx, setdir, calib, &o, &lf, &rep);
         if (st) goto done;
     }

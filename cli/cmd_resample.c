@@ -194,7 +194,7 @@ static const cli_opt resample_opts[] = {
 
 /* One option of cmd_resample into o (and the other settings); 0, or the exit status of a
  * usage error (printed), or -1 for --help (printed). */
-typedef struct { const char *out, *calib; int json, res_given, half; uint64_t ff_rays; } resample_cli;
+typedef struct { const char *out, *calib; int json, res_given, k_given, half; uint64_t ff_rays; } resample_cli;
 static int resample_option(int opt, const char *v, cls_resample_opts *o, resample_cli *c) {
     switch (opt) {
     case O_HELP: resample_help(stdout); return -1;
@@ -227,6 +227,7 @@ static int resample_option(int opt, const char *v, cls_resample_opts *o, resampl
         long k;
         if (!cli_parse_int(v, 1, 64, &k)) return cli_usage_error("resample", "--k wants 1..64, not '%s'", v);
         o->k = (int)k;
+        c->k_given = 1;
         return 0;
     }
     case O_CALIB: c->calib = v; return 0;
@@ -276,7 +277,7 @@ static int resample_option(int opt, const char *v, cls_resample_opts *o, resampl
 int cmd_resample(int argc, char **argv) {
     cls_resample_opts o;
     cls_resample_opts_default(&o);
-    resample_cli c = {NULL, NULL, 0, 0, -1, 4000000};
+    resample_cli c = {NULL, NULL, 0, 0, 0, -1, 4000000};
     cli_args a;
     int rc = cli_args_init(&a, "resample", resample_opts, argc, argv);
     if (rc) return rc;
@@ -301,7 +302,16 @@ int cmd_resample(int argc, char **argv) {
     cls_lightfield *lf = NULL;
     cls_resample_report rep;
     int is_set = cli_is_measurement_set(in);
-    if (is_set && !res_given) o.nu = o.nv = o.ns = o.nt = 0; /* the pixel path's own defaults */
+    if (is_set) { /* the pixel path's own defaults, with what the command line gave */
+        cls_resample_opts p;
+        cls_resample_pixels_opts_default(&p);
+        if (res_given) { p.nu = o.nu; p.nv = o.nv; p.ns = o.ns; p.nt = o.nt; }
+        if (c.k_given) p.k = o.k;
+        p.have_box = o.have_box;
+        p.box = o.box;
+        p.h = o.h;
+        o = p;
+    }
     if (half >= 0 && is_set) { cls_ctx_free(ctx); return cli_usage_error("resample", "--half is for a TM-25 ray file's rays"); }
     if (calib && !is_set) { cls_ctx_free(ctx); return cli_usage_error("resample", "--calibration is for a measurement set (a directory with manifest.json)"); }
     cls_status st = is_set ? cli_resample_set(ctx, in, calib, &o, &lf, &rep) : cli_resample_file(ctx, in, &o, ff_rays, half, &lf, &rep);

@@ -85,17 +85,21 @@ void cls_ff_ray_source_free(cls_ray_source *rs);
  * of a synthetic lamp into `dir` (created; must not exist or be empty): manifest, images,
  * and truth.json holding every true parameter. */
 typedef struct cls_synth_camera_opts {
-    uint64_t seed;          /* 0: default */
-    double cap_step_deg;    /* angular step in the dense cap around +z; <= 0 default */
-    double sphere_step_deg; /* angular step where the survey saw light; <= 0 default */
-    double survey_step_deg; /* angular step of the survey of the whole sphere; <= 0 default */
-    int n_target;           /* target poses; <= 0 default */
-    int n_exposures;        /* per position (>= 3); <= 0 default */
-    double distance_m;      /* nominal camera distance; <= 0 default */
+    uint64_t seed;          /* >= 1 */
+    double cap_step_deg;    /* angular step in the dense cap around +z, 0.25 .. 15 deg */
+    double sphere_step_deg; /* angular step where the survey saw light, 0.5 .. 90 deg */
+    double survey_step_deg; /* angular step of the survey of the whole sphere, from the
+                               sphere step to 90 deg; <= 0: 10 deg or the sphere step */
+    int n_target;           /* target poses, 0 .. 1000 */
+    int n_exposures;        /* per position, 3 .. 6 */
+    double distance_m;      /* nominal camera distance: 3 lamp radii .. 100 m */
     void (*progress_fn)(void *user, double fraction);
     void *progress_user;
     cls_rig *truth_out;     /* optional: receives the true rig (what truth.json holds) */
 } cls_synth_camera_opts;
+/* The defaults (the only ones: the options are taken as given, a field out of range is a
+ * CLS_ERR_USAGE; NULL opts means these): seed 1, cap 1.25 deg, sphere 2.5 deg, 40 target
+ * poses, 3 exposures, 0.8 m. */
 void cls_synth_camera_opts_default(cls_synth_camera_opts *o);
 cls_status cls_synth_camera(cls_ctx *ctx, const char *dir, const cls_lamp *lamp, const cls_synth_camera_opts *o);
 

@@ -1093,18 +1093,10 @@ cls_status cls_synth_camera(cls_ctx *ctx, const char *dir, const cls_lamp *lamp,
     memset(&J, 0, sizeof J);
     J.ctx = ctx;
     J.lamp = lamp;
-    cls_synth_camera_opts_default(&J.o);
-    if (opts) {
-        if (opts->seed) J.o.seed = opts->seed;
-        if (opts->cap_step_deg > 0) J.o.cap_step_deg = opts->cap_step_deg;
-        if (opts->sphere_step_deg > 0) J.o.sphere_step_deg = opts->sphere_step_deg;
-        if (opts->survey_step_deg > 0) J.o.survey_step_deg = opts->survey_step_deg;
-        if (opts->n_target > 0) J.o.n_target = opts->n_target;
-        if (opts->n_exposures > 0) J.o.n_exposures = opts->n_exposures;
-        if (opts->distance_m > 0) J.o.distance_m = opts->distance_m;
-        J.o.progress_fn = opts->progress_fn;
-        J.o.progress_user = opts->progress_user;
-    }
+    /* taken as given (cls_synth_camera_opts_default is the only default) and checked below */
+    if (opts) J.o = *opts;
+    else cls_synth_camera_opts_default(&J.o);
+    if (J.o.seed == 0) return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "seed 0: give a seed >= 1");
     if (!(J.o.survey_step_deg > 0)) J.o.survey_step_deg = fmax(10.0, J.o.sphere_step_deg);
     J.pr.o = &J.o;
     J.pr.last = -1.0;
@@ -1115,8 +1107,8 @@ cls_status cls_synth_camera(cls_ctx *ctx, const char *dir, const cls_lamp *lamp,
     if (!(J.o.survey_step_deg >= J.o.sphere_step_deg && J.o.survey_step_deg <= 90.0))
         return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "survey step %g deg must lie between the sphere step (%g deg) and 90 deg",
                          J.o.survey_step_deg, J.o.sphere_step_deg);
-    if (J.o.n_target > 1000)
-        return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "%d target poses is more than 1000", J.o.n_target);
+    if (J.o.n_target < 0 || J.o.n_target > 1000)
+        return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "%d target poses: 0 .. 1000 are supported", J.o.n_target);
     if (J.o.n_exposures < 3 || J.o.n_exposures > SC_MAX_EXPOSURES)
         return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "%d exposures per position: 3 .. %d are supported",
                          J.o.n_exposures, SC_MAX_EXPOSURES);

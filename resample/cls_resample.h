@@ -34,20 +34,21 @@ typedef enum cls_resample_validation {
 } cls_resample_validation;
 
 typedef struct cls_resample_opts {
-    int nu, nv, ns, nt;        /* 0 (all four): the defaults (docs/RESAMPLING.md): for rays
-                                  16,16,64,64, or 16,16,128,128 where the held-out validation
-                                  shows that the finer st grid predicts better */
+    int nu, nv, ns, nt;        /* the grid; the ray path takes all four 0 for its default
+                                  (docs/RESAMPLING.md): 16,16,64,64, or 16,16,128,128 where the
+                                  held-out validation shows that the finer st grid predicts
+                                  better */
     int have_box;
     cls_box box;               /* used when have_box */
-    double h;                  /* st-plane distance; <= 0: default */
+    double h;                  /* st-plane distance; <= 0: 4 box sizes */
     cls_resample_method method;
     cls_resample_deposit deposit; /* binned method only */
-    int k;                     /* neighbours (<= 0: default) */
-    double smooth_uv, smooth_st; /* KDE bandwidths in grid cells: sigma_x in uv cells of the
-                                  face, sigma_tau in st cells' tangent width; <= 0: default */
+    int k;                     /* neighbours, 1..1024 (knn: at least 2) */
+    double smooth_uv, smooth_st; /* KDE bandwidths in grid cells, (0, 16]: sigma_x in uv cells
+                                  of the face, sigma_tau in st cells' tangent width */
     double window_quantile;    /* fraction of the total flux allowed outside the st window
-                                  on each side of each slab; <= 0: default */
-    double max_tan;            /* st windows never reach beyond this tangent; <= 0: default */
+                                  on each side of each slab, (0, 0.5) */
+    double max_tan;            /* st windows never reach beyond this tangent (> 0) */
     double min_thickness;      /* a box from the rays' extent is grown so that every edge
                                   is at least this fraction of the longest (1: the cube);
                                   < 0 (the default): chosen by held-out validation between
@@ -90,12 +91,14 @@ typedef struct cls_resample_report {
     double focus_depth[CLS_SLABS]; /* KDE focus depth below each face (m) */
 } cls_resample_report;
 
-/* The defaults of the ray path (cls_resample_rays): grid fields 0 (16,16,64,64, its st
- * refined where the validation shows it pays), box and thickness chosen by validation. */
+/* The options are taken as given: these two functions are the only defaults (a field out of
+ * its range is a CLS_ERR_USAGE, never replaced), so a caller starts from the path's own and
+ * changes what it needs; a NULL opts means the path's defaults.
+ * The ray path's (cls_resample_rays): the grid 0 (16,16,64,64, its st refined where the
+ * validation shows it pays), k 8, box and thickness chosen by validation. */
 void cls_resample_opts_default(cls_resample_opts *o);
-/* The defaults of the pixel path (cls_resample_pixels): 16,16,96,96, k 8, the cube about the
- * lamp's envelope. Either function's result may be passed to either path: fields left 0 take
- * the path's own default. */
+/* The pixel path's (cls_resample_pixels): 16,16,96,96, k 8, the cube about the lamp's
+ * envelope. */
 void cls_resample_pixels_opts_default(cls_resample_opts *o);
 /* Builds a light field from a ray stream (two streaming passes: extent and windows, then
  * deposit). Rays are never held in memory all at once by the default method. */

@@ -750,22 +750,24 @@ static void px_windows(cls_lf_params *p, const cls_lightfield *geo, const px_thr
     }
 }
 
-/* The options in force: the pixel path's defaults, overridden where opts gives a value. */
-static void px_resolve(cls_resample_opts *c, const cls_resample_opts *opts) {
-    cls_resample_pixels_opts_default(c);
-    if (!opts) return;
-    if (opts->nu > 0) c->nu = opts->nu;
-    if (opts->nv > 0) c->nv = opts->nv;
-    if (opts->ns > 0) c->ns = opts->ns;
-    if (opts->nt > 0) c->nt = opts->nt;
-    if (opts->k > 0) c->k = opts->k;
-    if (opts->window_quantile > 0) c->window_quantile = opts->window_quantile;
-    if (opts->max_tan > 0) c->max_tan = opts->max_tan;
-    c->h = opts->h;
-    c->have_box = opts->have_box;
-    c->box = opts->box;
-    c->progress_fn = opts->progress_fn;
-    c->progress_user = opts->progress_user;
+/* The options in force: `opts` as given (NULL: cls_resample_pixels_opts_default's),
+ * checked; a field outside its range is the caller's error. The pixel path reads the grid,
+ * box, h, k, the window settings and the progress callback; the ray path's method, deposit,
+ * smoothing, thickness and validation do not apply to it. */
+static cls_status px_resolve(cls_ctx *ctx, cls_resample_opts *c, const cls_resample_opts *opts) {
+    if (opts) *c = *opts;
+    else cls_resample_pixels_opts_default(c);
+    const char *bad = NULL;
+    if (!(c->nu >= 1 && c->nv >= 1 && c->ns >= 2 && c->nt >= 2)) bad = "the grid needs NU, NV >= 1 and NS, NT >= 2";
+    else if (!(c->k >= 1 && c->k <= 1024)) bad = "k must be 1..1024";
+    else if (!(c->window_quantile > 0 && c->window_quantile < 0.5)) bad = "window_quantile must lie in (0, 0.5)";
+    else if (!(c->max_tan > 0 && isfinite(c->max_tan))) bad = "max_tan must be positive";
+    else if (!(c->h <= 0 || isfinite(c->h))) bad = "h must be finite (<= 0: 4 box sizes)";
+    if (bad)
+        return cls_error(ctx, CLS_ERR_USAGE, NULL, 0,
+                         "cls_resample_pixels: %s (grid %d,%d,%d,%d, k %d) — start from cls_resample_pixels_opts_default",
+                         bad, c->nu, c->nv, c->ns, c->nt, c->k);
+    return CLS_OK;
 }
 
 void cls_resample_pixels_opts_default(cls_resample_opts *o) {
@@ -824,7 +826,8 @@ cls_status cls_resample_pixels(cls_lightfield **out, cls_ctx *ctx, const cls_rig
     *out = NULL;
     const char *name = src->name ? src->name : "frames";
     cls_resample_opts c;
-    px_resolve(&c, opts);
+    cls_status cst = px_resolve(ctx, &c, opts);
+    if (cst) return cst;
     int nu = c.nu, nv = c.nv, ns = c.ns, nt = c.nt, kk = c.k, have_box = c.have_box;
     double quantile = c.window_quantile, max_tan = c.max_tan, hopt = c.h;
     cls_box box = have_box ? c.box : envelope;

@@ -742,36 +742,37 @@ static cls_status node_knn(cls_ctx *ctx, cls_lightfield *lf, collect_state *c, i
 
 /* ---------------------------------------------------------------- driver */
 
-/* The options with every unset field at its default. */
-static void resolve_opts(cls_resample_opts *out, const cls_resample_opts *opts_in) {
-    cls_resample_opts o;
-    cls_resample_opts_default(&o);
-    if (opts_in) {
-        if (opts_in->nu > 0) o.nu = opts_in->nu;
-        if (opts_in->nv > 0) o.nv = opts_in->nv;
-        if (opts_in->ns > 0) o.ns = opts_in->ns;
-        if (opts_in->nt > 0) o.nt = opts_in->nt;
-        o.have_box = opts_in->have_box;
-        o.box = opts_in->box;
-        o.h = opts_in->h;
-        o.method = opts_in->method;
-        o.deposit = opts_in->deposit;
-        if (opts_in->k > 0) o.k = opts_in->k;
-        if (opts_in->window_quantile > 0) o.window_quantile = opts_in->window_quantile;
-        if (opts_in->max_tan > 0) o.max_tan = opts_in->max_tan;
-        if (opts_in->smooth_uv > 0) o.smooth_uv = opts_in->smooth_uv;
-        if (opts_in->smooth_st > 0) o.smooth_st = opts_in->smooth_st;
-        o.validation = opts_in->validation;
-        o.min_thickness = opts_in->min_thickness; /* < 0: chosen by validation */
-        o.progress_fn = opts_in->progress_fn;
-        o.progress_user = opts_in->progress_user;
+/* The options in force: `in` as given (NULL: cls_resample_opts_default's), checked; a field
+ * outside its range is the caller's error, never replaced by a default. The grid all 0
+ * stands for the default grid (which the validation may refine: *auto_grid). */
+static cls_status check_opts(cls_ctx *ctx, cls_resample_opts *o, const cls_resample_opts *in, int *auto_grid) {
+    if (in) *o = *in;
+    else cls_resample_opts_default(o);
+    int g0 = o->nu == 0 && o->nv == 0 && o->ns == 0 && o->nt == 0;
+    if (!g0 && !(o->nu >= 1 && o->nv >= 1 && o->ns >= 2 && o->nt >= 2))
+        return cls_error(ctx, CLS_ERR_USAGE, NULL, 0,
+                         "cls_resample_rays: grid %d,%d,%d,%d — give NU, NV >= 1 and NS, NT >= 2, or all four 0 for "
+                         "the default", o->nu, o->nv, o->ns, o->nt);
+    *auto_grid = g0 && o->method == CLS_RESAMPLE_BINNED;
+    if (g0) {
+        o->nu = o->nv = RS_DEF_NU;
+        o->ns = o->nt = RS_DEF_NS;
     }
-    if (o.method == CLS_RESAMPLE_NODE_KNN && o.k < 2) o.k = 16;
-    if (o.nu <= 0) o.nu = RS_DEF_NU;
-    if (o.nv <= 0) o.nv = RS_DEF_NU;
-    if (o.ns <= 0) o.ns = RS_DEF_NS;
-    if (o.nt <= 0) o.nt = RS_DEF_NS;
-    *out = o;
+    const char *bad = NULL;
+    if (o->method != CLS_RESAMPLE_BINNED && o->method != CLS_RESAMPLE_NODE_KNN && o->method != CLS_RESAMPLE_KDE)
+        bad = "method is not one of binned, knn, kde";
+    else if (!(o->k >= (o->method == CLS_RESAMPLE_NODE_KNN ? 2 : 1) && o->k <= 1024))
+        bad = "k must be 1..1024 (2..1024 for knn)";
+    else if (!(o->window_quantile > 0 && o->window_quantile < 0.5)) bad = "window_quantile must lie in (0, 0.5)";
+    else if (!(o->max_tan > 0 && isfinite(o->max_tan))) bad = "max_tan must be positive";
+    else if (!(o->smooth_uv > 0 && o->smooth_uv <= 16 && o->smooth_st > 0 && o->smooth_st <= 16))
+        bad = "smooth_uv and smooth_st must lie in (0, 16] cells";
+    else if (!(o->min_thickness <= 1)) bad = "min_thickness must be at most 1 (negative: chosen by validation)";
+    else if (!(o->h <= 0 || isfinite(o->h))) bad = "h must be finite (<= 0: 4 box sizes)";
+    if (bad)
+        return cls_error(ctx, CLS_ERR_USAGE, NULL, 0,
+                         "cls_resample_rays: %s — start from cls_resample_opts_default and change what you need", bad);
+    return CLS_OK;
 }
 
 /* Step 2: marks the nodes of every ball of slab k in need and lists them (the even stripes
@@ -1283,10 +1284,10 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
         return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "cls_resample_rays: missing argument");
     *out = NULL;
     cls_resample_opts o;
-    resolve_opts(&o, opts_in);
+    int auto_grid = 0;
+    cls_status cst = check_opts(ctx, &o, opts_in, &auto_grid);
+    if (cst) return cst;
     int auto_box = o.min_thickness < 0 && !o.have_box;
-    int auto_grid = o.method == CLS_RESAMPLE_BINNED &&
-                    !(opts_in && (opts_in->nu > 0 || opts_in->nv > 0 || opts_in->ns > 0 || opts_in->nt > 0));
     if (o.min_thickness < 0) o.min_thickness = RS_DEF_THICK;
     if (o.validation == CLS_VALIDATE_OFF) return resample_once(out, ctx, src, &o, rep_out, 0, NULL);
 

@@ -68,6 +68,25 @@ int main(void) {
     CHECK_MSG(st == CLS_OK, "%s", cls_ctx_message(ctx));
     if (lf) CHECK_NEAR(rep.flux_out / (rep.flux_in * rep.coverage), 1.0, 1e-6);
     cls_lf_free(lf);
+    /* Options are taken as given (cls_resample_opts_default is the only default): a zeroed
+     * struct, a half-given grid and a bandwidth out of range are refused before any ray is
+     * read, with the field named. */
+    cls_resample_opts bad;
+    memset(&bad, 0, sizeof bad);
+    lf = NULL;
+    lr.done = 12345; /* a rewind (the first thing a build does) would set it to 0 */
+    CHECK(cls_resample_rays(&lf, ctx, &src, &bad, &rep) == CLS_ERR_USAGE && !lf);
+    CHECK_MSG(strstr(cls_ctx_message(ctx), "cls_resample_opts_default") != NULL, "%s", cls_ctx_message(ctx));
+    printf("zeroed options: %s\n", cls_ctx_message(ctx));
+    cls_resample_opts_default(&bad);
+    bad.nu = 8;
+    CHECK(cls_resample_rays(&lf, ctx, &src, &bad, &rep) == CLS_ERR_USAGE && !lf);
+    CHECK(strstr(cls_ctx_message(ctx), "grid 8,0,0,0") != NULL);
+    cls_resample_opts_default(&bad);
+    bad.smooth_st = 0;
+    CHECK(cls_resample_rays(&lf, ctx, &src, &bad, &rep) == CLS_ERR_USAGE && !lf);
+    CHECK(strstr(cls_ctx_message(ctx), "smooth_st") != NULL);
+    CHECK(lr.done == 12345); /* refused before reading */
     cls_lamp_free(lamp);
     cls_ctx_free(ctx);
     return t_report("test_resample_kde");

@@ -184,7 +184,7 @@ static void run_lamp(cls_ctx *ctx, const char *lamp_name, int asan, double flux_
 
     cls_frame_source src = {ts.n, t_get, t_release, &ts, cls_lamp_quantity(lamp), lamp_name};
     cls_resample_opts o;
-    memset(&o, 0, sizeof o);
+    cls_resample_pixels_opts_default(&o);
     if (asan) { o.nu = o.nv = 8; o.ns = o.nt = 48; }
     cls_resample_report rep;
     cls_lightfield *lf = NULL;
@@ -272,7 +272,7 @@ static void bad_input(cls_ctx *ctx) {
     tsource ts = {fr, 3, 0};
     cls_frame_source src = {3, t_get, t_release, &ts, CLS_LUMINANCE, "bad-frames"};
     cls_resample_opts o;
-    memset(&o, 0, sizeof o);
+    cls_resample_pixels_opts_default(&o);
     o.nu = o.nv = 4; o.ns = o.nt = 8;
     cls_lightfield *lf = NULL;
     cls_resample_report rep;
@@ -312,6 +312,13 @@ static void bad_input(cls_ctx *ctx) {
     printf("limit: %s\n", cls_ctx_message(ctx));
     cls_ctx_limits(ctx)->max_rays = 2000000000ull;
     cls_ctx_clear(ctx);
+    /* options are taken as given: a zeroed struct is refused, not filled with defaults */
+    cls_resample_opts zero;
+    memset(&zero, 0, sizeof zero);
+    CHECK(cls_resample_pixels(&lf, ctx, &rig, env, &src, &zero, &rep) == CLS_ERR_USAGE && lf == NULL);
+    CHECK(strstr(cls_ctx_message(ctx), "cls_resample_pixels_opts_default") != NULL);
+    printf("zeroed options: %s\n", cls_ctx_message(ctx));
+    cls_ctx_clear(ctx);
     /* and the same frames are fine */
     CHECK(cls_resample_pixels(&lf, ctx, &rig, env, &src, &o, &rep) == CLS_OK && lf != NULL);
     cls_lf_free(lf);
@@ -337,7 +344,7 @@ static void partial_coverage(cls_ctx *ctx) {
     free(dirs);
     cls_frame_source src = {ts.n, t_get, t_release, &ts, CLS_LUMINANCE, "cap-only"};
     cls_resample_opts o;
-    memset(&o, 0, sizeof o);
+    cls_resample_pixels_opts_default(&o);
     o.nu = o.nv = 4; o.ns = o.nt = 32;
     cls_resample_report rep;
     cls_lightfield *lf = NULL;

@@ -355,6 +355,10 @@ int main(void) {
     bad = small;
     bad.distance_m = 0.1;
     CHECK(cls_synth_camera(ctx, keep, lamp, &bad) == CLS_ERR_USAGE);
+    /* options are taken as given: a zeroed struct is refused, not filled with defaults */
+    memset(&bad, 0, sizeof bad);
+    CHECK(cls_synth_camera(ctx, keep, lamp, &bad) == CLS_ERR_USAGE);
+    CHECK_MSG(strstr(cls_ctx_message(ctx), "seed") != NULL, "%s", cls_ctx_message(ctx));
     rm_tree(keep);
 
     /* a failure half-way (the full-sensor target images exceed the image limit, after the
