@@ -246,7 +246,8 @@ static cls_status skip_spectra(cls_tm25_reader *r, uint64_t *pos) {
 
 /* ------------------------------------------------------------------ open */
 
-static cls_status parse_header(cls_tm25_reader *r) {
+/* The header's fixed fields and flag block: read, checked, the record layout derived. */
+static cls_status parse_fixed(cls_tm25_reader *r) {
     cls_tm25_header *h = &r->h;
     cls_ctx *ctx = r->ctx;
     const char *path = r->path;
@@ -333,34 +334,47 @@ static cls_status parse_header(cls_tm25_reader *r) {
         cls_warn(ctx, path, 0, "byte 84 (size of the additional text block) is %" PRId32
                  ", not a multiple of 32 as TM-25-13 requires", h->text_size);
     layout(r);
+    return CLS_OK;
+}
 
-    /* Description blocks. */
+/* The nine description blocks (UTF-32) into h->text as UTF-8. */
+static cls_status read_text_blocks(cls_tm25_reader *r) {
+    cls_tm25_header *h = &r->h;
+    cls_ctx *ctx = r->ctx;
+    const char *path = r->path;
+    const uint64_t size = h->file_size;
+    cls_status s;
     if (size < TM25_FIXED_END)
         return cls_error(ctx, CLS_ERR_INPUT, path, 0,
                          "truncated: the file has %" PRIu64 " bytes, fewer than the %u bytes of the header "
                          "and its nine text blocks", size, TM25_FIXED_END);
-    {
-        unsigned char *tb = malloc(9 * TM25_TEXT_BYTES);
-        char *utf8 = malloc(4 * TM25_TEXT_CHARS + 1);
-        if (!tb || !utf8) { free(tb); free(utf8); return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory"); }
-        s = read_at(r, TM25_TEXT_OFFSET, tb, 9 * TM25_TEXT_BYTES, "text blocks");
-        size_t replaced = 0;
-        for (int i = 0; i < CLS_TM25_NTEXT && !s; i++) {
-            size_t rep;
-            size_t n = cls_tm25_utf32_to_utf8(utf8, tb + (size_t)i * TM25_TEXT_BYTES, TM25_TEXT_CHARS, &rep);
-            replaced += rep;
-            if (!(h->text[i] = dup_str(utf8, n))) s = cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory");
-        }
-        free(tb);
-        free(utf8);
-        if (s) return s;
-        if (replaced)
-            cls_warn(ctx, path, 0, "%zu invalid UTF-32 code units in the text blocks replaced by U+FFFD", replaced);
+    unsigned char *tb = malloc(9 * TM25_TEXT_BYTES);
+    char *utf8 = malloc(4 * TM25_TEXT_CHARS + 1);
+    if (!tb || !utf8) { free(tb); free(utf8); return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory"); }
+    s = read_at(r, TM25_TEXT_OFFSET, tb, 9 * TM25_TEXT_BYTES, "text blocks");
+    size_t replaced = 0;
+    for (int i = 0; i < CLS_TM25_NTEXT && !s; i++) {
+        size_t rep;
+        size_t n = cls_tm25_utf32_to_utf8(utf8, tb + (size_t)i * TM25_TEXT_BYTES, TM25_TEXT_CHARS, &rep);
+        replaced += rep;
+        if (!(h->text[i] = dup_str(utf8, n))) s = cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory");
     }
+    free(tb);
+    free(utf8);
+    if (s) return s;
+    if (replaced)
+        cls_warn(ctx, path, 0, "%zu invalid UTF-32 code units in the text blocks replaced by U+FFFD", replaced);
+    return CLS_OK;
+}
 
-    uint64_t pos = TM25_FIXED_END;
-    if ((s = skip_spectra(r, &pos))) return s;
-
+/* The additional columns' names, from *pos on. */
+static cls_status read_extra_names(cls_tm25_reader *r, uint64_t *pos_io) {
+    cls_tm25_header *h = &r->h;
+    cls_ctx *ctx = r->ctx;
+    const char *path = r->path;
+    const uint64_t size = h->file_size;
+    cls_status s;
+    uint64_t pos = *pos_io;
     if (h->n_extra > 0) {
         uint64_t need = (uint64_t)h->n_extra * TM25_COLNAME_BYTES;
         if (pos > size || need > size - pos)
@@ -378,7 +392,18 @@ static cls_status parse_header(cls_tm25_reader *r) {
             pos += TM25_COLNAME_BYTES;
         }
     }
+    *pos_io = pos;
+    return CLS_OK;
+}
 
+/* The additional text block, from *pos on. */
+static cls_status read_additional_text(cls_tm25_reader *r, uint64_t *pos_io) {
+    cls_tm25_header *h = &r->h;
+    cls_ctx *ctx = r->ctx;
+    const char *path = r->path;
+    const uint64_t size = h->file_size;
+    cls_status s;
+    uint64_t pos = *pos_io;
     if (h->text_size > 0) {
         size_t ts = (size_t)h->text_size;
         if ((uint64_t)ts / 4 > cls_ctx_limits(ctx)->max_string)
@@ -402,9 +427,16 @@ static cls_status parse_header(cls_tm25_reader *r) {
         if (s) return s;
         pos += ts;
     }
-    h->header_end = pos;
+    *pos_io = pos;
+    return CLS_OK;
+}
 
-    /* The ray block. */
+/* The ray block: its count checked against the limit and the file, located from the end. */
+static cls_status locate_rays(cls_tm25_reader *r, uint64_t pos) {
+    cls_tm25_header *h = &r->h;
+    cls_ctx *ctx = r->ctx;
+    const char *path = r->path;
+    const uint64_t size = h->file_size;
     if (h->rays == 0)
         return cls_error(ctx, CLS_ERR_INPUT, path, 0,
                          "byte 20 (number of rays) is zero: the file holds no rays");
@@ -425,6 +457,15 @@ static cls_status parse_header(cls_tm25_reader *r) {
                  "block (byte %" PRIu64 ", located from the end of the file) ignored",
                  h->ray_offset - h->header_end, h->header_end, h->ray_offset);
     return CLS_OK;
+}
+
+static cls_status parse_header(cls_tm25_reader *r) {
+    cls_status s;
+    if ((s = parse_fixed(r)) || (s = read_text_blocks(r))) return s;
+    uint64_t pos = TM25_FIXED_END;
+    if ((s = skip_spectra(r, &pos)) || (s = read_extra_names(r, &pos)) || (s = read_additional_text(r, &pos))) return s;
+    r->h.header_end = pos;
+    return locate_rays(r, pos);
 }
 
 cls_status cls_tm25_open(cls_tm25_reader **out, cls_ctx *ctx, const char *path) {

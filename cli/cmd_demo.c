@@ -70,6 +70,82 @@ static void demo_help(void) {
            DEMO_LAMP, DEMO_RAYS);
 }
 
+/* The camera path of the demo: a simulated measurement, its calibration (errors against the
+ * simulator's truth printed), the calibrated pixels resampled into *lf. */
+static cls_status demo_camera(cls_ctx *ctx, const cls_lamp *lamp, const char *setdir, const char *calib, int *step,
+                              cls_resample_opts *o, cls_lightfield **lf, cls_resample_report *rep) {
+    double t = omp_get_wtime();
+    if (remove_old_set(setdir) != 0)
+        return cls_error(ctx, CLS_ERR_USAGE, setdir, 0, "exists and is not a set the demo simulated; remove it or choose --out");
+    cls_synth_camera_opts so;
+    cls_synth_camera_opts_default(&so);
+    cls_rig truth;
+    so.truth_out = &truth;
+    so.progress_fn = cli_progress;
+    so.progress_user = (void *)"synth camera";
+    cls_status st = cls_synth_camera(ctx, setdir, lamp, &so);
+    if (st) return st;
+    cls_mset *set = NULL;
+    size_t nf = 0, nimg = 0, nt = 0;
+    if (cls_mset_read(&set, ctx, setdir) == CLS_OK) {
+        nf = set->n_frames;
+        nt = set->n_target_frames;
+        for (size_t i = 0; i < nf; i++) nimg += set->frames[i].n_exposures;
+    }
+    cls_mset_free(set);
+    printf("  %d. simulated camera-goniophotometer measurement: %zu lamp positions (%zu images), %zu target\n"
+           "     poses, flat field -> %s (%.1f s)\n", (*step)++, nf, nimg, nt, setdir, omp_get_wtime() - t);
+    t = omp_get_wtime();
+    cls_rig cal;
+    double rms, secs;
+    st = cli_calibrate_set_file(ctx, setdir, calib, &cal, &rms, &secs);
+    if (st) return st;
+    printf("  %d. calibrated (OpenCV corners, one Ceres problem, luminance standard) -> %s (%.1f s)\n", (*step)++, calib,
+           omp_get_wtime() - t);
+    print_calibration_errors(&cal, &truth, rms);
+    cls_resample_pixels_opts_default(o);
+    return cli_resample_set(ctx, setdir, calib, o, lf, rep);
+}
+
+/* The picture at one box size: truth | canned light source | point source, on one scale. */
+static cls_status demo_picture(cls_ctx *ctx, cls_lightfield *lf, cls_source *ref, const cls_lamp *lamp, const char *png,
+                               const char *exr) {
+    cls_receiver pl;
+    cls_verify_plane_geometry(lf, 1, &pl, 160);
+    pl.size_m = 0.5 * pl.size_m; /* the beam: zoom on the middle half */
+    size_t cells = (size_t)pl.n * pl.n;
+    double *E[3] = {NULL, NULL, NULL};
+    cls_status st = CLS_OK;
+    for (int i = 0; i < 3; i++)
+        if (!(E[i] = malloc(cells * sizeof(double)))) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
+    cls_source self = {.kind = CLS_SRC_CANNED, .lf = lf, .quantity = lf->quantity, .box = lf->box, .spec = exr};
+    pl.sub = 0; /* a picture: point values */
+    st = cls_source_receiver(ref, ctx, &pl, E[0], NULL, NULL);
+    if (!st) st = cls_source_receiver(&self, ctx, &pl, E[1], NULL, NULL);
+    if (st) goto done;
+    for (size_t c = 0; c < cells; c++) {
+        cls_vec3 p = cls_receiver_point(&pl, (int)(c % pl.n), (int)(c / pl.n));
+        double d = cls_v3_len(p);
+        E[2][c] = cls_lamp_intensity(lamp, cls_v3_scale(p, 1 / d)) * (p.z / d) / (d * d);
+    }
+    double e1 = cls_rel_l2(E[1], E[0], cells), e2 = cls_rel_l2(E[2], E[0], cells);
+    char t1[128], t2[128], t3[128], cap[256];
+    snprintf(t1, sizeof t1, "exact lamp");
+    snprintf(t2, sizeof t2, "canned light source (%.1f %%)", 100 * e1);
+    snprintf(t3, sizeof t3, "point source (%.1f %%)", 100 * e2);
+    double emax = 0;
+    for (size_t c = 0; c < cells; c++) if (E[0][c] > emax) emax = E[0][c];
+    snprintf(cap, sizeof cap, "%s lamp, 1 box size in front of its box; relative L2 errors against the exact lamp in "
+             "brackets; the scale is clipped at 1.5x the exact maximum", DEMO_LAMP);
+    cls_panel panels[3] = {{t1, {pl.n, pl.size_m, pl.z_m, E[0], "lx"}},
+                           {t2, {pl.n, pl.size_m, pl.z_m, E[1], "lx"}},
+                           {t3, {pl.n, pl.size_m, pl.z_m, E[2], "lx"}}};
+    st = cls_export_panels_png(ctx, png, panels, 3, 1.5 * emax, cap);
+done:
+    for (int i = 0; i < 3; i++) free(E[i]);
+    return st;
+}
+
 int cmd_demo(int argc, char **argv) {
     const char *dir = "cls-demo";
     int from_rays = 0;
@@ -114,7 +190,6 @@ int cmd_demo(int argc, char **argv) {
     cls_lightfield *lf = NULL;
     cls_source ref;
     memset(&ref, 0, sizeof ref);
-    double *E[3] = {NULL, NULL, NULL};
     cls_resample_report rep;
     cls_verify_result vr;
     cls_farfield *ff = NULL;
@@ -134,41 +209,9 @@ int cmd_demo(int argc, char **argv) {
         st = cli_resample_file(ctx, rays, &o, 0, -1, &lf, &rep);
         if (st) goto done;
     } else {
-        t = omp_get_wtime();
-        if (remove_old_set(setdir) != 0) {
-            st = cls_error(ctx, CLS_ERR_USAGE, setdir, 0, "exists and is not a set the demo simulated; remove it or choose --out");
-            goto done;
-        }
-        cls_synth_camera_opts so;
-        cls_synth_camera_opts_default(&so);
-        cls_rig truth;
-        so.truth_out = &truth;
-        so.progress_fn = cli_progress;
-        so.progress_user = (void *)"synth camera";
-        st = cls_synth_camera(ctx, setdir, lamp, &so);
+        st = demo_camera(ctx, lamp, setdir, calib, &step, &o, &lf, &rep);
         if (st) goto done;
-        cls_mset *set = NULL;
-        size_t nf = 0, nimg = 0, nt = 0;
-        if (cls_mset_read(&set, ctx, setdir) == CLS_OK) {
-            nf = set->n_frames;
-            nt = set->n_target_frames;
-            for (size_t i = 0; i < nf; i++) nimg += set->frames[i].n_exposures;
-        }
-        cls_mset_free(set);
-        printf("  %d. simulated camera-goniophotometer measurement: %zu lamp positions (%zu images), %zu target\n"
-               "     poses, flat field -> %s (%.1f s)\n", step++, nf, nimg, nt, setdir, omp_get_wtime() - t);
-        t = omp_get_wtime();
-        cls_rig cal;
-        double rms, secs;
-        st = cli_calibrate_set_file(ctx, setdir, calib, &cal, &rms, &secs);
-        if (st) goto done;
-        printf("  %d. calibrated (OpenCV corners, one Ceres problem, luminance standard) -> %s (%.1f s)\n", step++, calib,
-               omp_get_wtime() - t);
-        print_calibration_errors(&cal, &truth, rms);
-        t = omp_get_wtime();
-        cls_resample_pixels_opts_default(&o);
-        st = cli_resample_set(ctx, setdir, calib, &o, &lf, &rep);
-        if (st) goto done;
+        t = omp_get_wtime() - rep.seconds_total; /* the line below states the resampling's time */
     }
     st = cls_lf_write_exr(ctx, exr, lf);
     if (st) goto done;
@@ -187,37 +230,8 @@ int cmd_demo(int argc, char **argv) {
     for (int i = 0; i < vr.nplanes; i++)
         printf("     %-4g box   %-10.4g %6.2f %%         %6.2f %%\n", vr.planes[i].boxes, vr.planes[i].z_m,
                100 * vr.planes[i].E_rel_l2, 100 * vr.planes[i].E_rel_l2_ps);
-    /* picture at one box size: truth, canned light source, point source */
     t = omp_get_wtime();
-    cls_receiver pl;
-    cls_verify_plane_geometry(lf, 1, &pl, 160);
-    pl.size_m = 0.5 * pl.size_m; /* the beam: zoom on the middle half */
-    size_t cells = (size_t)pl.n * pl.n;
-    for (int i = 0; i < 3; i++)
-        if (!(E[i] = malloc(cells * sizeof(double)))) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
-    cls_source self = {.kind = CLS_SRC_CANNED, .lf = lf, .quantity = lf->quantity, .box = lf->box, .spec = exr};
-    pl.sub = 0; /* a picture: point values */
-    st = cls_source_receiver(&ref, ctx, &pl, E[0], NULL, NULL);
-    if (!st) st = cls_source_receiver(&self, ctx, &pl, E[1], NULL, NULL);
-    if (st) goto done;
-    for (size_t c = 0; c < cells; c++) {
-        cls_vec3 p = cls_receiver_point(&pl, (int)(c % pl.n), (int)(c / pl.n));
-        double d = cls_v3_len(p);
-        E[2][c] = cls_lamp_intensity(lamp, cls_v3_scale(p, 1 / d)) * (p.z / d) / (d * d);
-    }
-    double e1 = cls_rel_l2(E[1], E[0], cells), e2 = cls_rel_l2(E[2], E[0], cells);
-    char t1[128], t2[128], t3[128], cap[256];
-    snprintf(t1, sizeof t1, "exact lamp");
-    snprintf(t2, sizeof t2, "canned light source (%.1f %%)", 100 * e1);
-    snprintf(t3, sizeof t3, "point source (%.1f %%)", 100 * e2);
-    double emax = 0;
-    for (size_t c = 0; c < cells; c++) if (E[0][c] > emax) emax = E[0][c];
-    snprintf(cap, sizeof cap, "%s lamp, 1 box size in front of its box; relative L2 errors against the exact lamp in "
-             "brackets; the scale is clipped at 1.5x the exact maximum", DEMO_LAMP);
-    cls_panel panels[3] = {{t1, {pl.n, pl.size_m, pl.z_m, E[0], "lx"}},
-                           {t2, {pl.n, pl.size_m, pl.z_m, E[1], "lx"}},
-                           {t3, {pl.n, pl.size_m, pl.z_m, E[2], "lx"}}};
-    st = cls_export_panels_png(ctx, png, panels, 3, 1.5 * emax, cap);
+    st = demo_picture(ctx, lf, &ref, lamp, png, exr);
     if (st) goto done;
     printf("  %d. picture: truth | canned light source | point source -> %s (%.1f s)\n", step++, png, omp_get_wtime() - t);
     t = omp_get_wtime();
@@ -235,7 +249,6 @@ int cmd_demo(int argc, char **argv) {
 done:;
     rc = st ? cli_fail(ctx, st) : 0;
     if (!st) cli_print_warnings(ctx);
-    for (int i = 0; i < 3; i++) free(E[i]);
     cls_source_close(&ref);
     cls_farfield_free(ff);
     cls_lf_free(lf);

@@ -193,10 +193,9 @@ static int export_one(const char *in, const char *out, const export_opts *eo, in
         json_object_object_add(o, "input", json_object_new_string(in));
         json_object_object_add(o, "written", written);
         if (ff) json_object_object_add(o, "farfield_flux_lm", cli_json_num(cls_farfield_flux(ff)));
-        if (src.kind == CLS_SRC_CANNED) {
-            cls_lf_prepare(src.lf, ctx);
-            json_object_object_add(o, "flux", cli_json_num(cls_lf_flux(src.lf)));
-        }
+        double flux;
+        if (src.kind == CLS_SRC_CANNED && cls_lf_total_flux(&flux, ctx, src.lf) == CLS_OK)
+            json_object_object_add(o, "flux", cli_json_num(flux));
         cli_print_json(o);
     }
     if (own_ff) cls_farfield_free(ff);

@@ -65,9 +65,10 @@ static int info_tm25(cls_ctx *ctx, cls_source *s, int json) {
 
 static int info_cls(cls_ctx *ctx, cls_source *s, int json) {
     cls_lightfield *lf = s->lf;
-    cls_status st = cls_lf_prepare(lf, ctx);
+    cls_etendue *et;
+    cls_status st = cls_lf_etendue_table(&et, ctx, lf);
     if (st) return cli_fail(ctx, st);
-    double flux = cls_lf_flux(lf);
+    double flux = cls_lf_flux(lf, et);
     if (json) {
         json_object *o = json_object_new_object();
         json_object_object_add(o, "file", json_object_new_string(s->spec));
@@ -96,10 +97,7 @@ static int info_cls(cls_ctx *ctx, cls_source *s, int json) {
             json_object_array_add(w, cli_json_num(b->s0)); json_object_array_add(w, cli_json_num(b->s1));
             json_object_array_add(w, cli_json_num(b->t0)); json_object_array_add(w, cli_json_num(b->t1));
             json_object_object_add(q, "st_window", w);
-            const float *g = cls_lf_etendue(lf, k);
-            double f = 0;
-            for (size_t i = 0; i < cls_lf_slab_cells(lf); i++) f += (double)lf->L[k][i] * g[i];
-            json_object_object_add(q, "flux", cli_json_num(f));
+            json_object_object_add(q, "flux", cli_json_num(cls_lf_slab_flux(lf, et, k)));
             json_object_array_add(sl, q);
         }
         json_object_object_add(o, "slab_info", sl);
@@ -125,6 +123,7 @@ static int info_cls(cls_ctx *ctx, cls_source *s, int json) {
         if (lf->command_line) printf("  made by   %s\n", lf->command_line);
         cli_print_checks(lf->checks, lf->n_checks);
     }
+    cls_etendue_free(et);
     return 0;
 }
 

@@ -92,6 +92,45 @@ static int add_plane(cls_verify_opts *vo, int *nz, const char *v) {
     return 0;
 }
 
+/* The verification as text: flux, far field, then a row per plane. */
+static void print_report(const cls_verify_result *r, const cls_verify_opts *vo, cls_quantity q, int rays, int split,
+                         double flux_odd) {
+    const char *unit = cls_quantity_flux_unit(q);
+    if (split)
+        printf("flux %.6g %s; the even rays it was built from %.6g %s: relative error %+.4f %% (odd rays %.6g %s)\n",
+               r->flux, unit, r->flux_ref, unit, 100 * r->flux_rel_err, flux_odd, unit);
+    else
+        printf("flux %.6g %s, reference %.6g %s: relative error %+.4f %%\n", r->flux, unit, r->flux_ref, unit, 100 * r->flux_rel_err);
+    printf("far field I(C,gamma) 5x5 deg: relative L2 %.4f %%\n", 100 * r->farfield_rel_l2);
+    if (r->sub >= 1)
+        printf("planes: %d x %d cell means (rays binned; the canned source%s %d x %d points per cell)\n", vo->res, vo->res,
+               rays ? "" : " and the reference", r->sub, r->sub);
+    else
+        printf("planes: %d x %d point values at cell centres (rays binned: cell means)\n", vo->res, vo->res);
+    printf("%8s %10s %10s %12s %12s", "boxes", "z [m]", "size [m]", "E_rel_l2", "pointsource");
+    if (rays) printf(" %12s %12s %12s %12s", "ray noise", "true", "true<=(95%)", "true_ps");
+    if (split) printf(" %12s", "raw_true");
+    if (r->sub > 1) printf(" %12s", "quadrature");
+    printf("\n");
+    for (int i = 0; i < r->nplanes; i++) {
+        const cls_verify_plane *p = &r->planes[i];
+        if (isfinite(p->boxes)) printf("%8g", p->boxes);
+        else printf("%8s", "-");
+        printf(" %10.4g %10.4g", p->z_m, p->size_m);
+        pct(p->E_rel_l2);
+        pct(p->E_rel_l2_ps);
+        if (rays) { pct(p->noise_rel_l2); pct(p->E_true); pct(p->E_true_hi); pct(p->E_true_ps); }
+        if (split) pct(p->raw_true);
+        if (r->sub > 1) pct(p->quad_rel);
+        printf("\n");
+    }
+    if (rays)
+        printf("true = sqrt(E_rel_l2^2 - noise^2): the error left when the reference rays' Poisson noise is taken out,\n"
+               "with its one-sided 95 %% upper bound (the noise's own scatter)%s\n",
+               split ? "; raw: the even rays binned, their own noise kept" : "");
+    if (isfinite(r->ref_error)) printf("stated relative error of the reference illuminance: %.3g %%\n", 100 * r->ref_error);
+}
+
 int cmd_verify(int argc, char **argv) {
     const char *in = NULL, *against = NULL;
     int json = 0, split = 0;
@@ -150,9 +189,9 @@ int cmd_verify(int argc, char **argv) {
         if (!st) st = cls_source_half(&ref, ctx, 1, &flux_odd);
         if (!st) {
             vo.raw = &raw;
-            cls_lf_prepare(src.lf, ctx);
-            double f = cls_lf_flux(src.lf), whole = vo.flux_in + flux_odd;
-            if (fabs(f - whole) < fabs(f - vo.flux_in))
+            double f, whole = vo.flux_in + flux_odd;
+            st = cls_lf_total_flux(&f, ctx, src.lf);
+            if (!st && fabs(f - whole) < fabs(f - vo.flux_in))
                 cls_warn(ctx, in, 0, "its flux %.6g is nearer all the rays' %.6g than the even half's %.6g: was it built "
                          "with `cls resample --half even`? Built from all rays, the odd half is no held-out judge", f, whole, vo.flux_in);
         }
@@ -171,41 +210,7 @@ int cmd_verify(int argc, char **argv) {
             }
             cli_print_json(j);
         } else {
-            const char *unit = cls_quantity_flux_unit(src.quantity);
-            if (split)
-                printf("flux %.6g %s; the even rays it was built from %.6g %s: relative error %+.4f %% (odd rays %.6g %s)\n",
-                       r.flux, unit, r.flux_ref, unit, 100 * r.flux_rel_err, flux_odd, unit);
-            else
-                printf("flux %.6g %s, reference %.6g %s: relative error %+.4f %%\n", r.flux, unit, r.flux_ref, unit, 100 * r.flux_rel_err);
-            printf("far field I(C,gamma) 5x5 deg: relative L2 %.4f %%\n", 100 * r.farfield_rel_l2);
-            if (r.sub >= 1)
-                printf("planes: %d x %d cell means (rays binned; the canned source%s %d x %d points per cell)\n", vo.res, vo.res,
-                       ref.kind == CLS_SRC_TM25 ? "" : " and the reference", r.sub, r.sub);
-            else
-                printf("planes: %d x %d point values at cell centres (rays binned: cell means)\n", vo.res, vo.res);
-            int rays = ref.kind == CLS_SRC_TM25;
-            printf("%8s %10s %10s %12s %12s", "boxes", "z [m]", "size [m]", "E_rel_l2", "pointsource");
-            if (rays) printf(" %12s %12s %12s %12s", "ray noise", "true", "true<=(95%)", "true_ps");
-            if (split) printf(" %12s", "raw_true");
-            if (r.sub > 1) printf(" %12s", "quadrature");
-            printf("\n");
-            for (int i = 0; i < r.nplanes; i++) {
-                const cls_verify_plane *p = &r.planes[i];
-                if (isfinite(p->boxes)) printf("%8g", p->boxes);
-                else printf("%8s", "-");
-                printf(" %10.4g %10.4g", p->z_m, p->size_m);
-                pct(p->E_rel_l2);
-                pct(p->E_rel_l2_ps);
-                if (rays) { pct(p->noise_rel_l2); pct(p->E_true); pct(p->E_true_hi); pct(p->E_true_ps); }
-                if (split) pct(p->raw_true);
-                if (r.sub > 1) pct(p->quad_rel);
-                printf("\n");
-            }
-            if (rays)
-                printf("true = sqrt(E_rel_l2^2 - noise^2): the error left when the reference rays' Poisson noise is taken out,\n"
-                       "with its one-sided 95 %% upper bound (the noise's own scatter)%s\n",
-                       split ? "; raw: the even rays binned, their own noise kept" : "");
-            if (isfinite(r.ref_error)) printf("stated relative error of the reference illuminance: %.3g %%\n", 100 * r.ref_error);
+            print_report(&r, &vo, src.quantity, ref.kind == CLS_SRC_TM25, split, flux_odd);
         }
     }
     cls_source_close(&src);

@@ -56,7 +56,6 @@ typedef struct cls_lightfield {
     char *source_sha256;
     char *tool_version;
     char *command_line;
-    float *etendue_cache[CLS_SLABS]; /* lazily computed node etendues (internal) */
     int n_checks;                    /* held-out checks (0: none) */
     cls_lf_check checks[CLS_LF_MAX_CHECKS];
     char *validation;                /* how the checks were made (owned; NULL with none) */
@@ -143,25 +142,35 @@ double cls_lf_illuminance_offset(const cls_lightfield *lf, cls_vec3 p, cls_vec3 
 /* Far-field intensity (cd or W/sr) in unit direction w: the integral of L over the
  * projected area of the faces that w leaves through. `sub` as above. */
 double cls_lf_intensity(const cls_lightfield *lf, cls_vec3 w, int sub);
-/* Etendue (m^2 sr) of node (iu,iv,is,it) of slab k: the integral of its quadrilinear hat
- * times cos^4/h^2 over the slab, so that flux = sum over nodes of L * etendue. The table of
- * a slab is computed once and cached (not thread-safe on first call per slab: call
- * cls_lf_prepare first from one thread). */
-const float *cls_lf_etendue(cls_lightfield *lf, int k);
+/* The etendue (m^2 sr) of every node: G[k][i] for node i = cls_lf_index(..) of slab k, the
+ * integral of the node's quadrilinear hat times cos^4/h^2 over the slab, so that flux =
+ * sum over nodes of L * G. A result of its own, computed when asked for (every slab side by
+ * side) and owned by the caller (cls_etendue_free): it depends on the light field's geometry
+ * (grid, box, windows, h) only, so it stays valid while the radiance changes, and the light
+ * field itself caches nothing — every query on it is const and thread-safe. */
+typedef struct cls_etendue {
+    size_t cells;         /* nodes per slab */
+    float *G[CLS_SLABS];  /* owned */
+} cls_etendue;
+cls_status cls_lf_etendue_table(cls_etendue **out, cls_ctx *ctx, const cls_lightfield *lf);
+void cls_etendue_free(cls_etendue *t);
 /* The etendues of the nodes of slab k whose need[i] is nonzero into out[i] (the same numbers
- * as cls_lf_etendue's table; other entries untouched, nothing cached): for callers that need
+ * as cls_lf_etendue_table's; other entries untouched, nothing cached): for callers that need
  * a small part of a large grid (the resampler: the nodes that hold flux). With `coarse` set,
  * one quadrature point per hat piece (7x faster; nodes within 1.3 % of the fine table, 0.03 %
  * RMS on the default grid) — for light fields that are only scored, never stored (the
  * resampler's validation candidates, whose prediction uses L G, the deposited flux, where G
  * cancels). Falls back to the direct sum when out of memory. Thread-safe. */
 void cls_lf_etendue_nodes(const cls_lightfield *lf, int k, int coarse, const unsigned char *need, float *out);
-cls_status cls_lf_prepare(cls_lightfield *lf, cls_ctx *ctx);
-/* The same table with `m` parts per hat piece (the cached one uses 2), for checking the
- * quadrature; the caller frees it. NULL when out of memory. */
+/* One slab's table with `m` parts per hat piece (cls_lf_etendue_table uses 2), for checking
+ * the quadrature; the caller frees it. NULL when out of memory. */
 float *cls_lf_etendue_reference(const cls_lightfield *lf, int k, int m);
-/* Total flux of the light field as reconstructed (sum of L * etendue). */
-double cls_lf_flux(cls_lightfield *lf);
+/* Flux of the light field as reconstructed, sum of L * G over every node (slab k only:
+ * cls_lf_slab_flux), with a table made for this light field's geometry. */
+double cls_lf_flux(const cls_lightfield *lf, const cls_etendue *t);
+double cls_lf_slab_flux(const cls_lightfield *lf, const cls_etendue *t, int k);
+/* The same for a caller that has no table: one is made and freed (the cost of a table). */
+cls_status cls_lf_total_flux(double *out, cls_ctx *ctx, const cls_lightfield *lf);
 
 /* .cls.exr: one multi-part tiled OpenEXR file, one part per slab (docs/FORMAT.md). The
  * writer goes to a temporary file and renames it; the reader checks every attribute. */

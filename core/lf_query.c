@@ -302,14 +302,29 @@ static int slab_etendue_tab(const cls_lightfield *lf, int k, int m, const unsign
     return ok;
 }
 
-const float *cls_lf_etendue(cls_lightfield *lf, int k) {
-    if (!lf->etendue_cache[k]) {
-        float *g = malloc(cls_lf_slab_cells(lf) * sizeof(float));
-        if (!g) return NULL;
-        if (!slab_etendue_tab(lf, k, CLS_ETENDUE_SPLIT, NULL, g)) slab_etendue(lf, k, CLS_ETENDUE_SPLIT, NULL, g);
-        lf->etendue_cache[k] = g;
+cls_status cls_lf_etendue_table(cls_etendue **out, cls_ctx *ctx, const cls_lightfield *lf) {
+    *out = NULL;
+    cls_etendue *t = calloc(1, sizeof *t);
+    if (!t) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the etendue table");
+    t->cells = cls_lf_slab_cells(lf);
+    int ok = 1;
+    for (int k = 0; k < CLS_SLABS && ok; k++) ok = (t->G[k] = malloc(t->cells * sizeof(float))) != NULL;
+    if (!ok) {
+        cls_etendue_free(t);
+        return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the etendue table (%zu nodes)", t->cells * CLS_SLABS);
     }
-    return lf->etendue_cache[k];
+    /* slab_etendue_tab spreads its own work over the threads; the direct sum (its fallback
+     * when out of memory) too */
+    for (int k = 0; k < CLS_SLABS; k++)
+        if (!slab_etendue_tab(lf, k, CLS_ETENDUE_SPLIT, NULL, t->G[k])) slab_etendue(lf, k, CLS_ETENDUE_SPLIT, NULL, t->G[k]);
+    *out = t;
+    return CLS_OK;
+}
+
+void cls_etendue_free(cls_etendue *t) {
+    if (!t) return;
+    for (int k = 0; k < CLS_SLABS; k++) free(t->G[k]);
+    free(t);
 }
 
 void cls_lf_etendue_nodes(const cls_lightfield *lf, int k, int coarse, const unsigned char *need, float *out) {
@@ -325,23 +340,23 @@ float *cls_lf_etendue_reference(const cls_lightfield *lf, int k, int m) {
     return g;
 }
 
-cls_status cls_lf_prepare(cls_lightfield *lf, cls_ctx *ctx) {
-    for (int k = 0; k < CLS_SLABS; k++)
-        if (!cls_lf_etendue(lf, k))
-            return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the etendue table");
-    return CLS_OK;
+double cls_lf_slab_flux(const cls_lightfield *lf, const cls_etendue *t, int k) {
+    const float *L = lf->L[k], *g = t->G[k];
+    double sum = 0;
+    for (size_t i = 0; i < t->cells; i++) sum += (double)L[i] * g[i];
+    return sum;
 }
 
-double cls_lf_flux(cls_lightfield *lf) {
+double cls_lf_flux(const cls_lightfield *lf, const cls_etendue *t) {
     double total = 0;
-    size_t cells = cls_lf_slab_cells(lf);
-    for (int k = 0; k < CLS_SLABS; k++) {
-        const float *g = cls_lf_etendue(lf, k);
-        if (!g) return NAN;
-        const float *L = lf->L[k];
-        double sum = 0;
-        for (size_t i = 0; i < cells; i++) sum += (double)L[i] * g[i];
-        total += sum;
-    }
+    for (int k = 0; k < CLS_SLABS; k++) total += cls_lf_slab_flux(lf, t, k);
     return total;
+}
+
+cls_status cls_lf_total_flux(double *out, cls_ctx *ctx, const cls_lightfield *lf) {
+    cls_etendue *t;
+    cls_status st = cls_lf_etendue_table(&t, ctx, lf);
+    *out = st ? NAN : cls_lf_flux(lf, t);
+    cls_etendue_free(t);
+    return st;
 }

@@ -88,7 +88,6 @@ void cls_lf_free(cls_lightfield *lf) {
         free(lf->L[k]);
         free(lf->weight[k]);
         free(lf->sigma[k]);
-        free(lf->etendue_cache[k]);
     }
     free(lf->source_name);
     free(lf->source_sha256);

@@ -58,7 +58,7 @@ cls_status cls_export_panels_png(cls_ctx *ctx, const char *path, const cls_panel
  * prefix of the sequence is spread over the whole CDF too. Draw any range of the n_total
  * rays, in any order or in parallel: ray `first + m` is the same whatever the blocking. */
 typedef struct cls_lf_sampler cls_lf_sampler;
-cls_status cls_lf_sampler_create(cls_lf_sampler **out, cls_ctx *ctx, cls_lightfield *lf);
+cls_status cls_lf_sampler_create(cls_lf_sampler **out, cls_ctx *ctx, const cls_lightfield *lf);
 void cls_lf_sampler_free(cls_lf_sampler *s);
 double cls_lf_sampler_flux(const cls_lf_sampler *s);
 /* Rays first .. first + n - 1 of n_total (first + n <= n_total), of flux (total flux)/n_total
@@ -88,12 +88,12 @@ typedef struct cls_pbrt_projector {
     double flux;           /* the tile's flux (lm) */
 } cls_pbrt_projector;
 cls_status cls_pbrt_projectors(cls_pbrt_projector **out, size_t *count, double *dropped_flux, cls_ctx *ctx,
-                               cls_lightfield *lf, int res, double min_fraction);
+                               const cls_lightfield *lf, int res, double min_fraction);
 void cls_pbrt_projectors_free(cls_pbrt_projector *p, size_t count);
 /* Intensity of one light in lamp-frame direction w, looked up as pbrt does (nearest pixel). */
 double cls_pbrt_projector_intensity(const cls_pbrt_projector *p, cls_vec3 w);
 /* Writes OUT-nearfield.pbrt and the images OUT-nearfield/<face>-<iu>-<iv>.exr (RGB). */
-cls_status cls_export_pbrt_nearfield(cls_ctx *ctx, const char *out_prefix, cls_lightfield *lf, int res,
+cls_status cls_export_pbrt_nearfield(cls_ctx *ctx, const char *out_prefix, const cls_lightfield *lf, int res,
                                      const char *comment);
 
 /* ---------------------------------------------------------------- rendered images */

@@ -101,18 +101,19 @@ void cls_pbrt_projectors_free(cls_pbrt_projector *p, size_t count) {
 }
 
 cls_status cls_pbrt_projectors(cls_pbrt_projector **out, size_t *count, double *dropped, cls_ctx *ctx,
-                               cls_lightfield *lf, int res, double min_fraction) {
+                               const cls_lightfield *lf, int res, double min_fraction) {
     *out = NULL;
     *count = 0;
     *dropped = 0;
     if (res < 2 || res > 4096) return cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "projection image size %d is outside 2..4096", res);
-    cls_status st = cls_lf_prepare(lf, ctx);
+    cls_etendue *et;
+    cls_status st = cls_lf_etendue_table(&et, ctx, lf);
     if (st) return st;
     size_t tiles = (size_t)CLS_SLABS * lf->nu * lf->nv, tile_cells = (size_t)lf->ns * lf->nt;
     double *tflux = calloc(tiles, sizeof(double)), total = 0;
-    if (!tflux) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
+    if (!tflux) { cls_etendue_free(et); return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); }
     for (int k = 0; k < CLS_SLABS; k++) {
-        const float *G = cls_lf_etendue(lf, k);
+        const float *G = et->G[k];
         for (int iv = 0; iv < lf->nv; iv++)
             for (int iu = 0; iu < lf->nu; iu++) {
                 size_t base = cls_lf_index(lf, iu, iv, 0, 0), t = ((size_t)k * lf->nv + iv) * lf->nu + iu;
@@ -120,6 +121,7 @@ cls_status cls_pbrt_projectors(cls_pbrt_projector **out, size_t *count, double *
                 total += tflux[t];
             }
     }
+    cls_etendue_free(et);
     size_t n = 0;
     for (size_t t = 0; t < tiles; t++) {
         if (tflux[t] > min_fraction * total) n++;
@@ -184,7 +186,7 @@ double cls_pbrt_projector_intensity(const cls_pbrt_projector *p, cls_vec3 w) {
     return p->image[(size_t)r * p->res + c];
 }
 
-cls_status cls_export_pbrt_nearfield(cls_ctx *ctx, const char *prefix, cls_lightfield *lf, int res, const char *comment) {
+cls_status cls_export_pbrt_nearfield(cls_ctx *ctx, const char *prefix, const cls_lightfield *lf, int res, const char *comment) {
     char dir[4096], scene[4096];
     if (snprintf(dir, sizeof dir, "%s-nearfield", prefix) >= (int)sizeof dir ||
         snprintf(scene, sizeof scene, "%s-nearfield.pbrt", prefix) >= (int)sizeof scene)

@@ -673,34 +673,9 @@ static int iso_contour(cairo_t *cr, const iso_data *d, double level, double *lx,
     return found;
 }
 
-static void draw_iso(cairo_t *cr, const void *vd) {
-    iso_data *d = (iso_data *)vd;
-    const cls_plane_grid *g = d->g;
+/* draw_iso's contours, each labelled once on a white box where it overlaps no other label. */
+static void iso_contours(cairo_t *cr, iso_data *d) {
     char buf[512];
-    cairo_set_source_rgb(cr, 1, 1, 1);
-    cairo_paint(cr);
-    cairo_set_source_rgb(cr, INK, INK, INK);
-    cls_draw_font(cr, 18, 1);
-    const char *u = cls_export_unit(g);
-    int lux = !strcmp(u, "lx");
-    if (d->title && *d->title) snprintf(buf, sizeof buf, "%s", d->title);
-    else snprintf(buf, sizeof buf, "%s on the plane z = %.6g m", lux ? "Illuminance" : "Irradiance", g->z_m);
-    cls_draw_ellipsize(cr, buf, sizeof buf, d->width - 32);
-    cls_draw_text_at(cr, d->width / 2.0, 34, buf, 0.5);
-    cls_draw_font(cr, 13, 0);
-    char num[64], step[64];
-    cls_export_format_number(num, sizeof num, d->vmax, 4);
-    cls_export_format_number(step, sizeof step, d->level_step, 3);
-    const char *shown_u = lux ? "lx" : "W/m²";
-    snprintf(buf, sizeof buf, "z = %.6g m, E max = %s %s, %s lines every %s %s", g->z_m, num, shown_u,
-             lux ? "isolux" : "iso-irradiance", step, shown_u);
-    cls_draw_ellipsize(cr, buf, sizeof buf, d->width - 32);
-    cls_draw_text_at(cr, d->width / 2.0, 58, buf, 0.5);
-
-    iso_raster(d);
-    cairo_set_source_surface(cr, d->raster, d->px, d->py);
-    cairo_paint(cr);
-
     /* contours: a dark line under a light one stays visible on every colour */
     double lxs[ISO_MAX_LEVELS][ISO_RAYS], lys[ISO_MAX_LEVELS][ISO_RAYS];
     int has[ISO_MAX_LEVELS];
@@ -740,7 +715,12 @@ static void draw_iso(cairo_t *cr, const void *vd) {
         }
     }
     cairo_restore(cr);
+}
 
+/* draw_iso's frame and axes. */
+static void iso_axes(cairo_t *cr, const iso_data *d) {
+    const cls_plane_grid *g = d->g;
+    char buf[512];
     /* frame and axes (mm below 2 m, else m) */
     cairo_set_line_width(cr, 1);
     cairo_set_source_rgb(cr, 0.25, 0.25, 0.25);
@@ -770,7 +750,11 @@ static void draw_iso(cairo_t *cr, const void *vd) {
     cairo_rotate(cr, -CLS_PI / 2);
     cls_draw_text_at(cr, 0, 0, buf, 0.5);
     cairo_restore(cr);
+}
 
+/* draw_iso's colour bar with the contour levels marked. */
+static void iso_colour_bar(cairo_t *cr, const iso_data *d, const char *shown_u) {
+    char buf[512];
     /* colour bar with the contour levels marked */
     int bx = d->px + d->side + I_BARGAP, by = d->py, bh = d->side;
     for (int r = 0; r < bh; r++) {
@@ -805,6 +789,39 @@ static void draw_iso(cairo_t *cr, const void *vd) {
     cairo_set_source_rgb(cr, INK, INK, INK);
     snprintf(buf, sizeof buf, "E [%s]", shown_u);
     cls_draw_text_at(cr, bx - 2, by - 10, buf, 0);
+}
+
+static void draw_iso(cairo_t *cr, const void *vd) {
+    iso_data *d = (iso_data *)vd;
+    const cls_plane_grid *g = d->g;
+    char buf[512];
+    cairo_set_source_rgb(cr, 1, 1, 1);
+    cairo_paint(cr);
+    cairo_set_source_rgb(cr, INK, INK, INK);
+    cls_draw_font(cr, 18, 1);
+    const char *u = cls_export_unit(g);
+    int lux = !strcmp(u, "lx");
+    if (d->title && *d->title) snprintf(buf, sizeof buf, "%s", d->title);
+    else snprintf(buf, sizeof buf, "%s on the plane z = %.6g m", lux ? "Illuminance" : "Irradiance", g->z_m);
+    cls_draw_ellipsize(cr, buf, sizeof buf, d->width - 32);
+    cls_draw_text_at(cr, d->width / 2.0, 34, buf, 0.5);
+    cls_draw_font(cr, 13, 0);
+    char num[64], step[64];
+    cls_export_format_number(num, sizeof num, d->vmax, 4);
+    cls_export_format_number(step, sizeof step, d->level_step, 3);
+    const char *shown_u = lux ? "lx" : "W/m²";
+    snprintf(buf, sizeof buf, "z = %.6g m, E max = %s %s, %s lines every %s %s", g->z_m, num, shown_u,
+             lux ? "isolux" : "iso-irradiance", step, shown_u);
+    cls_draw_ellipsize(cr, buf, sizeof buf, d->width - 32);
+    cls_draw_text_at(cr, d->width / 2.0, 58, buf, 0.5);
+
+    iso_raster(d);
+    cairo_set_source_surface(cr, d->raster, d->px, d->py);
+    cairo_paint(cr);
+
+    iso_contours(cr, d);
+    iso_axes(cr, d);
+    iso_colour_bar(cr, d, shown_u);
 }
 
 cls_status cls_plot_isolux(cls_ctx *ctx, const char *path, const cls_plane_grid *g, const char *title) {

@@ -5,24 +5,31 @@
 #include <string.h>
 
 struct cls_lf_sampler {
-    cls_lightfield *lf;
+    const cls_lightfield *lf;
     double *cdf;   /* cumulative L*G over all nodes of all slabs */
     size_t n;      /* nodes in total */
     double flux;
 };
 
-cls_status cls_lf_sampler_create(cls_lf_sampler **out, cls_ctx *ctx, cls_lightfield *lf) {
+cls_status cls_lf_sampler_create(cls_lf_sampler **out, cls_ctx *ctx, const cls_lightfield *lf) {
     *out = NULL;
-    cls_status st = cls_lf_prepare(lf, ctx);
+    cls_etendue *et;
+    cls_status st = cls_lf_etendue_table(&et, ctx, lf);
     if (st) return st;
     size_t cells = cls_lf_slab_cells(lf), n;
-    if (!cls_size_mul(&n, cells, CLS_SLABS)) return cls_error(ctx, CLS_ERR_LIMIT, NULL, 0, "light field too large to sample");
+    if (!cls_size_mul(&n, cells, CLS_SLABS)) {
+        cls_etendue_free(et);
+        return cls_error(ctx, CLS_ERR_LIMIT, NULL, 0, "light field too large to sample");
+    }
     cls_lf_sampler *s = calloc(1, sizeof *s);
     double *cdf = malloc(n * sizeof(double));
-    if (!s || !cdf) { free(s); free(cdf); return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the ray sampler"); }
+    if (!s || !cdf) {
+        free(s); free(cdf); cls_etendue_free(et);
+        return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the ray sampler");
+    }
     double acc = 0;
     for (int k = 0; k < CLS_SLABS; k++) {
-        const float *G = cls_lf_etendue(lf, k);
+        const float *G = et->G[k];
         const float *L = lf->L[k];
         for (size_t i = 0; i < cells; i++) {
             double f = (double)L[i] * G[i];
@@ -30,6 +37,7 @@ cls_status cls_lf_sampler_create(cls_lf_sampler **out, cls_ctx *ctx, cls_lightfi
             cdf[(size_t)k * cells + i] = acc;
         }
     }
+    cls_etendue_free(et);
     if (!(acc > 0)) { free(s); free(cdf); return cls_error(ctx, CLS_ERR_INPUT, NULL, 0, "the light field carries no flux — nothing to sample"); }
     s->lf = lf;
     s->cdf = cdf;

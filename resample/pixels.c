@@ -603,10 +603,27 @@ static void px_merge(px_thread *ths, int nth, uint64_t *n_box, size_t *nblocks) 
     }
 }
 
+/* The cell sums into means: L = sum / n, and the variance of each node's mean into lf->sigma
+ * (var[k] aliases it from here on). */
+static void px_means(cls_lightfield *lf, float **var) {
+    size_t cells = cls_lf_slab_cells(lf);
+    for (int k = 0; k < CLS_SLABS; k++) {
+        var[k] = lf->sigma[k]; /* statistical variance of each node's mean, for now */
+        float *Lk = lf->L[k], *Wk = lf->weight[k];
+#pragma omp parallel for schedule(static)
+        for (size_t i = 0; i < cells; i++) {
+            double n = Wk[i];
+            /* Radiance is never negative: a mean below zero is read noise about a dark node,
+             * and becomes 0 (its sigma keeps the noise). Exports and far fields rely on it. */
+            if (n > 0) { Lk[i] = (float)fmax(0.0, Lk[i] / n); var[k][i] = (float)(var[k][i] / (n * n)); }
+        }
+    }
+}
+
 /* The report's counts and coverage, the light field's quantity, coverage and flux, and the
- * warning for nodes no frame observed. */
-static void px_finish(cls_ctx *ctx, cls_lightfield *lf, const char *name, cls_quantity quantity, const px_thread *th0,
-                      uint64_t n_in, double w_in, uint64_t n_box, size_t n_empty, cls_resample_report *rep) {
+ * warning for nodes no frame observed; fails only when out of memory for the etendue. */
+static cls_status px_finish(cls_ctx *ctx, cls_lightfield *lf, const char *name, cls_quantity quantity, const px_thread *th0,
+                            uint64_t n_in, double w_in, uint64_t n_box, size_t n_empty, cls_resample_report *rep) {
     size_t cells = cls_lf_slab_cells(lf);
     rep->rays = n_in;
     /* coverage: the radiance-weighted fraction of the in-box samples inside the windows
@@ -625,8 +642,9 @@ static void px_finish(cls_ctx *ctx, cls_lightfield *lf, const char *name, cls_qu
                  n_empty, rep->nodes_total, 100.0 * (double)n_empty / (double)rep->nodes_total);
     lf->quantity = quantity;
     lf->coverage = rep->coverage;
-    lf->flux = cls_lf_flux(lf);
+    cls_status st = cls_lf_total_flux(&lf->flux, ctx, lf);
     rep->flux_out = lf->flux;
+    return st;
 }
 
 /* The cube about the envelope's centre, edge 1.01 x its longest edge. */
@@ -896,18 +914,7 @@ cls_status cls_resample_pixels(cls_lightfield **out, cls_ctx *ctx, const cls_rig
         st = cls_error(ctx, CLS_ERR_INPUT, name, 0, "no usable pixel: no sample falls inside the st windows");
         goto done;
     }
-    size_t cells = cls_lf_slab_cells(lf);
-    for (int k = 0; k < CLS_SLABS; k++) {
-        var[k] = lf->sigma[k]; /* statistical variance of each node's mean, for now */
-        float *Lk = lf->L[k], *Wk = lf->weight[k];
-#pragma omp parallel for schedule(static)
-        for (size_t i = 0; i < cells; i++) {
-            double n = Wk[i];
-            /* Radiance is never negative: a mean below zero is read noise about a dark node,
-             * and becomes 0 (its sigma keeps the noise). Exports and far fields rely on it. */
-            if (n > 0) { Lk[i] = (float)fmax(0.0, Lk[i] / n); var[k][i] = (float)(var[k][i] / (n * n)); }
-        }
-    }
+    px_means(lf, var);
     rep.seconds_bin = omp_get_wtime() - t_bin0;
     if (progress) progress(puser, 0.75);
 
@@ -920,7 +927,8 @@ cls_status cls_resample_pixels(cls_lightfield **out, cls_ctx *ctx, const cls_rig
     /* 5. sigma: statistics, photometric scale, geometry (in quadrature) */
     px_sigma(lf, rig, box, ps.angles, (float *const *)var);
     /* var[] aliases lf->sigma: it now holds sigma */
-    px_finish(ctx, lf, name, src->quantity, &ths[0], n_in, w_in, n_box, n_empty, &rep);
+    st = px_finish(ctx, lf, name, src->quantity, &ths[0], n_in, w_in, n_box, n_empty, &rep);
+    if (st) goto done;
     rep.seconds_total = omp_get_wtime() - t_start;
     if (progress) progress(puser, 1.0);
     *out = lf;

@@ -688,13 +688,13 @@ static cls_status collect_fn(void *user, const cls_ray *r, size_t n) {
     return CLS_OK;
 }
 
-static cls_status node_knn(cls_ctx *ctx, cls_lightfield *lf, collect_state *c, int k,
+static cls_status node_knn(cls_ctx *ctx, cls_lightfield *lf, const cls_etendue *et, collect_state *c, int k,
                            cls_resample_report *rep) {
     size_t cells = cls_lf_slab_cells(lf);
     for (int s = 0; s < CLS_SLABS; s++) {
         if (c->n[s] < (size_t)k) continue;
         if (c->n[s] > (size_t)INT32_MAX) return cls_error(ctx, CLS_ERR_LIMIT, NULL, 0, "too many rays for the baseline index");
-        const float *G = cls_lf_etendue(lf, s);
+        const float *G = et->G[s];
         float *q = malloc(cells * 4 * sizeof(float));
         int *nn = malloc(cells * (size_t)k * sizeof(int));
         float *dist = malloc(cells * (size_t)k * sizeof(float));
@@ -953,19 +953,22 @@ static cls_status build_knn(cls_ctx *ctx, cls_ray_source *src, cls_ray *buf, cls
     double t_bin0 = omp_get_wtime();
     cls_status st = stream_rays(ctx, src, buf, collect_fn, &col);
     if (st && col.oom) st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory holding the rays");
+    cls_etendue *et = NULL;
     if (!st) {
         rep->seconds_bin = omp_get_wtime() - t_bin0;
-        st = node_knn(ctx, lf, &col, o->k, rep);
+        st = cls_lf_etendue_table(&et, ctx, lf);
+        if (!st) st = node_knn(ctx, lf, et, &col, o->k, rep);
     }
     if (!st) {
         size_t cells = cls_lf_slab_cells(lf);
         rep->flux_missed_box = col.missed_box;
         rep->flux_missed_window = col.missed_window;
         rep->coverage = col.inside / flux_in;
-        lf->flux = cls_lf_flux(lf);
+        lf->flux = cls_lf_flux(lf, et);
         for (int k = 0; k < CLS_SLABS; k++)
             for (size_t i = 0; i < cells; i++) rep->nodes_nonzero += lf->L[k][i] != 0;
     }
+    cls_etendue_free(et);
     for (int k = 0; k < CLS_SLABS; k++) {
         free(col.pts[k]);
         free(col.flux[k]);

@@ -359,7 +359,6 @@ static void test_projection(cls_ctx *ctx, const cls_lamp *l, uint64_t nrays) {
     CHECK_REL(rep.flux_out, cls_lamp_flux(l) * rep.coverage, 1e-6);
     CHECK(rep.coverage > 0.99);
     t0 = now();
-    cls_lf_prepare(lf, ctx);
 #pragma omp parallel for schedule(dynamic)
     for (int j = 0; j < N; j++)
         for (int i = 0; i < N; i++) {

@@ -56,13 +56,12 @@ int main(void) {
             double u = cls_rng_uniform(&rng);
             lf->L[k][i] = u < 0.2 ? 0.0f : (float)((k + 1) * 100.0 * u * u);
         }
-    double flux = cls_lf_flux(lf), share[CLS_SLABS];
-    for (int k = 0; k < CLS_SLABS; k++) {
-        const float *G = cls_lf_etendue(lf, k);
-        double f = 0;
-        for (size_t i = 0; i < cells; i++) f += (double)lf->L[k][i] * G[i];
-        share[k] = f / flux;
-    }
+    cls_etendue *et = NULL;
+    CHECK(cls_lf_etendue_table(&et, ctx, lf) == CLS_OK);
+    if (!et) return t_report("test_lf_sampler");
+    double flux = cls_lf_flux(lf, et), share[CLS_SLABS];
+    for (int k = 0; k < CLS_SLABS; k++) share[k] = cls_lf_slab_flux(lf, et, k) / flux;
+    cls_etendue_free(et);
 
     cls_lf_sampler *s = NULL;
     CHECK(cls_lf_sampler_create(&s, ctx, lf) == CLS_OK);

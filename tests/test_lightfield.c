@@ -83,12 +83,14 @@ int main(void) {
     /* a uniform field: flux = L * exact etendue of face x window for every slab */
     for (int s = 0; s < CLS_SLABS; s++)
         for (size_t i = 0; i < cls_lf_slab_cells(lf); i++) lf->L[s][i] = 2.0f;
-    CHECK(cls_lf_prepare(lf, ctx) == CLS_OK);
-    double flux = cls_lf_flux(lf), exact = 0;
+    cls_etendue *et = NULL;
+    CHECK(cls_lf_etendue_table(&et, ctx, lf) == CLS_OK);
+    if (!et) return t_report("test_lightfield");
+    double flux = cls_lf_flux(lf, et), exact = 0;
     for (int s = 0; s < CLS_SLABS; s++) {
         const cls_slab *b = &lf->slab[s];
         double e = rect_etendue(b->u0, b->u1, b->v0, b->v1, b->s0, b->s1, b->t0, b->t1, b->h);
-        const float *g = cls_lf_etendue(lf, s);
+        const float *g = et->G[s];
         double sum = 0;
         for (size_t i = 0; i < cls_lf_slab_cells(lf); i++) sum += g[i];
         CHECK_REL(sum, e, 2e-4);
@@ -96,10 +98,10 @@ int main(void) {
     }
     CHECK_REL(flux, exact, 2e-4);
     printf("uniform field: flux %.9g, exact %.9g, rel %.2e\n", flux, exact, (flux - exact) / exact);
-    /* the cached quadrature against a finer one (8 parts a hat piece), node by node; then,
-     * since the cached table is tabulated and interpolated (lf_query.c), against the direct
-     * sum with its own quadrature (2 parts), to float rounding */
-    const float *g = cls_lf_etendue(lf, CLS_FACE_PZ);
+    /* the table's quadrature against a finer one (8 parts a hat piece), node by node; then,
+     * since the table is tabulated and interpolated (lf_query.c), against the direct sum
+     * with its own quadrature (2 parts), to float rounding */
+    const float *g = et->G[CLS_FACE_PZ];
     const int parts[2] = {8, 2};
     const double tol[2] = {5e-3, 1e-6};
     for (int c = 0; c < 2; c++) {
@@ -113,6 +115,7 @@ int main(void) {
         CHECK(ref && worst < tol[c]);
         free(ref);
     }
+    cls_etendue_free(et);
 
     /* illuminance above the +z face from the uniform field (only the +z face is seen from
      * a point straight above the box centre): E = pi L F with the corner factors */

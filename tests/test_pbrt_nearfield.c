@@ -39,7 +39,8 @@ int main(void) {
     size_t n = 0;
     double dropped = 0;
     CHECK(cls_pbrt_projectors(&pr, &n, &dropped, ctx, lf, 256, 1e-4) == CLS_OK);
-    double flux = cls_lf_flux(lf), sum = 0;
+    double flux = NAN, sum = 0;
+    CHECK(cls_lf_total_flux(&flux, ctx, lf) == CLS_OK);
     for (size_t i = 0; i < n; i++) sum += pr[i].flux;
     printf("%zu projection lights, %.6g lm of %.6g (dropped %.3g lm)\n", n, sum, flux, dropped);
     CHECK(n > 0);

@@ -215,7 +215,8 @@ static void run_lamp(cls_ctx *ctx, const char *lamp_name, int asan, double flux_
     CHECK(bad_sigma == 0);
     CHECK_NEAR(sum_w, (double)rep.rays, 0.5);
 
-    double flux_ref = cls_lamp_flux(lamp), flux = cls_lf_flux(lf);
+    double flux_ref = cls_lamp_flux(lamp), flux = NAN;
+    CHECK(cls_lf_total_flux(&flux, ctx, lf) == CLS_OK);
     CHECK_NEAR(lf->flux, flux, 1e-9 * flux_ref);
     double flux_err = flux / flux_ref - 1;
 
@@ -224,7 +225,6 @@ static void run_lamp(cls_ctx *ctx, const char *lamp_name, int asan, double flux_
     double cx = 0.5 * (lf->box.min.x + lf->box.max.x), cy = 0.5 * (lf->box.min.y + lf->box.max.y);
     enum { NR = 32 };
     double d2 = 0, r2 = 0, t1 = omp_get_wtime();
-    CHECK(cls_lf_prepare(lf, ctx) == CLS_OK);
 #pragma omp parallel for schedule(dynamic) reduction(+ : d2, r2)
     for (int j = 0; j < NR * NR; j++) {
         double x = cx + 4 * size * ((j % NR + 0.5) / NR - 0.5), y = cy + 4 * size * ((j / NR + 0.5) / NR - 0.5);

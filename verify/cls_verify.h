@@ -125,7 +125,7 @@ typedef struct cls_verify_opts {
 /* The default: planes at 1, 2, 5, 10 box sizes, CLS_VERIFY_RES cells, default cell means. */
 void cls_verify_opts_default(cls_verify_opts *o);
 #define CLS_VERIFY_RES 64
-cls_status cls_verify_run(cls_ctx *ctx, cls_lightfield *lf, cls_source *ref, const cls_verify_opts *o,
+cls_status cls_verify_run(cls_ctx *ctx, const cls_lightfield *lf, cls_source *ref, const cls_verify_opts *o,
                           cls_verify_result *out);
 
 #ifdef __cplusplus

@@ -54,7 +54,7 @@ static double true_error(double rel, double noise) {
     return isfinite(noise) ? sqrt(rel * rel > noise * noise ? rel * rel - noise * noise : 0) : NAN;
 }
 
-cls_status cls_verify_run(cls_ctx *ctx, cls_lightfield *lf, cls_source *ref, const cls_verify_opts *o,
+cls_status cls_verify_run(cls_ctx *ctx, const cls_lightfield *lf, cls_source *ref, const cls_verify_opts *o,
                           cls_verify_result *out) {
     memset(out, 0, sizeof *out);
     int nplanes = o->nplanes > CLS_VERIFY_MAX_PLANES ? CLS_VERIFY_MAX_PLANES : o->nplanes;
@@ -64,9 +64,8 @@ cls_status cls_verify_run(cls_ctx *ctx, cls_lightfield *lf, cls_source *ref, con
         return cls_error(ctx, CLS_ERR_INPUT, ref->spec, 0,
                          "the reference carries %s but the canned light source %s — compare like with like",
                          cls_quantity_name(ref->quantity), cls_quantity_name(lf->quantity));
-    cls_status st = cls_lf_prepare(lf, ctx);
+    cls_status st = cls_lf_total_flux(&out->flux, ctx, lf);
     if (st) return st;
-    out->flux = cls_lf_flux(lf);
     out->ref_error = NAN;
     if (isfinite(o->flux_in)) {
         out->flux_ref = o->flux_in;
@@ -82,9 +81,8 @@ cls_status cls_verify_run(cls_ctx *ctx, cls_lightfield *lf, cls_source *ref, con
     } else if (ref->kind == CLS_SRC_FARFIELD) {
         out->flux_ref = cls_farfield_flux(ref->ff);
     } else {
-        st = cls_lf_prepare(ref->lf, ctx);
+        st = cls_lf_total_flux(&out->flux_ref, ctx, ref->lf);
         if (st) return st;
-        out->flux_ref = cls_lf_flux(ref->lf);
     }
     out->flux_rel_err = (out->flux - out->flux_ref) / out->flux_ref;
 
@@ -101,7 +99,9 @@ cls_status cls_verify_run(cls_ctx *ctx, cls_lightfield *lf, cls_source *ref, con
      * judging half's noise */
     if (!st && o->raw) st = cls_source_farfield(o->raw, ctx, 1, ff_ps);
     if (st) goto done;
-    cls_source self = {.kind = CLS_SRC_CANNED, .lf = lf, .quantity = lf->quantity, .box = lf->box, .spec = "light field"};
+    /* the light field as a source, borrowed and only read (cls_source's lf is not const
+     * because an opened source owns its own) */
+    cls_source self = {.kind = CLS_SRC_CANNED, .lf = (cls_lightfield *)lf, .quantity = lf->quantity, .box = lf->box, .spec = "light field"};
     st = cls_source_farfield(&self, ctx, avg, ff_lf);
     if (st) goto done;
     out->farfield_rel_l2 = cls_rel_l2(ff_lf, ff_ref, ffn);
