@@ -804,43 +804,26 @@ static cls_status prepare_frames(job *J, lamp_frame *fr, const cls_vec3 *dirs, s
     return st;
 }
 
-static cls_status run(job *J) {
+/* The lamp frames: a survey of the whole sphere, then the dense plan where it saw light, each
+ * frame's window rendered (fr[i].L); *vlmax the brightest luminance any frame saw. On failure
+ * the caller frees *fr_out and *dirs_out as on success (n_out frames). */
+static cls_status lamp_frames(job *J, cls_box box, lamp_frame **fr_out, cls_vec3 **dirs_out, size_t *n_out, size_t *n_survey_out,
+                              size_t *n_cap_out, double *vlmax_out) {
     cls_ctx *ctx = J->ctx;
     const cls_lamp *lamp = J->lamp;
     cls_status st = CLS_OK;
-    cls_mset set;
-    memset(&set, 0, sizeof set);
     lamp_frame *fr = NULL;
     cls_vec3 *dirs = NULL;
     size_t n = 0, n_cap = 0, n_survey = 0;
-    float *img = NULL;
-    int *corner = NULL;
-    cls_ctx **tctx = NULL;
-    int nthreads = threads_max();
-
-    J->s.dsnu = malloc((size_t)SC_W * SC_H * sizeof(float));
-    J->s.vig = malloc((size_t)SC_W * SC_H * sizeof(float));
-    if (!J->s.dsnu || !J->s.vig) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the sensor maps");
-    draw_truth(J);
-    make_sensor_maps(J);
-
-    tctx = calloc((size_t)nthreads, sizeof *tctx);
-    if (!tctx) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
-    for (int k = 0; k < nthreads; k++) {
-        if (cls_ctx_create(&tctx[k]) != CLS_OK) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
-        *cls_ctx_limits(tctx[k]) = *cls_ctx_limits(ctx); /* cls_raw_write checks the caller's limits */
-    }
-
     /* lamp frames, pass 1: the survey of the whole sphere */
-    cls_box box = cls_lamp_box(lamp);
     cls_vec3 bc = cls_v3_scale(cls_v3_add(box.min, box.max), 0.5);
     double rad = 0.5 * sqrt(3.0) * 1.02 * cls_box_size(box);
     dirs = make_survey(J->o.survey_step_deg, &n_survey);
-    if (!dirs) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the frame directions"); goto done; }
+    if (!dirs) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the frame directions"); goto fail; }
     fr = calloc(n_survey, sizeof *fr);
-    if (!fr) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the frames"); goto done; }
+    if (!fr) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the frames"); goto fail; }
     n = n_survey;
-    if ((st = prepare_frames(J, fr, dirs, 0, n, bc, rad))) goto done;
+    if ((st = prepare_frames(J, fr, dirs, 0, n, bc, rad))) goto fail;
     prog_phase(&J->pr, 0.0, 0.10, n);
 #pragma omp parallel for schedule(dynamic, 1)
     for (size_t i = 0; i < n; i++) {
@@ -850,31 +833,31 @@ static cls_status run(job *J) {
     /* pass 2: the dense plan where the survey saw light */
     {
         cls_vec3 *lit = malloc(n_survey * sizeof *lit);
-        if (!lit) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
+        if (!lit) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto fail; }
         size_t n_lit = 0;
         for (size_t i = 0; i < n_survey; i++)
             if (fr[i].vlmax > 0.0) lit[n_lit++] = dirs[i];
         size_t n_dense = 0;
         cls_vec3 *dd = make_dense(J->o.cap_step_deg, J->o.sphere_step_deg, J->o.survey_step_deg, lit, n_lit, &n_dense, &n_cap);
         free(lit);
-        if (!dd) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the frame directions"); goto done; }
+        if (!dd) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the frame directions"); goto fail; }
         if (n_survey + n_dense > SC_MAX_FRAMES) {
             free(dd);
             st = cls_error(ctx, CLS_ERR_USAGE, NULL, 0, "%zu lamp frames is more than %d — choose larger cap and sphere steps",
                            n_survey + n_dense, SC_MAX_FRAMES);
-            goto done;
+            goto fail;
         }
         cls_vec3 *all = realloc(dirs, (n_survey + n_dense) * sizeof *all);
         lamp_frame *fr2 = all ? realloc(fr, (n_survey + n_dense) * sizeof *fr2) : NULL;
         if (all) dirs = all;
         if (fr2) fr = fr2;
-        if (!all || !fr2) { free(dd); st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the frames"); goto done; }
+        if (!all || !fr2) { free(dd); st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the frames"); goto fail; }
         memcpy(dirs + n_survey, dd, n_dense * sizeof *dd);
         memset(fr + n_survey, 0, n_dense * sizeof *fr);
         free(dd);
         n = n_survey + n_dense;
     }
-    if ((st = prepare_frames(J, fr, dirs, n_survey, n, bc, rad))) goto done;
+    if ((st = prepare_frames(J, fr, dirs, n_survey, n, bc, rad))) goto fail;
     {
         size_t total = 0;
         for (size_t i = 0; i < n; i++) total += (size_t)fr[i].roi[2] * fr[i].roi[3];
@@ -882,7 +865,7 @@ static cls_status run(job *J) {
             st = cls_error(ctx, CLS_ERR_LIMIT, NULL, 0,
                            "%zu lamp frames hold %zu pixels, more than the simulator keeps in memory (2^29) — choose "
                            "larger cap and sphere steps", n, total);
-            goto done;
+            goto fail;
         }
     }
     prog_phase(&J->pr, 0.10, 0.60, n - n_survey);
@@ -895,24 +878,28 @@ static cls_status run(job *J) {
     for (size_t i = 0; i < n; i++) vlmax = fmax(vlmax, fr[i].vlmax);
     if (!(vlmax > 0.0)) {
         st = cls_error(ctx, CLS_ERR_INPUT, NULL, 0, "the lamp '%s' shows no light in any frame", cls_lamp_name(lamp));
-        goto done;
+        goto fail;
     }
+    *vlmax_out = vlmax;
+fail:
+    *fr_out = fr;
+    *dirs_out = dirs;
+    *n_out = n;
+    *n_survey_out = n_survey;
+    *n_cap_out = n_cap;
+    return st;
+}
 
-    /* exposures: the brightest pixel at SC_LAMP_FILL of full scale in the shortest */
-    double S = J->s.p[CLS_RIG_PHOT_SCALE];
-    int ne = J->o.n_exposures;
-    double lamp_t[SC_MAX_EXPOSURES];
-    lamp_t[0] = (SC_LAMP_FILL * SC_SAT - SC_BLACK_DN) / (S * vlmax);
-    for (int e = 1; e < ne; e++) lamp_t[e] = lamp_t[e - 1] * SC_RATIO;
-    double t_target = (SC_TARGET_FILL * SC_SAT - SC_BLACK_DN) / (S * SC_TGT_WHITE);
-    double t_flat = (SC_FLAT_FILL * SC_SAT - SC_BLACK_DN) / (S * J->s.ref_true);
-
+/* The manifest's lamp frames: angles, windows and the exposure bracket (registers the darks). */
+static cls_status manifest_lamp_frames(job *J, cls_mset *set, const lamp_frame *fr, size_t n, const double *lamp_t, int ne) {
+    cls_ctx *ctx = J->ctx;
+    cls_status st = CLS_OK;
     /* the manifest's lamp frames (registers the darks) */
-    set.n_frames = n;
-    set.frames = calloc(n, sizeof *set.frames);
-    if (!set.frames) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
+    set->n_frames = n;
+    set->frames = calloc(n, sizeof *set->frames);
+    if (!set->frames) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
     for (size_t i = 0; i < n && !st; i++) {
-        cls_mset_frame *m = &set.frames[i];
+        cls_mset_frame *m = &set->frames[i];
         m->outer_deg = fr[i].A;
         m->inner_deg = fr[i].B;
         memcpy(m->roi, fr[i].roi, sizeof m->roi);
@@ -930,8 +917,13 @@ static cls_status run(job *J) {
             }
         }
     }
-    if (st) goto done;
+    return st;
+}
 
+/* The lamp frames' counts, exposed and written in parallel (each thread with its own context);
+ * each frame's rendered window is freed once written. */
+static cls_status write_lamp_frames(job *J, cls_ctx **tctx, lamp_frame *fr, size_t n, const double *lamp_t, int ne) {
+    cls_ctx *ctx = J->ctx;
     /* lamp frames: counts, written in parallel (each thread with its own context) */
     prog_phase(&J->pr, 0.70, 0.18, n);
     {
@@ -977,21 +969,28 @@ static cls_status run(job *J) {
             }
             free(raw);
         }
-        if (pst) { st = cls_error(ctx, (cls_status)pst, NULL, 0, "%s", pmsg ? pmsg : "writing a lamp frame failed"); goto done; }
+        if (pst) return cls_error(ctx, (cls_status)pst, NULL, 0, "%s", pmsg ? pmsg : "writing a lamp frame failed");
     }
+    return CLS_OK;
+}
 
+/* The target frames (full sensor, one exposure each) and the flat field (the luminance
+ * standard over the whole sensor), into the manifest and the folder. */
+static cls_status target_and_flat(job *J, cls_mset *set, double t_target, double t_flat) {
+    cls_ctx *ctx = J->ctx;
+    cls_status st = CLS_OK;
     /* target frames: full sensor, one exposure */
     size_t nt = (size_t)J->o.n_target;
-    img = malloc((size_t)SC_W * SC_H * sizeof(float));
+    float *img = malloc((size_t)SC_W * SC_H * sizeof(float));
     float *raw = malloc((size_t)SC_W * SC_H * sizeof(float));
-    corner = malloc((size_t)((SC_W + TB - 1) / TB + 1) * ((SC_H + TB - 1) / TB + 1) * sizeof(int));
-    if (!img || !raw || !corner) { free(raw); st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
-    set.target_frames = calloc(nt, sizeof *set.target_frames);
-    if (!set.target_frames) { free(raw); st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
-    set.n_target_frames = nt;
+    int *corner = malloc((size_t)((SC_W + TB - 1) / TB + 1) * ((SC_H + TB - 1) / TB + 1) * sizeof(int));
+    if (!img || !raw || !corner) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
+    set->target_frames = calloc(nt, sizeof *set->target_frames);
+    if (!set->target_frames) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
+    set->n_target_frames = nt;
     prog_phase(&J->pr, 0.88, 0.08, nt);
     for (size_t k = 0; k < nt && !st; k++) {
-        cls_mset_target_frame *tf = &set.target_frames[k];
+        cls_mset_target_frame *tf = &set->target_frames[k];
         cls_gonio_angles_for_direction(target_direction(k, nt), &tf->outer_deg, &tf->inner_deg);
         char rel[64];
         snprintf(rel, sizeof rel, "target/t%03zu.png", k + 1);
@@ -1008,15 +1007,15 @@ static cls_status run(job *J) {
 
     /* flat field: the luminance standard over the whole sensor */
     if (!st) {
-        set.flat = calloc(SC_NFLAT, sizeof *set.flat);
-        if (!set.flat) st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
-        else set.n_flat = SC_NFLAT;
+        set->flat = calloc(SC_NFLAT, sizeof *set->flat);
+        if (!set->flat) st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
+        else set->n_flat = SC_NFLAT;
     }
     prog_phase(&J->pr, 0.96, 0.02, SC_NFLAT);
     for (size_t k = 0; k < SC_NFLAT && !st; k++) {
         char rel[64];
         snprintf(rel, sizeof rel, "flat/flat%02zu.png", k + 1);
-        if (!fill_exposure(J, &set.flat[k], rel, t_flat, 1.0, "flat")) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); break; }
+        if (!fill_exposure(J, &set->flat[k], rel, t_flat, 1.0, "flat")) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); break; }
 #pragma omp parallel for schedule(static)
         for (int y = 0; y < SC_H; y++) {
             int row[4] = {0, y, SC_W, 1};
@@ -1025,50 +1024,102 @@ static cls_status run(job *J) {
         st = write_image(ctx, J->tmp, rel, SC_W, SC_H, raw);
         prog_step(&J->pr);
     }
+done:
     free(raw);
-    if (st) goto done;
+    free(img);
+    free(corner);
+    return st;
+}
+
+/* The manifest's fixed part: names, the goniometer, the camera's nominal data, the target
+ * and the luminance standard. */
+static cls_status manifest_fields(job *J, cls_mset *set, cls_box box) {
+    const cls_lamp *lamp = J->lamp;
+    set->dir = strdup(J->tmp);
+    set->manifest_path = path_join(J->tmp, "manifest.json");
+    char name[128];
+    snprintf(name, sizeof name, "synthetic %s, seed %llu", cls_lamp_name(lamp), (unsigned long long)J->o.seed);
+    set->name = strdup(name);
+    set->gonio_type = strdup("lamp-rotating-two-axis");
+    set->camera_model = strdup("cls synthetic 640x480 12-bit monochrome");
+    set->lamp_description = strdup(cls_lamp_description(lamp) ? cls_lamp_description(lamp) : cls_lamp_name(lamp));
+    if (!set->dir || !set->manifest_path || !set->name || !set->gonio_type || !set->camera_model || !set->lamp_description)
+        return cls_error(J->ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
+    set->outer_range_deg[0] = -90.0;
+    set->outer_range_deg[1] = 90.0;
+    set->inner_range_deg[0] = -180.0;
+    set->inner_range_deg[1] = 180.0;
+    set->nominal_distance_m = J->o.distance_m;
+    set->width = SC_W;
+    set->height = SC_H;
+    set->pixel_pitch_m = SC_PITCH_M;
+    set->focal_length_m = SC_FOCAL_M;
+    set->bit_depth = SC_BITS;
+    set->saturation_dn = SC_SAT;
+    set->conversion_gain_e_per_dn = SC_KE;
+    set->read_noise_dn = SC_READ_DN;
+    set->dark_frames_averaged = SC_NDARK;
+    set->lamp_envelope = box;
+    set->quantity = cls_lamp_quantity(lamp);
+    set->target_cols = SC_TGT_COLS;
+    set->target_rows = SC_TGT_ROWS;
+    set->target_square_m = SC_TGT_SQ;
+    memset(set->target_R, 0, sizeof set->target_R);
+    set->target_R[0] = set->target_R[4] = set->target_R[8] = 1.0;
+    memcpy(set->target_t, tgt_t, sizeof set->target_t);
+    set->reference_luminance = SC_REF_CD;
+    set->reference_rel_uncertainty = SC_REF_REL;
+    return CLS_OK;
+}
+
+static cls_status run(job *J) {
+    cls_ctx *ctx = J->ctx;
+    const cls_lamp *lamp = J->lamp;
+    cls_status st = CLS_OK;
+    cls_mset set;
+    memset(&set, 0, sizeof set);
+    lamp_frame *fr = NULL;
+    cls_vec3 *dirs = NULL;
+    size_t n = 0, n_cap = 0, n_survey = 0;
+    cls_ctx **tctx = NULL;
+    int nthreads = threads_max();
+
+    J->s.dsnu = malloc((size_t)SC_W * SC_H * sizeof(float));
+    J->s.vig = malloc((size_t)SC_W * SC_H * sizeof(float));
+    if (!J->s.dsnu || !J->s.vig) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the sensor maps");
+    draw_truth(J);
+    make_sensor_maps(J);
+
+    tctx = calloc((size_t)nthreads, sizeof *tctx);
+    if (!tctx) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
+    for (int k = 0; k < nthreads; k++) {
+        if (cls_ctx_create(&tctx[k]) != CLS_OK) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
+        *cls_ctx_limits(tctx[k]) = *cls_ctx_limits(ctx); /* cls_raw_write checks the caller's limits */
+    }
+
+    cls_box box = cls_lamp_box(lamp);
+    double vlmax = 0;
+    if ((st = lamp_frames(J, box, &fr, &dirs, &n, &n_survey, &n_cap, &vlmax))) goto done;
+
+    /* exposures: the brightest pixel at SC_LAMP_FILL of full scale in the shortest */
+    double S = J->s.p[CLS_RIG_PHOT_SCALE];
+    int ne = J->o.n_exposures;
+    double lamp_t[SC_MAX_EXPOSURES];
+    lamp_t[0] = (SC_LAMP_FILL * SC_SAT - SC_BLACK_DN) / (S * vlmax);
+    for (int e = 1; e < ne; e++) lamp_t[e] = lamp_t[e - 1] * SC_RATIO;
+    double t_target = (SC_TARGET_FILL * SC_SAT - SC_BLACK_DN) / (S * SC_TGT_WHITE);
+    double t_flat = (SC_FLAT_FILL * SC_SAT - SC_BLACK_DN) / (S * J->s.ref_true);
+
+    if ((st = manifest_lamp_frames(J, &set, fr, n, lamp_t, ne))) goto done;
+    if ((st = write_lamp_frames(J, tctx, fr, n, lamp_t, ne))) goto done;
+    if ((st = target_and_flat(J, &set, t_target, t_flat))) goto done;
 
     /* dark frames */
     prog_phase(&J->pr, 0.98, 0.02, J->n_dark);
     if ((st = write_darks(J))) goto done;
 
     /* manifest and truth */
-    set.dir = strdup(J->tmp);
-    set.manifest_path = path_join(J->tmp, "manifest.json");
-    char name[128];
-    snprintf(name, sizeof name, "synthetic %s, seed %llu", cls_lamp_name(lamp), (unsigned long long)J->o.seed);
-    set.name = strdup(name);
-    set.gonio_type = strdup("lamp-rotating-two-axis");
-    set.camera_model = strdup("cls synthetic 640x480 12-bit monochrome");
-    set.lamp_description = strdup(cls_lamp_description(lamp) ? cls_lamp_description(lamp) : cls_lamp_name(lamp));
-    if (!set.dir || !set.manifest_path || !set.name || !set.gonio_type || !set.camera_model || !set.lamp_description) {
-        st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
-        goto done;
-    }
-    set.outer_range_deg[0] = -90.0;
-    set.outer_range_deg[1] = 90.0;
-    set.inner_range_deg[0] = -180.0;
-    set.inner_range_deg[1] = 180.0;
-    set.nominal_distance_m = J->o.distance_m;
-    set.width = SC_W;
-    set.height = SC_H;
-    set.pixel_pitch_m = SC_PITCH_M;
-    set.focal_length_m = SC_FOCAL_M;
-    set.bit_depth = SC_BITS;
-    set.saturation_dn = SC_SAT;
-    set.conversion_gain_e_per_dn = SC_KE;
-    set.read_noise_dn = SC_READ_DN;
-    set.dark_frames_averaged = SC_NDARK;
-    set.lamp_envelope = box;
-    set.quantity = cls_lamp_quantity(lamp);
-    set.target_cols = SC_TGT_COLS;
-    set.target_rows = SC_TGT_ROWS;
-    set.target_square_m = SC_TGT_SQ;
-    memset(set.target_R, 0, sizeof set.target_R);
-    set.target_R[0] = set.target_R[4] = set.target_R[8] = 1.0;
-    memcpy(set.target_t, tgt_t, sizeof set.target_t);
-    set.reference_luminance = SC_REF_CD;
-    set.reference_rel_uncertainty = SC_REF_REL;
+    if ((st = manifest_fields(J, &set, box))) goto done;
     if ((st = cls_mset_write(ctx, J->tmp, &set))) goto done;
     st = write_truth(J, n, n_cap, n_survey, lamp_t, ne, t_target, t_flat);
 
@@ -1077,8 +1128,6 @@ done:
         for (size_t i = 0; i < n; i++) free(fr[i].L);
     free(fr);
     free(dirs);
-    free(img);
-    free(corner);
     if (tctx)
         for (int k = 0; k < nthreads; k++) cls_ctx_free(tctx[k]);
     free(tctx);

@@ -446,17 +446,16 @@ static int is_gen_type(int code) {
     return 0;
 }
 
-static cls_status parse(reader *r, char *buf, size_t len) {
+/* The header lines up to TILT=: the version line, keywords ([MORE] joined), free text;
+ * *pos moves past the TILT= line, *tilt_value_out points at its value (inside buf). */
+static cls_status parse_header(reader *r, char **pos, char *end, long *line_out, char **tilt_value_out) {
     cls_farfield *ff = r->ff;
     cls_limits *lim = cls_ctx_limits(r->ctx);
-    cls_status st;
-    char *p = buf, *end = buf + len;
-    if (len >= 3 && (unsigned char)p[0] == 0xEF && (unsigned char)p[1] == 0xBB && (unsigned char)p[2] == 0xBF) p += 3;
-
     /* header lines up to TILT= */
     long line = 0;
     int have_tilt = 0;
-    char *tv = NULL;
+    char *tv = NULL, *p = *pos;
+    cls_status st;
     while (p < end) {
         char *s = p;
         while (p < end && *p != '\n' && *p != '\r') p++;
@@ -522,14 +521,18 @@ static cls_status parse(reader *r, char *buf, size_t len) {
                       "required keyword [%s] is missing", req[i]);
         }
     }
+    *pos = p;
+    *line_out = line;
+    *tilt_value_out = tv;
+    return CLS_OK;
+}
 
-    toks tk;
-    tk_init(&tk, p, end, line + 1, r->path);
-    tk.last_line = line; /* premature ends name the last line with a value, else the TILT line */
-    st = CLS_OK;
-
+/* TILT=NONE, TILT=INCLUDE (the block read from the token stream) or TILT=<file>. */
+static cls_status parse_tilt(reader *r, toks *tk, const char *tv) {
+    cls_farfield *ff = r->ff;
+    cls_status st = CLS_OK;
     if (!strcasecmp(tv, "NONE")) ff->tilt_kind = 0;
-    else if (!strcasecmp(tv, "INCLUDE")) { ff->tilt_kind = 1; st = read_tilt_block(r, &tk); }
+    else if (!strcasecmp(tv, "INCLUDE")) { ff->tilt_kind = 1; st = read_tilt_block(r, tk); }
     else if (!*tv)
         st = rfail(r, CLS_ERR_INPUT, "ies.bad_tilt", r->path, r->tilt_line, "TILT=NONE, TILT=INCLUDE or TILT=<file>",
                    "TILT= has no value");
@@ -539,75 +542,91 @@ static cls_status parse(reader *r, char *buf, size_t len) {
         if (!ff->tilt_file) st = nomem(r);
         else st = read_tilt_file(r, tv);
     }
-    if (st) goto out;
+    return st;
+}
 
+/* The ten numbers after TILT: lamps, lumens per lamp, multiplier, the angle counts, types,
+ * the opening, and the factors and watts; each number's line kept for later messages. */
+typedef struct ies_line {
     int lamps, nv, nh, type, units;
     double lumens, cm, dims[3], bf, f2, watts;
-    long l_lumens, l_cm, l_type, l_bf, l_f2, ln;
+    long l_lumens, l_cm, l_type, l_bf, l_f2;
+} ies_line;
+
+static cls_status parse_line10(reader *r, toks *tk, ies_line *q) {
+    cls_status st;
+    long ln;
     double x;
-    if ((st = next_num(r, &tk, &x, &ln, "the number of lamps"))) goto out;
+    if ((st = next_num(r, tk, &x, &ln, "the number of lamps"))) return st;
     if (x != floor(x) || x < 0 || x > IES_MAX_LAMPS) {
-        st = rfail(r, CLS_ERR_INPUT, "ies.bad_count", r->path, ln, "the first value after TILT (and its data) is the number of lamps",
-                   "number of lamps is %g; expected a whole number in 0..%d", x, IES_MAX_LAMPS);
-        goto out;
+        return rfail(r, CLS_ERR_INPUT, "ies.bad_count", r->path, ln, "the first value after TILT (and its data) is the number of lamps",
+                     "number of lamps is %g; expected a whole number in 0..%d", x, IES_MAX_LAMPS);
     }
-    lamps = (int)x;
-    if (lamps == 0) rwarn(r, "ies.bad_count", ln, NULL, "number of lamps is 0");
-    if ((st = next_num(r, &tk, &lumens, &l_lumens, "lumens per lamp"))) goto out;
-    if ((st = next_num(r, &tk, &cm, &l_cm, "the candela multiplier"))) goto out;
-    if ((st = next_int(r, &tk, &nv, 1, IES_MAX_ANGLES, "ies.bad_count", "the number of vertical angles",
-                       "nv and nh are the 4th and 5th values of the line after TILT"))) goto out;
-    if ((st = next_int(r, &tk, &nh, 1, IES_MAX_ANGLES, "ies.bad_count", "the number of horizontal angles",
-                       "nv and nh are the 4th and 5th values of the line after TILT"))) goto out;
-    if ((st = next_num(r, &tk, &x, &l_type, "the photometric type (1 = C, 2 = B, 3 = A)"))) goto out;
+    q->lamps = (int)x;
+    if (q->lamps == 0) rwarn(r, "ies.bad_count", ln, NULL, "number of lamps is 0");
+    if ((st = next_num(r, tk, &q->lumens, &q->l_lumens, "lumens per lamp"))) return st;
+    if ((st = next_num(r, tk, &q->cm, &q->l_cm, "the candela multiplier"))) return st;
+    if ((st = next_int(r, tk, &q->nv, 1, IES_MAX_ANGLES, "ies.bad_count", "the number of vertical angles",
+                       "nv and nh are the 4th and 5th values of the line after TILT"))) return st;
+    if ((st = next_int(r, tk, &q->nh, 1, IES_MAX_ANGLES, "ies.bad_count", "the number of horizontal angles",
+                       "nv and nh are the 4th and 5th values of the line after TILT"))) return st;
+    if ((st = next_num(r, tk, &x, &q->l_type, "the photometric type (1 = C, 2 = B, 3 = A)"))) return st;
     if (!(x == 1 || x == 2 || x == 3)) {
-        st = rfail(r, CLS_ERR_INPUT, "ies.bad_photometric_type", r->path, l_type, "1 = type C, 2 = type B, 3 = type A",
-                   "photometric type is %g", x);
-        goto out;
+        return rfail(r, CLS_ERR_INPUT, "ies.bad_photometric_type", r->path, q->l_type, "1 = type C, 2 = type B, 3 = type A",
+                     "photometric type is %g", x);
     }
-    type = (int)x;
-    if ((st = next_num(r, &tk, &x, &ln, "the units type (1 = feet, 2 = metres)"))) goto out;
+    q->type = (int)x;
+    if ((st = next_num(r, tk, &x, &ln, "the units type (1 = feet, 2 = metres)"))) return st;
     if (!(x == 1 || x == 2)) {
-        st = rfail(r, CLS_ERR_INPUT, "ies.bad_units", r->path, ln, "1 = feet, 2 = metres", "units type is %g", x);
-        goto out;
+        return rfail(r, CLS_ERR_INPUT, "ies.bad_units", r->path, ln, "1 = feet, 2 = metres", "units type is %g", x);
     }
-    units = (int)x;
+    q->units = (int)x;
     static const char *dimname[3] = {"the luminous opening width", "the luminous opening length",
                                      "the luminous opening height"};
     for (int i = 0; i < 3; i++)
-        if ((st = next_num(r, &tk, &dims[i], &ln, dimname[i]))) goto out;
-    if ((st = next_num(r, &tk, &bf, &l_bf, "the ballast factor"))) goto out;
-    if ((st = next_num(r, &tk, &f2, &l_f2, r->year == 2019 ? "the file generation type" : "the ballast-lamp photometric factor")))
-        goto out;
-    if ((st = next_num(r, &tk, &watts, &ln, "input watts"))) goto out;
+        if ((st = next_num(r, tk, &q->dims[i], &ln, dimname[i]))) return st;
+    if ((st = next_num(r, tk, &q->bf, &q->l_bf, "the ballast factor"))) return st;
+    if ((st = next_num(r, tk, &q->f2, &q->l_f2, r->year == 2019 ? "the file generation type" : "the ballast-lamp photometric factor")))
+        return st;
+    if ((st = next_num(r, tk, &q->watts, &ln, "input watts"))) return st;
+    return CLS_OK;
+}
 
+/* The angles (checked, the symmetry set from them) and the candela table into ff->raw; a
+ * table shorter than nv x nh is still read through, so that a bad value is reported before
+ * the end of the file. */
+static cls_status parse_table(reader *r, toks *tk, const ies_line *q) {
+    cls_farfield *ff = r->ff;
+    cls_limits *lim = cls_ctx_limits(r->ctx);
+    cls_status st;
+    long ln;
+    int nv = q->nv, nh = q->nh, type = q->type;
     size_t cells;
     if (!cls_size_mul(&cells, (size_t)nv, (size_t)nh) || cells > lim->max_grid_cells) {
-        st = rfail(r, CLS_ERR_LIMIT, "ies.too_large", r->path, l_type, "raise cls_limits.max_grid_cells",
-                   "%d x %d candela values exceed the limit of %zu", nv, nh, lim->max_grid_cells);
-        goto out;
+        return rfail(r, CLS_ERR_LIMIT, "ies.too_large", r->path, q->l_type, "raise cls_limits.max_grid_cells",
+                     "%d x %d candela values exceed the limit of %zu", nv, nh, lim->max_grid_cells);
     }
     ff->type = (cls_phot_type)type;
     ff->nv = nv;
     ff->nh = nh;
     ff->v_deg = malloc((size_t)nv * sizeof(double));
     ff->h_deg = malloc((size_t)nh * sizeof(double));
-    if (!ff->v_deg || !ff->h_deg) { st = nomem(r); goto out; }
+    if (!ff->v_deg || !ff->h_deg) return nomem(r);
     double vlo = -90, vhi = type == CLS_PHOT_C ? 180 : 90;
     double hlo = type == CLS_PHOT_C ? 0 : -180, hhi = type == CLS_PHOT_C ? 360 : 180;
-    if ((st = read_angles(r, &tk, ff->v_deg, nv, "vertical", vlo, vhi))) goto out;
-    long hline = tk.pos < tk.n ? tk.cur.line : tk.last_line;
-    if ((st = read_angles(r, &tk, ff->h_deg, nh, "horizontal", hlo, hhi))) goto out;
-    if ((st = set_symmetry(r, hline))) goto out;
+    if ((st = read_angles(r, tk, ff->v_deg, nv, "vertical", vlo, vhi))) return st;
+    long hline = tk->pos < tk->n ? tk->cur.line : tk->last_line;
+    if ((st = read_angles(r, tk, ff->h_deg, nh, "horizontal", hlo, hhi))) return st;
+    if ((st = set_symmetry(r, hline))) return st;
 
     /* enough values for the table? if not, still check them (a letter is a better message
        than an end of file), then name the plane that is short */
-    size_t left = tk.n - tk.pos;
+    size_t left = tk->n - tk->pos;
     int short_table = left < cells;
     if (!short_table) {
         ff->raw = malloc(cells * sizeof(double));
         ff->cd = malloc(cells * sizeof(double));
-        if (!ff->raw || !ff->cd) { st = nomem(r); goto out; }
+        if (!ff->raw || !ff->cd) return nomem(r);
     }
     int negatives = 0;
     long neg_line = 0;
@@ -616,76 +635,98 @@ static cls_status parse(reader *r, char *buf, size_t len) {
         int ih = (int)(i / (size_t)nv), iv = (int)(i % (size_t)nv);
         snprintf(what, sizeof what, "candela values for horizontal angle %g: %d of %d read", ff->h_deg[ih], iv, nv);
         double v;
-        if ((st = next_num(r, &tk, &v, &ln, what))) goto out;
+        if ((st = next_num(r, tk, &v, &ln, what))) return st;
         if (v < 0 && !negatives++) neg_line = ln;
         if (!short_table) ff->raw[i] = v;
     }
     if (negatives)
         rwarn(r, "ies.negative_candela", neg_line, NULL, "%d negative candela values (first on this line)", negatives);
-    if (tk.pos < tk.n) {
-        const tok *t = &tk.cur;
+    if (tk->pos < tk->n) {
+        const tok *t = &tk->cur;
         if (!(t->len == 3 && !strncasecmp(t->s, "END", 3)))
             rwarn(r, "ies.trailing_data", t->line, "nv or nh may be too small",
-                  "%zu values after the candela table, starting with '%.*s'", tk.n - tk.pos,
+                  "%zu values after the candela table, starting with '%.*s'", tk->n - tk->pos,
                   (int)(t->len > 20 ? 20 : t->len), t->s);
-        else if (tk.pos + 1 < tk.n)
-            rwarn(r, "ies.trailing_data", tk_next_line(&tk), NULL, "%zu tokens after END ignored", tk.n - tk.pos - 1);
+        else if (tk->pos + 1 < tk->n)
+            rwarn(r, "ies.trailing_data", tk_next_line(tk), NULL, "%zu tokens after END ignored", tk->n - tk->pos - 1);
     }
+    return CLS_OK;
+}
 
+/* The factors (absolute or relative photometry, multiplier, ballast and ballast-lamp factors,
+ * LM-63-2019's file generation type), the candela values scaled, the opening in metres and
+ * one lamp set. */
+static cls_status apply_factors(reader *r, const ies_line *q) {
+    cls_farfield *ff = r->ff;
     /* factors and warnings that let reading continue */
-    if (lumens == -1) {
+    if (q->lumens == -1) {
         ff->absolute = 1;
         ff->lamp_flux_lm = NAN;
-    } else if (lumens <= 0) {
-        rwarn(r, "ies.lumens_nonpositive", l_lumens, "-1 means absolute photometry; read as absolute",
-              "lumens per lamp is %g", lumens);
+    } else if (q->lumens <= 0) {
+        rwarn(r, "ies.lumens_nonpositive", q->l_lumens, "-1 means absolute photometry; read as absolute",
+              "lumens per lamp is %g", q->lumens);
         ff->absolute = 1;
         ff->lamp_flux_lm = NAN;
     } else {
         ff->absolute = 0;
-        ff->lamp_flux_lm = lamps * lumens;
+        ff->lamp_flux_lm = q->lamps * q->lumens;
     }
-    if (cm <= 0)
-        rwarn(r, "ies.multiplier_nonpositive", l_cm, "applied as it is: every candela value becomes zero or negative",
-              "candela multiplier is %g", cm);
-    if (bf <= 0)
-        rwarn(r, "ies.ballast_factor_nonpositive", l_bf, "applied as it is", "ballast factor is %g", bf);
+    if (q->cm <= 0)
+        rwarn(r, "ies.multiplier_nonpositive", q->l_cm, "applied as it is: every candela value becomes zero or negative",
+              "candela multiplier is %g", q->cm);
+    if (q->bf <= 0)
+        rwarn(r, "ies.ballast_factor_nonpositive", q->l_bf, "applied as it is", "ballast factor is %g", q->bf);
     double blf = 1.0;
     if (r->year == 2019) {
-        ff->file_generation = (int)lround(f2 * 1e5);
+        ff->file_generation = (int)lround(q->f2 * 1e5);
         if (!is_gen_type(ff->file_generation))
-            rwarn(r, "ies.unknown_file_generation", l_f2, "LM-63-2019 codes: 1.00001 undefined, 1.00010 simulation, "
+            rwarn(r, "ies.unknown_file_generation", q->l_f2, "LM-63-2019 codes: 1.00001 undefined, 1.00010 simulation, "
                   "1.0xxxx unaccredited laboratory, 1.1xxxx accredited laboratory",
-                  "file generation type %.5f is not one of LM-63-2019's (not applied as a factor)", f2);
+                  "file generation type %.5f is not one of LM-63-2019's (not applied as a factor)", q->f2);
     } else {
-        blf = f2;
+        blf = q->f2;
         if (blf <= 0)
-            rwarn(r, "ies.ballast_lamp_factor_nonpositive", l_f2, "applied as it is", "ballast-lamp photometric factor is %g", blf);
+            rwarn(r, "ies.ballast_lamp_factor_nonpositive", q->l_f2, "applied as it is", "ballast-lamp photometric factor is %g", blf);
     }
-    ff->ballast_factor = bf;
-    ff->input_watts = watts;
-    ff->multiplier = cm * bf * blf;
+    ff->ballast_factor = q->bf;
+    ff->input_watts = q->watts;
+    ff->multiplier = q->cm * q->bf * blf;
+    size_t cells = (size_t)q->nv * (size_t)q->nh;
     for (size_t i = 0; i < cells; i++) ff->cd[i] = ff->raw[i] * ff->multiplier;
-    double scale = units == 1 ? IES_FEET_M : 1.0;
-    ff->width_m = dims[0] * scale;
-    ff->length_m = dims[1] * scale;
-    ff->height_m = dims[2] * scale;
+    double scale = q->units == 1 ? IES_FEET_M : 1.0;
+    ff->width_m = q->dims[0] * scale;
+    ff->length_m = q->dims[1] * scale;
+    ff->height_m = q->dims[2] * scale;
 
     /* one lamp set, so that EULUMDAT-minded consumers find the lamp data where they look */
     ff->lampsets = calloc(1, sizeof *ff->lampsets);
-    if (!ff->lampsets) { st = nomem(r); goto out; }
+    if (!ff->lampsets) return nomem(r);
     ff->nlampsets = 1;
-    ff->lampsets[0].count = lamps;
+    ff->lampsets[0].count = q->lamps;
     ff->lampsets[0].flux_lm = ff->lamp_flux_lm;
-    ff->lampsets[0].watts = watts;
+    ff->lampsets[0].watts = q->watts;
     for (int k = 0; k < ff->nkeywords; k++)
         if (!strcasecmp(ff->keywords[k].key, "LAMP") && ff->keywords[k].value[0]) {
             ff->lampsets[0].type = strdup(ff->keywords[k].value);
-            if (!ff->lampsets[0].type) { st = nomem(r); goto out; }
+            if (!ff->lampsets[0].type) return nomem(r);
             break;
         }
-out:
-    return st;
+    return CLS_OK;
+}
+
+static cls_status parse(reader *r, char *buf, size_t len) {
+    char *p = buf, *end = buf + len;
+    if (len >= 3 && (unsigned char)p[0] == 0xEF && (unsigned char)p[1] == 0xBB && (unsigned char)p[2] == 0xBF) p += 3;
+    long line = 0;
+    char *tv = NULL;
+    cls_status st = parse_header(r, &p, end, &line, &tv);
+    if (st) return st;
+    toks tk;
+    tk_init(&tk, p, end, line + 1, r->path);
+    tk.last_line = line; /* premature ends name the last line with a value, else the TILT line */
+    ies_line q;
+    if ((st = parse_tilt(r, &tk, tv)) || (st = parse_line10(r, &tk, &q)) || (st = parse_table(r, &tk, &q))) return st;
+    return apply_factors(r, &q);
 }
 
 cls_status cls_ies_read(cls_farfield **out, cls_ctx *ctx, const char *path, cls_diags *diags) {

@@ -238,9 +238,9 @@ static const char *isym_name(int isym) {
 
 static int near(double a, double b) { return fabs(a - b) <= LDT_ANGLE_TOL; }
 
-static cls_status parse(ldt_parser *p, cls_farfield *ff) {
+/* Lines 1-12: the identification, type, symmetry and the angle counts and steps. */
+static cls_status parse_head(ldt_parser *p, cls_farfield *ff) {
     cls_status st;
-    double d;
     if ((st = next_text(p, "line 1 (company identification)", &ff->ldt_text[0]))) return st;
     if ((st = next_int(p, "line 2 (Ityp, type indicator)", -1000000, 1000000, "ldt.bad_ityp", "", &ff->ldt_ityp))) return st;
     if (ff->ldt_ityp < 0 || ff->ldt_ityp > 3)
@@ -261,6 +261,13 @@ static cls_status parse(ldt_parser *p, cls_farfield *ff) {
                                 "line 10 (luminaire number)", "line 11 (file name)", "line 12 (date/user)"};
     for (int i = 0; i < 5; i++)
         if ((st = next_text(p, tw[i], &ff->ldt_text[i + 1]))) return st;
+    return CLS_OK;
+}
+
+/* Lines 13-21: the luminaire's and the luminous area's dimensions (mm -> m), and the
+ * luminous opening in the IES convention. */
+static cls_status parse_dims(ldt_parser *p, cls_farfield *ff) {
+    cls_status st;
     static const char *dw[9] = {"line 13 (luminaire length or diameter, mm)", "line 14 (luminaire width, mm)",
                                 "line 15 (luminaire height, mm)", "line 16 (luminous area length or diameter, mm)",
                                 "line 17 (luminous area width, mm)", "line 18 (luminous area height at C0, mm)",
@@ -284,56 +291,79 @@ static cls_status parse(ldt_parser *p, cls_farfield *ff) {
     if (aw == 0 && al > 0) { ff->length_m = -al; ff->width_m = -al; }
     else { ff->length_m = al; ff->width_m = aw; }
     ff->height_m = ah;
+    return CLS_OK;
+}
 
+/* What lines 22-26 say that the scaling needs later. */
+typedef struct ldt_sets {
+    int n, nneg;               /* lamp sets, those with a negative count (absolute photometry) */
+    double total_flux, watts;  /* summed over the sets */
+    long flux_line, conv_line; /* where the first set's flux and the conversion factor stand */
+} ldt_sets;
+
+/* Lines 22-27: DFF, LORL, conversion factor, tilt, the lamp sets and the direct ratios. */
+static cls_status parse_lampsets(ldt_parser *p, cls_farfield *ff, ldt_sets *t) {
+    cls_status st;
+    memset(t, 0, sizeof *t);
     if ((st = next_num(p, "line 22 (DFF, downward flux fraction, %)", &ff->ldt_dff))) return st;
     if ((st = next_num(p, "line 23 (LORL, light output ratio, %)", &ff->ldt_lorl))) return st;
     if ((st = next_num(p, "line 24 (conversion factor for intensities)", &ff->ldt_conversion))) return st;
-    long conv_line = (long)p->pos;
+    t->conv_line = (long)p->pos;
     if ((st = next_num(p, "line 25 (tilt of the luminaire during measurement)", &ff->ldt_tilt))) return st;
     int n;
     if ((st = next_int(p, "line 26 (n, number of lamp sets)", 1, LDT_MAX_SETS, "ldt.bad_nsets",
                        "a luminaire has 1..100 lamp sets, each described by six lines 26a-26f", &n))) return st;
+    t->n = n;
     ff->lampsets = calloc((size_t)n, sizeof *ff->lampsets);
     if (!ff->lampsets) return cls_error(p->ctx, CLS_ERR_NOMEM, p->path, 26, "out of memory");
     ff->nlampsets = n;
-    int nneg = 0;
-    double total_flux = 0, watts = 0;
-    long flux_line = 0;
     for (int k = 0; k < n; k++) {
         cls_lampset *s = &ff->lampsets[k];
         char w[96];
         snprintf(w, sizeof w, "line 26a (lamp set %d: number of lamps)", k + 1);
         if ((st = next_int(p, w, -100000, 100000, "ldt.bad_lamp_count", "a whole number of lamps; negative means absolute photometry", &s->count))) return st;
-        if (s->count < 0) nneg++;
+        if (s->count < 0) t->nneg++;
         snprintf(w, sizeof w, "line 26b (lamp set %d: lamp type)", k + 1);
         if ((st = next_text(p, w, &s->type))) return st;
         snprintf(w, sizeof w, "line 26c (lamp set %d: total luminous flux, lm)", k + 1);
         if ((st = next_num(p, w, &s->flux_lm))) return st;
-        if (!flux_line) flux_line = (long)p->pos;
+        if (!t->flux_line) t->flux_line = (long)p->pos;
         snprintf(w, sizeof w, "line 26d (lamp set %d: colour)", k + 1);
         if ((st = next_text(p, w, &s->colour))) return st;
         snprintf(w, sizeof w, "line 26e (lamp set %d: colour rendering group)", k + 1);
         if ((st = next_text(p, w, &s->cri))) return st;
         snprintf(w, sizeof w, "line 26f (lamp set %d: wattage including ballast, W)", k + 1);
         if ((st = next_num(p, w, &s->watts))) return st;
-        total_flux += s->flux_lm;
-        watts += s->watts;
+        t->total_flux += s->flux_lm;
+        t->watts += s->watts;
     }
     for (int i = 0; i < 10; i++) {
         char w[64];
         snprintf(w, sizeof w, "line 27 (direct ratio %d of 10)", i + 1);
         if ((st = next_num(p, w, &ff->ldt_direct_ratios[i]))) return st;
     }
-    int mc = ff->ldt_mc, ng = ff->ldt_ng, isym = ff->ldt_isym;
+    return CLS_OK;
+}
 
+/* Isym and Mc that do not fit together. */
+static cls_status bad_sym(ldt_parser *p, int mc, int isym) {
+    return fail(p, CLS_ERR_INPUT, 4, "ldt.sym_mc", "Isym 2 needs Mc divisible by 2, Isym 3 and 4 by 4",
+                "Mc %d does not fit Isym %d (%s)", mc, isym, isym_name(isym));
+}
+
+/* Lines 28-29: which planes are stored (*first, 0-based, and *ns of them), the C angles (all
+ * Mc, into p->C) and the gamma angles (into ff->v_deg), each range and order checked. */
+static cls_status parse_angles(ldt_parser *p, cls_farfield *ff, int *first_out, int *ns_out) {
+    cls_status st;
+    int mc = ff->ldt_mc, ng = ff->ldt_ng, isym = ff->ldt_isym;
     /* which of the Mc planes are stored (FORMATS.md): first (0-based) and count */
     int first = 0, ns = mc;
     switch (isym) {
     case 0: first = 0; ns = mc; break;
     case 1: first = 0; ns = 1; break;
-    case 2: if (mc % 2) goto bad_sym; first = 0; ns = mc / 2 + 1; break;
-    case 3: if (mc % 4) goto bad_sym; first = 3 * mc / 4; ns = mc / 2 + 1; break;
-    case 4: if (mc % 4) goto bad_sym; first = 0; ns = mc / 4 + 1; break;
+    case 2: if (mc % 2) return bad_sym(p, mc, isym); first = 0; ns = mc / 2 + 1; break;
+    case 3: if (mc % 4) return bad_sym(p, mc, isym); first = 3 * mc / 4; ns = mc / 2 + 1; break;
+    case 4: if (mc % 4) return bad_sym(p, mc, isym); first = 0; ns = mc / 4 + 1; break;
     }
     ff->ldt_mc1 = first + 1;
     ff->ldt_mc2 = first + ns;
@@ -393,7 +423,17 @@ static cls_status parse(ldt_parser *p, cls_farfield *ff) {
         warn(p, 7, "ldt.dg_mismatch", "Dg x (Ng - 1) should span the gamma angles (Dg 0 marks unequal spacing); the listed angles are used",
              "Dg %g x (Ng %d - 1) = %g, but the gamma angles span %g..%g", ff->ldt_dg, ng,
              ff->ldt_dg * (ng - 1), G[0], G[ng - 1]);
+    *first_out = first;
+    *ns_out = ns;
+    return CLS_OK;
+}
 
+/* Line 30 on: the stored planes' intensities (cd/klm) into ff->raw, in the IES plane order
+ * (Isym 3 mirrored), after checking that the file holds them all. */
+static cls_status parse_intensities(ldt_parser *p, cls_farfield *ff, int first, int ns) {
+    cls_status st;
+    double d;
+    int mc = ff->ldt_mc, ng = ff->ldt_ng, isym = ff->ldt_isym;
     /* intensities: check that the file holds them all before taking the memory */
     size_t cells;
     if (!cls_size_mul(&cells, (size_t)ns, (size_t)ng) || cells > cls_ctx_limits(p->ctx)->max_grid_cells) {
@@ -405,11 +445,11 @@ static cls_status parse(ldt_parser *p, cls_farfield *ff) {
     if (have < cells) {
         size_t k = have;
         int plane = (int)(k / (size_t)ng), g = (int)(k % (size_t)ng);
-        double c = C[(first + plane) % mc];
+        double c = p->C[(first + plane) % mc];
         return fail(p, CLS_ERR_INPUT, (long)p->nlines + 1, "ldt.premature_eof",
                     "the file is cut short or lines are missing; Mc, Ng and Isym fix how many intensities follow",
                     "file ends after line %zu, in the intensities of plane C%g (stored plane %d of %d) at gamma %g;"
-                    " expected %zu intensity lines, found %zu", p->nlines, c, plane + 1, ns, G[g], cells, have);
+                    " expected %zu intensity lines, found %zu", p->nlines, c, plane + 1, ns, ff->v_deg[g], cells, have);
     }
     ff->nh = ns;
     ff->h_deg = malloc((size_t)ns * sizeof *ff->h_deg);
@@ -419,7 +459,7 @@ static cls_status parse(ldt_parser *p, cls_farfield *ff) {
     size_t nneg_cd = 0;
     long neg_line = 0;
     for (int k = 0; k < ns; k++) {
-        double c = C[(first + k) % mc];
+        double c = p->C[(first + k) % mc];
         /* Isym 3: the stored C270..C0..C90 become 90..270 by the mirror C -> 180 - C, which
            maps each stored plane onto its mirror image holding the same data; the order
            reverses, so plane k goes to row ns-1-k. */
@@ -434,7 +474,7 @@ static cls_status parse(ldt_parser *p, cls_farfield *ff) {
         ff->h_deg[row] = h;
         for (int j = 0; j < ng; j++) {
             char w[96];
-            snprintf(w, sizeof w, "line 30 (intensity, plane C%g, gamma %g, cd/klm)", c, G[j]);
+            snprintf(w, sizeof w, "line 30 (intensity, plane C%g, gamma %g, cd/klm)", c, ff->v_deg[j]);
             if ((st = next_num(p, w, &d))) return st;
             if (d < 0) { if (!nneg_cd) neg_line = (long)p->pos; nneg_cd++; }
             ff->raw[(size_t)row * ng + j] = d;
@@ -452,7 +492,14 @@ static cls_status parse(ldt_parser *p, cls_farfield *ff) {
             break;
         }
     }
+    return CLS_OK;
+}
 
+/* The table in candela (cd/klm x the lamp sets' flux / 1000 x the conversion factor, or
+ * absolute), the symmetry in the IES convention, and the header's LORL and DFF against the
+ * table. */
+static cls_status scale_and_check(ldt_parser *p, cls_farfield *ff, const ldt_sets *t) {
+    int isym = ff->ldt_isym;
     /* symmetry in the IES convention core/farfield.c folds by */
     static const cls_phot_sym symmap[5] = {CLS_SYM_NONE, CLS_SYM_ROT, CLS_SYM_C0C180, CLS_SYM_C90C270, CLS_SYM_QUAD};
     ff->symmetry = symmap[isym];
@@ -461,40 +508,41 @@ static cls_status parse(ldt_parser *p, cls_farfield *ff) {
     /* absolute candela: cd/klm x (total flux of all sets) / 1000 x conversion factor */
     double conv = ff->ldt_conversion;
     if (conv == 0) {
-        warn(p, conv_line, "ldt.conversion_zero", "read as 1, the value almost every file carries",
+        warn(p, t->conv_line, "ldt.conversion_zero", "read as 1, the value almost every file carries",
              "line 24 (conversion factor) is 0");
         conv = 1;
     } else if (conv < 0) {
-        return fail(p, CLS_ERR_INPUT, conv_line, "ldt.bad_conversion", "the conversion factor scales intensities and is positive",
+        return fail(p, CLS_ERR_INPUT, t->conv_line, "ldt.bad_conversion", "the conversion factor scales intensities and is positive",
                     "line 24 (conversion factor) is %g", conv);
     }
-    ff->absolute = nneg > 0;
-    if (nneg > 0 && nneg < n)
+    ff->absolute = t->nneg > 0;
+    if (t->nneg > 0 && t->nneg < t->n)
         warn(p, 26, "ldt.mixed_photometry", "a negative lamp count marks absolute photometry for the whole file",
-             "%d of %d lamp sets have a negative lamp count; read as absolute photometry", nneg, n);
+             "%d of %d lamp sets have a negative lamp count; read as absolute photometry", t->nneg, t->n);
     if (ff->absolute) {
         ff->lamp_flux_lm = NAN;
-        if (total_flux > 0) ff->multiplier = total_flux / 1000.0 * conv;
+        if (t->total_flux > 0) ff->multiplier = t->total_flux / 1000.0 * conv;
         else {
-            warn(p, flux_line, "ldt.absolute_no_flux", "absolute photometry with no luminaire flux: the table is read as candela",
-                 "lamp flux field(s) sum to %g lm", total_flux);
+            warn(p, t->flux_line, "ldt.absolute_no_flux", "absolute photometry with no luminaire flux: the table is read as candela",
+                 "lamp flux field(s) sum to %g lm", t->total_flux);
             ff->multiplier = conv;
         }
     } else {
-        if (!(total_flux > 0))
-            return fail(p, CLS_ERR_INPUT, flux_line, "ldt.bad_lamp_flux",
+        if (!(t->total_flux > 0))
+            return fail(p, CLS_ERR_INPUT, t->flux_line, "ldt.bad_lamp_flux",
                         "relative photometry scales cd/klm by the lamp flux, which must be positive",
-                        "the lamp sets' flux sums to %g lm", total_flux);
-        ff->lamp_flux_lm = total_flux;
-        ff->multiplier = total_flux / 1000.0 * conv;
+                        "the lamp sets' flux sums to %g lm", t->total_flux);
+        ff->lamp_flux_lm = t->total_flux;
+        ff->multiplier = t->total_flux / 1000.0 * conv;
     }
+    size_t cells = (size_t)ff->nh * (size_t)ff->nv;
     for (size_t i = 0; i < cells; i++) ff->cd[i] = ff->raw[i] * ff->multiplier;
-    ff->input_watts = watts;
+    ff->input_watts = t->watts;
     ff->ballast_factor = 1.0;
 
     /* the header's ratios against the table */
     double flux = cls_farfield_flux(ff);
-    double ref = ff->absolute ? (total_flux > 0 ? total_flux : NAN) : total_flux;
+    double ref = ff->absolute ? (t->total_flux > 0 ? t->total_flux : NAN) : t->total_flux;
     if (isfinite(ref) && ref > 0) {
         double lor = 100.0 * flux / ref;
         if (fabs(lor - ff->ldt_lorl) > 1.0)
@@ -511,10 +559,16 @@ static cls_status parse(ldt_parser *p, cls_farfield *ff) {
                  "DFF (line 22) is %g %% but the table gives %.2f %%", ff->ldt_dff, dff);
     }
     return CLS_OK;
+}
 
-bad_sym:
-    return fail(p, CLS_ERR_INPUT, 4, "ldt.sym_mc", "Isym 2 needs Mc divisible by 2, Isym 3 and 4 by 4",
-                "Mc %d does not fit Isym %d (%s)", mc, isym, isym_name(isym));
+static cls_status parse(ldt_parser *p, cls_farfield *ff) {
+    cls_status st;
+    ldt_sets sets;
+    int first = 0, ns = 0;
+    if ((st = parse_head(p, ff)) || (st = parse_dims(p, ff)) || (st = parse_lampsets(p, ff, &sets)) ||
+        (st = parse_angles(p, ff, &first, &ns)) || (st = parse_intensities(p, ff, first, ns)))
+        return st;
+    return scale_and_check(p, ff, &sets);
 }
 
 cls_status cls_ldt_read(cls_farfield **out, cls_ctx *ctx, const char *path, cls_diags *diags) {
