@@ -367,8 +367,8 @@ static cls_status read_text_blocks(cls_tm25_reader *r) {
     return CLS_OK;
 }
 
-/* The additional columns' names, from *pos on. */
-static cls_status read_extra_names(cls_tm25_reader *r, uint64_t *pos_io) {
+/* The additional columns' names and the additional text block, from *pos on. */
+static cls_status read_extras(cls_tm25_reader *r, uint64_t *pos_io) {
     cls_tm25_header *h = &r->h;
     cls_ctx *ctx = r->ctx;
     const char *path = r->path;
@@ -392,18 +392,6 @@ static cls_status read_extra_names(cls_tm25_reader *r, uint64_t *pos_io) {
             pos += TM25_COLNAME_BYTES;
         }
     }
-    *pos_io = pos;
-    return CLS_OK;
-}
-
-/* The additional text block, from *pos on. */
-static cls_status read_additional_text(cls_tm25_reader *r, uint64_t *pos_io) {
-    cls_tm25_header *h = &r->h;
-    cls_ctx *ctx = r->ctx;
-    const char *path = r->path;
-    const uint64_t size = h->file_size;
-    cls_status s;
-    uint64_t pos = *pos_io;
     if (h->text_size > 0) {
         size_t ts = (size_t)h->text_size;
         if ((uint64_t)ts / 4 > cls_ctx_limits(ctx)->max_string)
@@ -463,7 +451,7 @@ static cls_status parse_header(cls_tm25_reader *r) {
     cls_status s;
     if ((s = parse_fixed(r)) || (s = read_text_blocks(r))) return s;
     uint64_t pos = TM25_FIXED_END;
-    if ((s = skip_spectra(r, &pos)) || (s = read_extra_names(r, &pos)) || (s = read_additional_text(r, &pos))) return s;
+    if ((s = skip_spectra(r, &pos)) || (s = read_extras(r, &pos))) return s;
     r->h.header_end = pos;
     return locate_rays(r, pos);
 }

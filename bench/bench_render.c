@@ -102,6 +102,7 @@ int main(int argc, char **argv) {
         cls_resample_opts ro;
         cls_resample_opts_default(&ro);
         ro.nu = ro.nv = nuv;
+        ro.ns = ro.nt = 64; /* the grid is given whole (cls_resample_opts) */
         cls_lightfield *lf;
         cls_resample_report rep;
         if (cls_resample_rays(&lf, ctx, &src, &ro, &rep)) return die(ctx, "resample");

@@ -131,8 +131,8 @@ bool conditioning(ceres::Problem &problem, const std::vector<double *> &blocks, 
     return true;
 }
 
-cls_status solve(cls_rig *rig, cls_ctx *ctx, const cls_calib_target *tg, size_t n_obs,
-                 const cls_calib_obs *obs, cls_calib_solve_report *rep) {
+/* The starting rig, the target and the observations are usable at all. */
+cls_status check_inputs(const cls_rig *rig, cls_ctx *ctx, const cls_calib_target *tg, size_t n_obs, const cls_calib_obs *obs) {
     for (int i = 0; i < CLS_RIG_COUNT; i++)
         if (!std::isfinite(rig->p[i]))
             return cls_error(ctx, CLS_ERR_USAGE, nullptr, 0, "cls_calib_solve: starting parameter %s is not finite",
@@ -143,9 +143,12 @@ cls_status solve(cls_rig *rig, cls_ctx *ctx, const cls_calib_target *tg, size_t 
         if (!std::isfinite(tg->R[k]) || (k < 3 && !std::isfinite(tg->t[k])))
             return cls_error(ctx, CLS_ERR_USAGE, nullptr, 0, "cls_calib_solve: the target's pose in the lamp frame is not finite");
     if (n_obs > 0 && !obs) return cls_error(ctx, CLS_ERR_USAGE, nullptr, 0, "cls_calib_solve: NULL observations");
+    return CLS_OK;
+}
 
-    /* Usable corners: finite angles and coordinates; a view counts with at least 4. */
-    std::vector<Corner> corners;
+/* Usable corners: finite angles and coordinates; a view counts with at least 4. Returns the
+ * number of views that count. */
+size_t usable_corners(const cls_calib_target *tg, size_t n_obs, const cls_calib_obs *obs, std::vector<Corner> &corners) {
     size_t n_views = 0;
     for (size_t v = 0; v < n_obs; v++) {
         const cls_calib_obs &o = obs[v];
@@ -160,6 +163,79 @@ cls_status solve(cls_rig *rig, cls_ctx *ctx, const cls_calib_target *tg, size_t 
         if (corners.size() - before >= 4) n_views++;
         else corners.resize(before);
     }
+    return n_views;
+}
+
+/* Levenberg-Marquardt (dense QR, one thread: the same answer every run), its summary into
+ * the report; an error unless it converged. */
+cls_status run_solver(cls_ctx *ctx, ceres::Problem &problem, cls_calib_solve_report *rep) {
+    ceres::Solver::Options so;
+    so.linear_solver_type = ceres::DENSE_QR;
+    so.max_num_iterations = 100;
+    so.function_tolerance = 1e-12;
+    so.parameter_tolerance = 1e-12;
+    so.gradient_tolerance = 1e-12;
+    so.num_threads = 1;
+    so.logging_type = ceres::SILENT;
+    so.minimizer_progress_to_stdout = false;
+    ceres::Solver::Summary sum;
+    ceres::Solve(so, &problem, &sum);
+
+    if (rep) {
+        rep->iterations = sum.iterations.empty() ? 0 : (int)sum.iterations.size() - 1;
+        rep->initial_cost = sum.initial_cost;
+        rep->final_cost = sum.final_cost;
+        std::string msg = sum.message.substr(0, sum.message.find('.'));
+        std::snprintf(rep->termination, sizeof rep->termination, "%s: %s",
+                      ceres::TerminationTypeToString(sum.termination_type), msg.c_str());
+    }
+    if (sum.termination_type != ceres::CONVERGENCE && sum.termination_type != ceres::USER_SUCCESS)
+        return cls_error(ctx, CLS_ERR_INPUT, nullptr, 0,
+                         "the calibration did not converge after %d iterations (%s: %s) — check the corner "
+                         "detections and the nominal rig", (int)sum.iterations.size() - 1,
+                         ceres::TerminationTypeToString(sum.termination_type), sum.message.c_str());
+    return CLS_OK;
+}
+
+/* Covariance: (J^T J)^-1 by SVD (so a rank deficiency is detected rather than hidden), scaled
+ * by the residual variance ssr / (m - n), in the rig's units, into C. */
+cls_status rig_covariance(cls_ctx *ctx, ceres::Problem &problem, const std::vector<double *> &blocks, const Conditioning &cond,
+                          double ssr, size_t m, size_t n, double *C) {
+    ceres::Covariance::Options co;
+    co.algorithm_type = ceres::DENSE_SVD;
+    co.null_space_rank = 0;
+    co.min_reciprocal_condition_number = kMinRcondJtJ;
+    co.apply_loss_function = true;
+    co.num_threads = 1;
+    ceres::Covariance covariance(co);
+    std::vector<const double *> cblocks(blocks.begin(), blocks.end());
+    if (!covariance.Compute(cblocks, &problem) || !covariance.GetCovarianceMatrix(cblocks, C))
+        return cls_error(ctx, CLS_ERR_INPUT, nullptr, 0,
+                         "the covariance is rank-deficient: Ceres cannot invert the normal matrix; %s is resolved worst "
+                         "(reciprocal condition %.2g) — spread the views over both goniometer angles",
+                         cond.weakest.c_str(), cond.rcond_norm);
+    const double s2 = ssr / (double)(m - n);
+    for (int i = 0; i < CLS_RIG_GEOM_COUNT; i++)
+        for (int j = 0; j < CLS_RIG_GEOM_COUNT; j++) {
+            double v = C[i * CLS_RIG_GEOM_COUNT + j] * kUnit[i] * kUnit[j] * s2;
+            if (!std::isfinite(v))
+                return cls_error(ctx, CLS_ERR_INTERNAL, nullptr, 0, "the covariance of %s is not finite — this is a bug in cls",
+                                 cls_rig_param_name(i));
+            C[i * CLS_RIG_GEOM_COUNT + j] = v;
+        }
+    for (int i = 0; i < CLS_RIG_GEOM_COUNT; i++)
+        if (!(C[i * CLS_RIG_GEOM_COUNT + i] >= 0))
+            return cls_error(ctx, CLS_ERR_INTERNAL, nullptr, 0, "negative variance of %s — this is a bug in cls",
+                             cls_rig_param_name(i));
+    return CLS_OK;
+}
+
+cls_status solve(cls_rig *rig, cls_ctx *ctx, const cls_calib_target *tg, size_t n_obs,
+                 const cls_calib_obs *obs, cls_calib_solve_report *rep) {
+    cls_status st0 = check_inputs(rig, ctx, tg, n_obs, obs);
+    if (st0) return st0;
+    std::vector<Corner> corners;
+    size_t n_views = usable_corners(tg, n_obs, obs, corners);
     if (rep) {
         rep->n_views = n_views;
         rep->n_points = corners.size();
@@ -192,31 +268,8 @@ cls_status solve(cls_rig *rig, cls_ctx *ctx, const cls_calib_target *tg, size_t 
                              "the starting rig cannot project every target corner — check the nominal camera pose and the angles");
     }
 
-    ceres::Solver::Options so;
-    so.linear_solver_type = ceres::DENSE_QR;
-    so.max_num_iterations = 100;
-    so.function_tolerance = 1e-12;
-    so.parameter_tolerance = 1e-12;
-    so.gradient_tolerance = 1e-12;
-    so.num_threads = 1;
-    so.logging_type = ceres::SILENT;
-    so.minimizer_progress_to_stdout = false;
-    ceres::Solver::Summary sum;
-    ceres::Solve(so, &problem, &sum);
-
-    if (rep) {
-        rep->iterations = sum.iterations.empty() ? 0 : (int)sum.iterations.size() - 1;
-        rep->initial_cost = sum.initial_cost;
-        rep->final_cost = sum.final_cost;
-        std::string msg = sum.message.substr(0, sum.message.find('.'));
-        std::snprintf(rep->termination, sizeof rep->termination, "%s: %s",
-                      ceres::TerminationTypeToString(sum.termination_type), msg.c_str());
-    }
-    if (sum.termination_type != ceres::CONVERGENCE && sum.termination_type != ceres::USER_SUCCESS)
-        return cls_error(ctx, CLS_ERR_INPUT, nullptr, 0,
-                         "the calibration did not converge after %d iterations (%s: %s) — check the corner "
-                         "detections and the nominal rig", (int)sum.iterations.size() - 1,
-                         ceres::TerminationTypeToString(sum.termination_type), sum.message.c_str());
+    cls_status st = run_solver(ctx, problem, rep);
+    if (st) return st;
 
     /* Residuals of the solution, through the model, without the loss. */
     double p[CLS_RIG_COUNT];
@@ -249,35 +302,8 @@ cls_status solve(cls_rig *rig, cls_ctx *ctx, const cls_calib_target *tg, size_t 
                          "the covariance is rank-deficient: the views cannot resolve %s (reciprocal condition %.2g) — "
                          "spread the views over both goniometer angles", cond.weakest.c_str(), cond.rcond_norm);
 
-    /* Covariance: (J^T J)^-1 by SVD (so a rank deficiency is detected rather than hidden),
-     * scaled by the residual variance sum r^2 / (m - n). */
-    ceres::Covariance::Options co;
-    co.algorithm_type = ceres::DENSE_SVD;
-    co.null_space_rank = 0;
-    co.min_reciprocal_condition_number = kMinRcondJtJ;
-    co.apply_loss_function = true;
-    co.num_threads = 1;
-    ceres::Covariance covariance(co);
-    std::vector<const double *> cblocks(blocks.begin(), blocks.end());
     double C[CLS_RIG_GEOM_COUNT * CLS_RIG_GEOM_COUNT];
-    if (!covariance.Compute(cblocks, &problem) || !covariance.GetCovarianceMatrix(cblocks, C))
-        return cls_error(ctx, CLS_ERR_INPUT, nullptr, 0,
-                         "the covariance is rank-deficient: Ceres cannot invert the normal matrix; %s is resolved worst "
-                         "(reciprocal condition %.2g) — spread the views over both goniometer angles",
-                         cond.weakest.c_str(), cond.rcond_norm);
-    const double s2 = ssr / (double)(m - n);
-    for (int i = 0; i < CLS_RIG_GEOM_COUNT; i++)
-        for (int j = 0; j < CLS_RIG_GEOM_COUNT; j++) {
-            double v = C[i * CLS_RIG_GEOM_COUNT + j] * kUnit[i] * kUnit[j] * s2;
-            if (!std::isfinite(v))
-                return cls_error(ctx, CLS_ERR_INTERNAL, nullptr, 0, "the covariance of %s is not finite — this is a bug in cls",
-                                 cls_rig_param_name(i));
-            C[i * CLS_RIG_GEOM_COUNT + j] = v;
-        }
-    for (int i = 0; i < CLS_RIG_GEOM_COUNT; i++)
-        if (!(C[i * CLS_RIG_GEOM_COUNT + i] >= 0))
-            return cls_error(ctx, CLS_ERR_INTERNAL, nullptr, 0, "negative variance of %s — this is a bug in cls",
-                             cls_rig_param_name(i));
+    if ((st = rig_covariance(ctx, problem, blocks, cond, ssr, m, n, C))) return st;
 
     /* Success: only now is the rig changed. */
     for (int i = 0; i < CLS_RIG_GEOM_COUNT; i++) {

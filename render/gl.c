@@ -370,38 +370,9 @@ static int camera_from_rays(gl_cam *c, const cls_scene *s, int w, int h) {
 
 static cls_vec3 col(const double R[3][3], int j) { return cls_v3(R[0][j], R[1][j], R[2][j]); }
 
-static cls_status render(float *img, unsigned char *mask, cls_ctx *ctx, const cls_scene *s, int w, int h, gl_res *r) {
-    cls_status st = CLS_OK;
-    GLint maxtex = 0, maxrb = 0;
-    glGetIntegerv(GL_MAX_TEXTURE_SIZE, &maxtex);
-    glGetIntegerv(GL_MAX_RENDERBUFFER_SIZE, &maxrb);
-    if (w > maxtex || h > maxtex || w > maxrb || h > maxrb)
-        return GLFAIL(ctx, "OpenGL: image %d x %d exceeds the driver's limit of %d texels per side — render "
-                      "a smaller image or use the CPU renderer", w, h, maxtex < maxrb ? maxtex : maxrb);
-
-    gl_cam cam;
-    if (!camera_from_rays(&cam, s, w, h))
-        return cls_error(ctx, CLS_ERR_INPUT, s->path, 0, "OpenGL: the scene's camera is degenerate (field of view) — "
-                         "give the camera a field of view between 0 and 180 degrees");
-
-    /* Scene extent, for the near planes (reversed float depth makes far irrelevant). */
-    double ext = 0;
-    for (int i = 0; i < s->nquads; i++) {
-        const cls_quad *q = &s->quads[i];
-        double l = cls_v3_len(q->e1) + cls_v3_len(q->e2) + cls_v3_len(cls_v3_sub(q->origin, cam.eye));
-        if (l > ext) ext = l;
-    }
-    if (!(ext > 0)) ext = 1;
-    float znear = (float)(1e-6 * ext);
-
-    r->prog_gbuf = program(ctx, &st, VS_GBUF, FS_GBUF, "G-buffer");
-    if (!r->prog_gbuf) return st;
-    r->prog_shadow = program(ctx, &st, VS_SHADOW, FS_SHADOW, "shadow-map");
-    if (!r->prog_shadow) return st;
-    r->prog_light = program(ctx, &st, VS_FULL, FS_LIGHT, "lighting");
-    if (!r->prog_light) return st;
-
-    /* Quads as two triangles: position, normal, (reflectance, id + 1). */
+/* The scene's quads as two triangles each (position, normal, (reflectance, id + 1)) in a
+ * vertex buffer; *nv the vertex count. */
+static cls_status upload_quads(cls_ctx *ctx, const cls_scene *s, gl_res *r, size_t *nv_out) {
     size_t nv = (size_t)s->nquads * 6, fl = 0;
     float *vb = NULL;
     if (nv) {
@@ -434,8 +405,13 @@ static cls_status render(float *img, unsigned char *mask, cls_ctx *ctx, const cl
         glVertexArrayAttribBinding(r->vao_quads, a, 0);
     }
     glCreateVertexArrays(1, &r->vao_empty);
+    *nv_out = nv;
+    return CLS_OK;
+}
 
-    /* Targets. */
+/* The G-buffer, accumulation and shadow-map targets, checked complete. */
+static cls_status make_targets(cls_ctx *ctx, gl_res *r, int w, int h) {
+    cls_status st;
     r->tex_gpos = make_tex(GL_RGBA32F, w, h, GL_NEAREST);
     r->tex_gnrm = make_tex(GL_RGBA32F, w, h, GL_NEAREST);
     r->tex_accum = make_tex(GL_R32F, w, h, GL_NEAREST);
@@ -459,8 +435,14 @@ static cls_status render(float *img, unsigned char *mask, cls_ctx *ctx, const cl
     if ((st = check_fbo(ctx, r->fbo_gbuf, "G-buffer")) || (st = check_fbo(ctx, r->fbo_accum, "accumulation")) ||
         (st = check_fbo(ctx, r->fbo_shadow, "shadow-map")))
         return st;
+    return CLS_OK;
+}
 
-    /* Reversed infinite depth: clip z = near, w = distance; depth = near / distance. */
+/* Reversed infinite depth (clip z = near, w = distance; depth = near / distance) and the
+ * G-buffer: every pixel's surface point and normal. */
+static cls_status draw_gbuffer(cls_ctx *ctx, gl_res *r, const gl_cam *cam, float znear, size_t nv, int w, int h) {
+    cls_status st;
+    const float zero4[4] = {0, 0, 0, 0};
     glClipControl(GL_LOWER_LEFT, GL_ZERO_TO_ONE);
     glDisable(GL_CULL_FACE); /* quads are two-sided for occlusion */
     glDepthFunc(GL_GREATER);
@@ -469,27 +451,29 @@ static cls_status render(float *img, unsigned char *mask, cls_ctx *ctx, const cl
     /* G-buffer. */
     glBindFramebuffer(GL_FRAMEBUFFER, r->fbo_gbuf);
     glViewport(0, 0, w, h);
-    const float zero4[4] = {0, 0, 0, 0};
     glClearBufferfv(GL_COLOR, 0, zero4);
     glClearBufferfv(GL_COLOR, 1, zero4);
     glClear(GL_DEPTH_BUFFER_BIT);
     glEnable(GL_DEPTH_TEST);
     GLuint pg = r->prog_gbuf;
-    set3(pg, "eye", cam.eye);
-    set3(pg, "cright", cam.right);
-    set3(pg, "cup", cam.up);
-    set3(pg, "cfwd", cam.fwd);
-    glProgramUniform2f(pg, glGetUniformLocation(pg, "ctan"), (float)cam.tanx, (float)cam.tany);
+    set3(pg, "eye", cam->eye);
+    set3(pg, "cright", cam->right);
+    set3(pg, "cup", cam->up);
+    set3(pg, "cfwd", cam->fwd);
+    glProgramUniform2f(pg, glGetUniformLocation(pg, "ctan"), (float)cam->tanx, (float)cam->tany);
     glProgramUniform1f(pg, glGetUniformLocation(pg, "znear"), znear);
     glUseProgram(pg);
     glBindVertexArray(r->vao_quads);
     if (nv) glDrawArrays(GL_TRIANGLES, 0, (GLsizei)nv);
     if ((st = check_gl(ctx, "rendering the G-buffer"))) return st;
+    return CLS_OK;
+}
 
-    glBindFramebuffer(GL_FRAMEBUFFER, r->fbo_accum);
-    glClearBufferfv(GL_COLOR, 0, zero4);
-
-    /* Per-light, per-slab, per-uv-node passes. */
+/* The paper's projective-texture passes: for every light, slab and uv node that carries
+ * light, its st image projected from the node's point (with a shadow map of the quads seen
+ * from it), added into the accumulation target. */
+static cls_status project_lights(cls_ctx *ctx, const cls_scene *s, gl_res *r, float znear, size_t nv, int w, int h) {
+    cls_status st;
     GLuint ps = r->prog_shadow, pl = r->prog_light;
     glProgramUniform1f(ps, glGetUniformLocation(ps, "znear"), znear);
     glProgramUniform1i(pl, glGetUniformLocation(pl, "gpos"), 0);
@@ -577,8 +561,13 @@ static cls_status render(float *img, unsigned char *mask, cls_ctx *ctx, const cl
             if ((st = check_gl(ctx, "projecting the st images"))) return st;
         }
     }
+    return CLS_OK;
+}
 
-    /* Read back, flipping rows: GL's row 0 is the bottom, the image's the top. */
+/* The accumulated image (and the mask of pixels that see a surface) read back, rows flipped:
+ * GL's row 0 is the bottom, the image's the top. */
+static cls_status read_back(float *img, unsigned char *mask, cls_ctx *ctx, gl_res *r, int w, int h) {
+    cls_status st;
     size_t npx = (size_t)w * (size_t)h;
     float *tmp = malloc(npx * 4 * sizeof(float));
     if (!tmp) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "OpenGL: out of memory reading back %d x %d", w, h);
@@ -602,6 +591,48 @@ static cls_status render(float *img, unsigned char *mask, cls_ctx *ctx, const cl
     for (size_t i = 0; i < npx; i++)
         if (!isfinite(img[i]) || img[i] < 0) img[i] = 0; /* cannot happen with finite L; never pass NaN on */
     return CLS_OK;
+}
+
+static cls_status render(float *img, unsigned char *mask, cls_ctx *ctx, const cls_scene *s, int w, int h, gl_res *r) {
+    cls_status st = CLS_OK;
+    GLint maxtex = 0, maxrb = 0;
+    glGetIntegerv(GL_MAX_TEXTURE_SIZE, &maxtex);
+    glGetIntegerv(GL_MAX_RENDERBUFFER_SIZE, &maxrb);
+    if (w > maxtex || h > maxtex || w > maxrb || h > maxrb)
+        return GLFAIL(ctx, "OpenGL: image %d x %d exceeds the driver's limit of %d texels per side — render "
+                      "a smaller image or use the CPU renderer", w, h, maxtex < maxrb ? maxtex : maxrb);
+
+    gl_cam cam;
+    if (!camera_from_rays(&cam, s, w, h))
+        return cls_error(ctx, CLS_ERR_INPUT, s->path, 0, "OpenGL: the scene's camera is degenerate (field of view) — "
+                         "give the camera a field of view between 0 and 180 degrees");
+
+    /* Scene extent, for the near planes (reversed float depth makes far irrelevant). */
+    double ext = 0;
+    for (int i = 0; i < s->nquads; i++) {
+        const cls_quad *q = &s->quads[i];
+        double l = cls_v3_len(q->e1) + cls_v3_len(q->e2) + cls_v3_len(cls_v3_sub(q->origin, cam.eye));
+        if (l > ext) ext = l;
+    }
+    if (!(ext > 0)) ext = 1;
+    float znear = (float)(1e-6 * ext);
+
+    r->prog_gbuf = program(ctx, &st, VS_GBUF, FS_GBUF, "G-buffer");
+    if (!r->prog_gbuf) return st;
+    r->prog_shadow = program(ctx, &st, VS_SHADOW, FS_SHADOW, "shadow-map");
+    if (!r->prog_shadow) return st;
+    r->prog_light = program(ctx, &st, VS_FULL, FS_LIGHT, "lighting");
+    if (!r->prog_light) return st;
+
+    size_t nv = 0;
+    if ((st = upload_quads(ctx, s, r, &nv)) || (st = make_targets(ctx, r, w, h)) ||
+        (st = draw_gbuffer(ctx, r, &cam, znear, nv, w, h)))
+        return st;
+    glBindFramebuffer(GL_FRAMEBUFFER, r->fbo_accum);
+    const float zero4[4] = {0, 0, 0, 0};
+    glClearBufferfv(GL_COLOR, 0, zero4);
+    if ((st = project_lights(ctx, s, r, znear, nv, w, h))) return st;
+    return read_back(img, mask, ctx, r, w, h);
 }
 
 cls_status cls_render_gl(float **out, int *w, int *h, unsigned char *mask, cls_ctx *ctx, const cls_scene *s,

@@ -39,7 +39,7 @@ static cls_lightfield *make_parabolic(cls_ctx *ctx, uint64_t nrays, int nuv) {
     cls_ray_source src = {src_read, src_rewind, &ls, CLS_LUMINANCE, "parabolic rays"};
     cls_resample_opts o;
     cls_resample_opts_default(&o);
-    if (nuv > 0) o.nu = o.nv = nuv;
+    if (nuv > 0) { o.nu = o.nv = nuv; o.ns = o.nt = 64; } /* the grid is given whole */
     cls_lightfield *lf = NULL;
     cls_resample_report rep;
     if (cls_resample_rays(&lf, ctx, &src, &o, &rep)) {
