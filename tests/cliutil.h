@@ -11,17 +11,10 @@
 
 typedef struct { int status; char *out; char *err; } t_run_result;
 
+/* A file's text, "" when it cannot be read (never NULL). */
 static inline char *t_slurp(const char *path) {
-    FILE *f = fopen(path, "rb");
-    if (!f) return strdup("");
-    fseek(f, 0, SEEK_END);
-    long n = ftell(f);
-    fseek(f, 0, SEEK_SET);
-    char *s = malloc((size_t)n + 1);
-    size_t got = fread(s, 1, (size_t)n, f);
-    s[got] = 0;
-    fclose(f);
-    return s;
+    char *s = t_read_file(path, NULL);
+    return s ? s : strdup("");
 }
 
 /* Runs `cls ARGS` (ARGS is a shell fragment). */

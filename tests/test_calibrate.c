@@ -356,18 +356,6 @@ static void test_photometric(void) {
 
 /* ---------------------------------------------------------------- (d) the file */
 
-static char *slurp(const char *path) {
-    FILE *f = fopen(path, "rb");
-    if (!f) return NULL;
-    fseek(f, 0, SEEK_END);
-    long n = ftell(f);
-    fseek(f, 0, SEEK_SET);
-    char *b = malloc((size_t)n + 1);
-    size_t k = fread(b, 1, (size_t)n, f);
-    b[k] = 0;
-    fclose(f);
-    return b;
-}
 static void spit(const char *path, const char *text, size_t n) {
     FILE *f = fopen(path, "wb");
     fwrite(text, 1, n, f);
@@ -418,7 +406,7 @@ static void test_file(void) {
     CHECK(memcmp(back.sigma, rig.sigma, sizeof rig.sigma) == 0);
     CHECK(memcmp(back.cov, rig.cov, sizeof rig.cov) == 0);
     CHECK(back.width == W && back.height == H);
-    char *text = slurp(path);
+    char *text = t_read_file(path, NULL);
     CHECK(text && strstr(text, "\"format\": \"cls-calibration\"") && strstr(text, "\"views_skipped\": 2"));
     CHECK(text && strstr(text, "\"camera_distance_m\""));
     CHECK_NEAR(cls_calib_camera_distance(&rig), D_NOM, 0.006);

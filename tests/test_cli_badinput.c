@@ -8,11 +8,6 @@ static unsigned char *g_good;
 static long g_size;
 static long g_rays = 1000;
 
-static void write_file(const char *path, const unsigned char *d, long n) {
-    FILE *f = fopen(path, "wb");
-    fwrite(d, 1, (size_t)n, f);
-    fclose(f);
-}
 
 /* Writes a corrupted copy, runs info and resample on it, checks the outcome. */
 static void expect_bad(const char *name, long cut, long off, const void *bytes, int nbytes, const char *word) {
@@ -24,7 +19,7 @@ static void expect_bad(const char *name, long cut, long off, const void *bytes, 
     memcpy(d, g_good, (size_t)g_size);
     if (off >= 0) memcpy(d + off, bytes, (size_t)nbytes);
     long n = cut > 0 ? cut : g_size;
-    write_file(in, d, n);
+    t_write_file(in, d, (size_t)(n));
     free(d);
     remove(out);
     const char *cmds[2] = {"info '%s' --json", "resample '%s' -o '%s'"};

@@ -34,14 +34,6 @@ static void expect_refused(const char *what, const char *fifo, const char *word,
     t_run_free(&r);
 }
 
-static void write_text(const char *path, const char *text) {
-    FILE *f = fopen(path, "w");
-    CHECK(f != NULL);
-    if (f) {
-        fputs(text, f);
-        fclose(f);
-    }
-}
 
 int main(void) {
     signal(SIGALRM, on_alarm);
@@ -71,7 +63,7 @@ int main(void) {
     snprintf(text, sizeof text,
              "IESNA:LM-63-2002\n[TEST] fifo\nTILT=%s\n1 1000 1 3 1 1 2 0.1 0.1 0.0\n1.0 1.0 10\n0 45 90\n0\n"
              "100 80 0\n", p[5]);
-    write_text(ies, text);
+    t_write_text(ies, text);
     expect_refused("an IES file's TILT= FIFO", p[5], "not a regular file", "validate '%s'%s", ies, "");
 
     /* a scene file that is a FIFO, and a scene whose light is one */
@@ -83,7 +75,7 @@ int main(void) {
              "camera eye 0 -1 0.5 look 0 0 0 up 0 0 1 fov 50 res 16 12\n"
              "quad origin -1 -1 0 edge1 2 0 0 edge2 0 2 0 reflectance 0.5\n"
              "light %s position 0 0 0.4 aim 0 0 -1\n", p[1]);
-    write_text(scene, text);
+    t_write_text(scene, text);
     expect_refused("a scene's FIFO light", p[1], "regular file", "render '%s' -o '%s'", scene, img);
     CHECK(!t_exists(img));
 
@@ -98,7 +90,7 @@ int main(void) {
     snprintf(target, sizeof target, "%s/special-target.txt", tmp);
     snprintf(rays, sizeof rays, "%s/special-rays.tm25ray", tmp);
     snprintf(canned, sizeof canned, "%s/special-canned.cls.exr", tmp);
-    write_text(target, "keep me\n");
+    t_write_text(target, "keep me\n");
     t_run_result r = t_cls("synth rays disk -n 2000 -o '%s'", rays);
     CHECK(r.status == 0);
     t_run_free(&r);

@@ -54,24 +54,7 @@ static int dir_entries(const char *d) {
     return n;
 }
 
-static int file_exists(const char *p) {
-    struct stat st;
-    return stat(p, &st) == 0;
-}
 
-static char *slurp(const char *p, size_t *len) {
-    FILE *f = fopen(p, "rb");
-    if (!f) return NULL;
-    fseek(f, 0, SEEK_END);
-    long n = ftell(f);
-    fseek(f, 0, SEEK_SET);
-    char *b = malloc((size_t)n + 1);
-    if (b && fread(b, 1, (size_t)n, f) != (size_t)n) { free(b); b = NULL; }
-    if (b) b[n] = 0;
-    if (len) *len = (size_t)n;
-    fclose(f);
-    return b;
-}
 
 static mode_t current_umask(void) {
     mode_t m = umask(022);
@@ -91,7 +74,7 @@ static void test_csv(cls_ctx *ctx) {
         for (int i = 0; i < N; i++) v[j * N + i] = 100.0 * j + i + 0.25;
     cls_plane_grid g = {N, 0.4, 1.5, v, "lx"};
     CHECK_MSG(cls_export_plane(ctx, path, &g) == CLS_OK, "%s", cls_ctx_message(ctx));
-    char *txt = slurp(path, NULL);
+    char *txt = t_read_file(path, NULL);
     CHECK(txt != NULL);
     if (!txt) return;
     CHECK(strncmp(txt, "x_m,y_m,E\n", 10) == 0);
@@ -120,7 +103,7 @@ static void test_csv(cls_ctx *ctx) {
     double w = 1.0 / 3.0;
     cls_plane_grid g1 = {1, 1.0, 2.0, &w, NULL};
     CHECK(cls_export_plane(ctx, path, &g1) == CLS_OK);
-    txt = slurp(path, NULL);
+    txt = t_read_file(path, NULL);
     CHECK(txt && strcmp(txt, "x_m,y_m,E\n0,0,0.333333333\n") == 0);
     free(txt);
 }
@@ -210,7 +193,7 @@ static void test_exr(cls_ctx *ctx) {
 
 static int png_size(const char *path, int *w, int *h) {
     size_t len = 0;
-    unsigned char *b = (unsigned char *)slurp(path, &len);
+    unsigned char *b = (unsigned char *)t_read_file(path, &len);
     int ok = b && len > 24 && memcmp(b, "\x89PNG\r\n\x1a\n", 8) == 0 && memcmp(b + 12, "IHDR", 4) == 0;
     if (ok) {
         *w = (b[16] << 24) | (b[17] << 16) | (b[18] << 8) | b[19];
@@ -318,7 +301,7 @@ static void test_failures(cls_ctx *ctx) {
         const char *m = cls_ctx_message(ctx);
         CHECK_MSG(strstr(m, ".csv") && strstr(m, ".exr") && strstr(m, ".png") && strstr(m, " — "), "%s", m);
     }
-    CHECK(dir_entries(d) == 0 && !file_exists(path));
+    CHECK(dir_entries(d) == 0 && !t_file_exists(path));
     join(path, sizeof path, d, "OUT.CSV"); /* extensions are case-blind */
     CHECK(cls_export_plane(ctx, path, &g) == CLS_OK);
     CHECK(dir_entries(d) == 1);
@@ -359,16 +342,16 @@ static void test_failures(cls_ctx *ctx) {
     /* a failed write leaves an existing destination untouched; a good one replaces it */
     join(path, sizeof path, d, "keep.csv");
     CHECK(cls_export_plane(ctx, path, &g) == CLS_OK);
-    char *before = slurp(path, NULL);
+    char *before = t_read_file(path, NULL);
     v[0] = NAN;
     CHECK(cls_export_plane(ctx, path, &g) == CLS_ERR_INPUT);
     v[0] = 0;
-    char *after = slurp(path, NULL);
+    char *after = t_read_file(path, NULL);
     CHECK(before && after && strcmp(before, after) == 0);
     free(after);
     v[0] = 99;
     CHECK(cls_export_plane(ctx, path, &g) == CLS_OK);
-    after = slurp(path, NULL);
+    after = t_read_file(path, NULL);
     CHECK(after && strstr(after, ",99\n") != NULL);
     free(before);
     free(after);

@@ -22,10 +22,6 @@ static void path_in(char *buf, size_t n, const char *dir, const char *name) {
     }
 }
 
-static int file_exists(const char *p) {
-    struct stat st;
-    return stat(p, &st) == 0;
-}
 
 static long file_size(const char *p) {
     struct stat st;
@@ -183,7 +179,7 @@ static void test_unwritable(cls_ctx *ctx, const char *dir) {
     if (!can_write) {
         CHECK_MSG(st == CLS_ERR_IO, "status %d", (int)st);
         CHECK(strstr(cls_ctx_message(ctx), path) != NULL);
-        CHECK(!file_exists(path));
+        CHECK(!t_file_exists(path));
         CHECK(count_prefixed(sub, "x.cls.exr") == 0);
     } else {
         printf("note: running as a user who may write read-only directories; checking a missing directory only\n");
@@ -196,7 +192,7 @@ static void test_unwritable(cls_ctx *ctx, const char *dir) {
     st = cls_lf_write_exr(ctx, path, a);
     CHECK_MSG(st == CLS_ERR_IO, "status %d", (int)st);
     CHECK(strstr(cls_ctx_message(ctx), path) != NULL);
-    CHECK(!file_exists(path));
+    CHECK(!t_file_exists(path));
     /* A regular file where a directory should be (fails for root too). */
     char plain[1024];
     path_in(plain, sizeof plain, dir, "plainfile");
@@ -229,7 +225,7 @@ static void test_unwritable(cls_ctx *ctx, const char *dir) {
     a->slab[4].u0 += 1e-3;
     CHECK(cls_lf_write_exr(ctx, path, a) == CLS_ERR_USAGE);
     a->slab[4].u0 -= 1e-3;
-    CHECK(!file_exists(path));
+    CHECK(!t_file_exists(path));
     /* A light field with NaN is refused before anything is created. */
     a->L[3][5] = NAN;
     path_in(path, sizeof path, dir, "nan.cls.exr");
@@ -237,7 +233,7 @@ static void test_unwritable(cls_ctx *ctx, const char *dir) {
     cls_ctx_clear(ctx);
     st = cls_lf_write_exr(ctx, path, a);
     CHECK(st == CLS_ERR_USAGE);
-    CHECK(!file_exists(path));
+    CHECK(!t_file_exists(path));
     CHECK(count_prefixed(dir, "nan.cls.exr") == 0);
     cls_lf_free(a);
 }

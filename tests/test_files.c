@@ -8,13 +8,6 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-static void write_file(const char *path, const char *data, size_t n) {
-    FILE *f = fopen(path, "wb");
-    CHECK(f != NULL);
-    if (!f) return;
-    CHECK(fwrite(data, 1, n, f) == n);
-    fclose(f);
-}
 
 /* cls_json_find_duplicate_key: where a key repeats within one object, and nothing else.
  * `key` is the repeated key as it appears (quotes included); the answer must be its second
@@ -64,7 +57,7 @@ int main(void) {
     size_t n = 100000;
     char *data = malloc(n);
     for (size_t i = 0; i < n; i++) data[i] = (char)(i % 251);
-    write_file(path, data, n);
+    t_write_file(path, data, n);
     char *buf = NULL;
     size_t len = 0;
     int e = cls_read_file(path, n, &buf, &len);
@@ -76,7 +69,7 @@ int main(void) {
     printf("limit 99999: errno %d (%s)\n", e, strerror(e));
     CHECK(e == EFBIG && buf == NULL && len == 0);
     /* an empty file */
-    write_file(path, "", 0);
+    t_write_file(path, "", 0);
     e = cls_read_file(path, 10, &buf, &len);
     CHECK(e == 0 && buf && len == 0 && buf[0] == 0);
     free(buf);

@@ -26,18 +26,6 @@ static void spit(const char *path, const char *data, size_t len) {
     fclose(f);
 }
 
-static char *slurp(const char *path, size_t *len) {
-    FILE *f = fopen(path, "rb");
-    if (!f) return NULL;
-    fseek(f, 0, SEEK_END);
-    long n = ftell(f);
-    fseek(f, 0, SEEK_SET);
-    char *d = malloc((size_t)n + 1);
-    *len = fread(d, 1, (size_t)n, f);
-    d[*len] = '\0';
-    fclose(f);
-    return d;
-}
 
 /* Lines of a text (LF, CRLF), trailing blanks cut; the caller frees lines[0] and lines. */
 static char **split_lines(const char *text, size_t *n) {
@@ -567,7 +555,7 @@ static int cmpstr(const void *a, const void *b) { return strcmp(*(char *const *)
  * cls_farfield_cd at its own (C, gamma) times the multiplier. Returns the max rel. error. */
 static double check_stored_planes(const char *path, const cls_farfield *ff) {
     size_t len, n;
-    char *t = slurp(path, &len);
+    char *t = t_read_file(path, &len);
     if (!t) return INFINITY;
     char **L = split_lines(t, &n);
     free(t);
@@ -682,7 +670,7 @@ static void test_corpus(const char *corpus) {
     char tsv[4200];
     snprintf(tsv, sizeof tsv, "%s/EXPECTED.tsv", corpus);
     size_t len, n;
-    char *t = slurp(tsv, &len);
+    char *t = t_read_file(tsv, &len);
     CHECK_MSG(t != NULL, "cannot read %s", tsv);
     if (t) {
         char **L = split_lines(t, &n);
@@ -731,7 +719,7 @@ static void test_corpus(const char *corpus) {
     for (int k = 0; k < 4; k++) {
         char p[4200];
         snprintf(p, sizeof p, "%s/%s", dir, cut[k]);
-        char *text = slurp(p, &len);
+        char *text = t_read_file(p, &len);
         if (!text) { CHECK_MSG(0, "cannot read %s", p); continue; }
         char **L = split_lines(text, &n);
         size_t need = n;

@@ -72,18 +72,6 @@ static void spit(const char *path, const void *data, size_t len) {
     fclose(f);
 }
 
-static unsigned char *slurp(const char *path, size_t *len) {
-    FILE *f = fopen(path, "rb");
-    if (!f) return NULL;
-    fseek(f, 0, SEEK_END);
-    long n = ftell(f);
-    fseek(f, 0, SEEK_SET);
-    unsigned char *d = malloc((size_t)n + 1);
-    *len = fread(d, 1, (size_t)n, f);
-    d[*len] = 0;
-    fclose(f);
-    return d;
-}
 
 static void fill_image(cls_image *im, int w, int h, float v) {
     im->w = w;
@@ -420,7 +408,7 @@ static void test_roundtrip(const char *tmp) {
     CHECK_MSG(st == CLS_OK, "%s", msg_of(ctx));
     char *mp = join(dir, "manifest.json");
     size_t len;
-    unsigned char *text = slurp(mp, &len);
+    unsigned char *text = (unsigned char *)t_read_file(mp, &len);
     CHECK(text != NULL);
     /* names are written relative to the set directory */
     CHECK(text && strstr((char *)text, "\"file\": \"f0_e0.png\"") != NULL);
@@ -514,14 +502,14 @@ static void test_roundtrip(const char *tmp) {
 
     /* a path that is neither under the set nor an existing file cannot be written, and the
      * manifest already there is left as it was */
-    text = slurp(mp, &len);
+    text = (unsigned char *)t_read_file(mp, &len);
     char *keep = s->frames[0].exposures[0].file;
     s->frames[0].exposures[0].file = strdup("no/such/relative.png");
     st = cls_mset_write(ctx, dir, s);
     CHECK(st == CLS_ERR_USAGE);
     CHECK(strstr(msg_of(ctx), "no/such/relative.png") != NULL);
     size_t len2;
-    unsigned char *text2 = slurp(mp, &len2);
+    unsigned char *text2 = (unsigned char *)t_read_file(mp, &len2);
     CHECK(text && text2 && len == len2 && memcmp(text, text2, len) == 0);
     free(s->frames[0].exposures[0].file);
     s->frames[0].exposures[0].file = keep;
@@ -633,7 +621,7 @@ static void test_bad_input(const char *tmp) {
         const char *img = json_object_get_string(json_object_object_get(path_get(base, "frames", 0, "exposures", 0), "file"));
         char *src = join(dir, img), *outside = join(dir, "../mset_outside.png"), *link = join(dir, "link_out.png");
         size_t n = 0;
-        unsigned char *bytes = slurp(src, &n);
+        unsigned char *bytes = (unsigned char *)t_read_file(src, &n);
         spit(outside, bytes, n);
         free(bytes);
         unlink(link);
@@ -736,7 +724,7 @@ static void test_bad_input(const char *tmp) {
     /* NaN (which json-c accepts) names the field */
     {
         size_t len;
-        char *text = (char *)slurp(mp, &len), *at = text ? strstr(text, "\"nominal_distance_m\": 0.8") : NULL;
+        char *text = (char *)(unsigned char *)t_read_file(mp, &len), *at = text ? strstr(text, "\"nominal_distance_m\": 0.8") : NULL;
         CHECK(at != NULL);
         if (at) {
             memcpy(at + strlen("\"nominal_distance_m\": "), "NaN", 3);
@@ -803,7 +791,7 @@ static void test_bad_input(const char *tmp) {
         /* truncated PNG */
         size_t len;
         char *good = join(dir, "f0_e1.png");
-        unsigned char *data = slurp(good, &len);
+        unsigned char *data = (unsigned char *)t_read_file(good, &len);
         p = join(dir, "truncated.png");
         spit(p, data, len / 2);
         EXPECT_ERR(cls_raw_read(&im, ctx, p, 0, 0), "truncated.png: truncated PNG file");

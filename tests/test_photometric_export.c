@@ -75,19 +75,6 @@ static void range(double *a, int n, double a0, double step) {
     for (int i = 0; i < n; i++) a[i] = a0 + i * step;
 }
 
-static char *slurp(const char *path, size_t *len) {
-    FILE *f = fopen(path, "rb");
-    if (!f) return NULL;
-    fseek(f, 0, SEEK_END);
-    long n = ftell(f);
-    fseek(f, 0, SEEK_SET);
-    char *b = malloc((size_t)n + 1);
-    size_t got = fread(b, 1, (size_t)n, f);
-    fclose(f);
-    b[got] = 0;
-    if (len) *len = got;
-    return b;
-}
 
 /* Splits text into lines (CR LF or LF), in place; returns the count. */
 static int split_lines(char *text, char **lines, int max) {
@@ -104,10 +91,6 @@ static int split_lines(char *text, char **lines, int max) {
     return n;
 }
 
-static int file_exists(const char *p) {
-    struct stat st;
-    return stat(p, &st) == 0;
-}
 
 /* No temporaries ("name.<hex>.tmp", or any hidden file) left in dir. */
 static int no_temporaries(const char *dir) {
@@ -166,7 +149,7 @@ typedef struct ies_parsed {
 static int parse_ies(const char *path, ies_parsed *p, char *lines_out[][1], const char *need_kw) {
     (void)lines_out;
     size_t len;
-    char *t = slurp(path, &len);
+    char *t = t_read_file(path, &len);
     if (!t) return 0;
     static char *lines[40000];
     memset(p, 0, sizeof *p);
@@ -290,7 +273,7 @@ typedef struct ldt_parsed {
 static int parse_ldt(const char *path, ldt_parsed *p) {
     memset(p, 0, sizeof *p);
     size_t len;
-    char *t = slurp(path, &len);
+    char *t = t_read_file(path, &len);
     if (!t) return 0;
     static char *L[400000];
     int n = split_lines(t, L, 400000);
@@ -487,7 +470,7 @@ static void test_symmetries(cls_ctx *ctx) {
     {
         char ies[1100];
         snprintf(ies, sizeof ies, "%s/photexp_tilt/tilt.ies", t_tmpdir());
-        char *t = slurp(ies, NULL);
+        char *t = t_read_file(ies, NULL);
         CHECK(t && strstr(t, "TILT=INCLUDE\r\n1\r\n3\r\n"));
         CHECK(t && strstr(t, "[MANUFAC] ACME Lighting\r\n"));
         CHECK(t && strstr(t, "[MORE] "));
@@ -555,7 +538,7 @@ static void test_ldt_source(cls_ctx *ctx) {
     if (r3) CHECK(compare_tables(ff, r3, 5, 0, 90, 2.5) < 1e-4);
     if (r3) CHECK_REL(r3->lamp_flux_lm, 3000, 1e-6);
     /* the header texts survive LDT -> LDT */
-    char *a = slurp(p1, NULL), *b = slurp(p2, NULL);
+    char *a = t_read_file(p1, NULL), *b = t_read_file(p2, NULL);
     char *la[40], *lb[40];
     if (a && b) {
         split_lines(a, la, 40);
@@ -583,15 +566,15 @@ static void test_refusals(cls_ctx *ctx) {
 
     ff->cd[20] = NAN;
     snprintf(p, sizeof p, "%s/nan.ies", d);
-    CHECK(cls_export_ies(ctx, p, ff) == CLS_ERR_INPUT && !file_exists(p));
+    CHECK(cls_export_ies(ctx, p, ff) == CLS_ERR_INPUT && !t_file_exists(p));
     snprintf(p, sizeof p, "%s/nan.ldt", d);
-    CHECK(cls_export_ldt(ctx, p, ff) == CLS_ERR_INPUT && !file_exists(p));
+    CHECK(cls_export_ldt(ctx, p, ff) == CLS_ERR_INPUT && !t_file_exists(p));
     snprintf(p, sizeof p, "%s/nan.png", d);
-    CHECK(cls_plot_polar(ctx, p, ff, NULL) == CLS_ERR_INPUT && !file_exists(p));
-    CHECK(cls_plot_cartesian(ctx, p, ff, NULL) == CLS_ERR_INPUT && !file_exists(p));
+    CHECK(cls_plot_polar(ctx, p, ff, NULL) == CLS_ERR_INPUT && !t_file_exists(p));
+    CHECK(cls_plot_cartesian(ctx, p, ff, NULL) == CLS_ERR_INPUT && !t_file_exists(p));
     ff->cd[20] = -1;
     snprintf(p, sizeof p, "%s/neg.ies", d);
-    CHECK(cls_export_ies(ctx, p, ff) == CLS_ERR_INPUT && !file_exists(p));
+    CHECK(cls_export_ies(ctx, p, ff) == CLS_ERR_INPUT && !t_file_exists(p));
     ff->cd[20] = 10;
 
     /* an existing file is left alone when the write is refused */
@@ -601,7 +584,7 @@ static void test_refusals(cls_ctx *ctx) {
     fclose(f);
     ff->cd[3] = INFINITY;
     CHECK(cls_export_ies(ctx, p, ff) == CLS_ERR_INPUT);
-    char *t = slurp(p, NULL);
+    char *t = t_read_file(p, NULL);
     CHECK(t && !strcmp(t, "old"));
     free(t);
     ff->cd[3] = 10;
@@ -609,15 +592,15 @@ static void test_refusals(cls_ctx *ctx) {
     /* nonsense */
     ff->symmetry = CLS_SYM_QUAD; /* planes 0..180 do not match */
     snprintf(p, sizeof p, "%s/sym.ies", d);
-    CHECK(cls_export_ies(ctx, p, ff) == CLS_ERR_USAGE && !file_exists(p));
-    CHECK(cls_export_ldt(ctx, p, ff) == CLS_ERR_USAGE && !file_exists(p));
+    CHECK(cls_export_ies(ctx, p, ff) == CLS_ERR_USAGE && !t_file_exists(p));
+    CHECK(cls_export_ldt(ctx, p, ff) == CLS_ERR_USAGE && !t_file_exists(p));
     ff->symmetry = CLS_SYM_C0C180;
     double keep = ff->v_deg[3];
     ff->v_deg[3] = ff->v_deg[2];
-    CHECK(cls_export_ies(ctx, p, ff) == CLS_ERR_USAGE && !file_exists(p));
+    CHECK(cls_export_ies(ctx, p, ff) == CLS_ERR_USAGE && !t_file_exists(p));
     ff->v_deg[3] = keep;
     ff->type = (cls_phot_type)7;
-    CHECK(cls_export_ldt(ctx, p, ff) == CLS_ERR_USAGE && !file_exists(p));
+    CHECK(cls_export_ldt(ctx, p, ff) == CLS_ERR_USAGE && !t_file_exists(p));
     ff->type = CLS_PHOT_C;
     CHECK(cls_export_ies(ctx, NULL, ff) == CLS_ERR_USAGE);
     CHECK(cls_export_ies(ctx, p, NULL) == CLS_ERR_USAGE);
@@ -627,16 +610,16 @@ static void test_refusals(cls_ctx *ctx) {
     const char *bad[] = {"out.txt", "out", "out.pdf", ".png"};
     for (int i = 0; i < 4; i++) {
         snprintf(p, sizeof p, "%s/%s", d, bad[i]);
-        CHECK(cls_plot_polar(ctx, p, ff, NULL) == CLS_ERR_USAGE && !file_exists(p));
-        CHECK(cls_plot_cartesian(ctx, p, ff, NULL) == CLS_ERR_USAGE && !file_exists(p));
+        CHECK(cls_plot_polar(ctx, p, ff, NULL) == CLS_ERR_USAGE && !t_file_exists(p));
+        CHECK(cls_plot_cartesian(ctx, p, ff, NULL) == CLS_ERR_USAGE && !t_file_exists(p));
     }
     double vals[16] = {0};
     cls_plane_grid g = {4, 1.0, 1.0, vals, "lx"};
     snprintf(p, sizeof p, "%s/iso.jpg", d);
-    CHECK(cls_plot_isolux(ctx, p, &g, NULL) == CLS_ERR_USAGE && !file_exists(p));
+    CHECK(cls_plot_isolux(ctx, p, &g, NULL) == CLS_ERR_USAGE && !t_file_exists(p));
     vals[5] = NAN;
     snprintf(p, sizeof p, "%s/iso.png", d);
-    CHECK(cls_plot_isolux(ctx, p, &g, NULL) == CLS_ERR_INPUT && !file_exists(p));
+    CHECK(cls_plot_isolux(ctx, p, &g, NULL) == CLS_ERR_INPUT && !t_file_exists(p));
     vals[5] = 0;
     /* unwritable directory */
     CHECK(cls_export_ies(ctx, "/nonexistent-dir/x.ies", ff) == CLS_ERR_IO);
@@ -649,7 +632,7 @@ static void test_refusals(cls_ctx *ctx) {
 
 static int png_size(const char *path, int *w, int *h) {
     size_t len;
-    unsigned char *b = (unsigned char *)slurp(path, &len);
+    unsigned char *b = (unsigned char *)t_read_file(path, &len);
     int ok = b && len > 24 && memcmp(b, "\x89PNG\r\n\x1a\n", 8) == 0 && memcmp(b + 12, "IHDR", 4) == 0;
     if (ok) {
         *w = (b[16] << 24) | (b[17] << 16) | (b[18] << 8) | b[19];
@@ -660,7 +643,7 @@ static int png_size(const char *path, int *w, int *h) {
 }
 
 static int is_svg(const char *path) {
-    char *t = slurp(path, NULL);
+    char *t = t_read_file(path, NULL);
     int ok = t && (!strncmp(t, "<?xml", 5) || !strncmp(t, "<svg", 4)) && strstr(t, "</svg>");
     free(t);
     return ok;

@@ -14,12 +14,6 @@
 
 static char g_examples[4096];
 
-static void write_text(const char *path, const char *text) {
-    FILE *f = fopen(path, "w");
-    if (!f) { perror(path); exit(1); }
-    fputs(text, f);
-    fclose(f);
-}
 
 /* ---------------------------------------------------------------- (a) parsing */
 
@@ -27,7 +21,7 @@ static void expect_error(cls_ctx *ctx, const char *dir, const char *name, const 
                          cls_status want, const char *what) {
     char path[4096], where[4200];
     snprintf(path, sizeof path, "%s/%s", dir, name);
-    write_text(path, text);
+    t_write_text(path, text);
     cls_scene *s = NULL;
     cls_status st = cls_scene_load(&s, ctx, path, &(cls_scene_opts){.light_override = NULL, .open_emitter = cls_lamp_open_emitter});
     const char *msg = cls_ctx_message(ctx);
@@ -82,7 +76,7 @@ static void test_parse(cls_ctx *ctx, const char *tmp) {
     /* a good file: units, comments, a box's six outward faces, the pose */
     char path[4096];
     snprintf(path, sizeof path, "%s/good.scene", tmp);
-    write_text(path, "# a comment\ncamera eye 0 -2 1 look 0 0 0 up 0 0 1 fov 45 res 32 24   # trailing\n"
+    t_write_text(path, "# a comment\ncamera eye 0 -2 1 look 0 0 0 up 0 0 1 fov 45 res 32 24   # trailing\n"
                      "box min -100mm -10cm -0.1 max 0.1m 0.1 0.1 reflectance 0.25\n"
                      "light @light position 0 0 0.5 aim 1 0 0 up 0 0 1 scale 2\n");
     cls_scene *s = NULL;
@@ -277,7 +271,7 @@ static void test_energy(cls_ctx *ctx, const char *tmp, const char *lamp_name) {
     char path[4096];
     snprintf(path, sizeof path, "%s/energy.scene", tmp);
     /* a 4 m floor 0.5 m under the lamp, looked at from straight above (the lamp is no geometry) */
-    write_text(path, "camera eye 0 0 3 look 0 0 0 up 0 1 0 fov 30 res 33 33\n"
+    t_write_text(path, "camera eye 0 0 3 look 0 0 0 up 0 1 0 fov 30 res 33 33\n"
                      "quad origin -2 -2 0 edge1 4 0 0 edge2 0 4 0 reflectance 0.8\n"
                      "light @light position 0 0 0.5 aim 0 0 -1\n");
     char spec[64];

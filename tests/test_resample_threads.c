@@ -24,26 +24,6 @@ static cls_lightfield *build(cls_ctx *ctx, const cls_lamp *lamp, size_t nrays, i
 }
 
 /* The whole file, or NULL. */
-static unsigned char *slurp(const char *path, size_t *n) {
-    FILE *f = fopen(path, "rb");
-    if (!f) return NULL;
-    unsigned char *buf = NULL;
-    size_t cap = 0;
-    *n = 0;
-    for (;;) {
-        if (*n == cap) {
-            cap = cap ? 2 * cap : (size_t)1 << 20;
-            unsigned char *b = realloc(buf, cap);
-            if (!b) { free(buf); fclose(f); return NULL; }
-            buf = b;
-        }
-        size_t got = fread(buf + *n, 1, cap - *n, f);
-        *n += got;
-        if (got == 0) break;
-    }
-    fclose(f);
-    return buf;
-}
 
 int main(void) {
     cls_ctx *ctx = NULL;
@@ -84,7 +64,7 @@ int main(void) {
         omp_set_num_threads(3);
         CHECK_MSG(cls_lf_write_exr(ctx, pb, a) == CLS_OK, "%s", cls_ctx_message(ctx));
         size_t na = 0, nb = 0;
-        unsigned char *fa = slurp(pa, &na), *fb = slurp(pb, &nb);
+        unsigned char *fa = (unsigned char *)t_read_file(pa, &na), *fb = (unsigned char *)t_read_file(pb, &nb);
         printf("files: %zu and %zu bytes\n", na, nb);
         CHECK(fa && fb && na == nb && na > 0 && memcmp(fa, fb, na) == 0);
         free(fa);

@@ -17,26 +17,6 @@
 #define W 640
 #define H 480
 
-static void rm_tree(const char *path) {
-    struct stat st;
-    if (lstat(path, &st) != 0) return;
-    if (S_ISDIR(st.st_mode)) {
-        DIR *d = opendir(path);
-        if (d) {
-            struct dirent *e;
-            while ((e = readdir(d)) != NULL) {
-                if (!strcmp(e->d_name, ".") || !strcmp(e->d_name, "..")) continue;
-                char c[4096];
-                snprintf(c, sizeof c, "%s/%s", path, e->d_name);
-                rm_tree(c);
-            }
-            closedir(d);
-        }
-        rmdir(path);
-    } else {
-        unlink(path);
-    }
-}
 
 /* Entries of a directory (-1 when it cannot be opened). */
 static int count_entries(const char *path) {
@@ -107,7 +87,7 @@ int main(void) {
     const char *tmp = t_tmpdir();
     char dir[1024], path[2048];
     snprintf(dir, sizeof dir, "%s/synth_disk", tmp);
-    rm_tree(dir);
+    t_rm_tree(dir);
 
     cls_ctx *ctx = NULL;
     cls_lamp *lamp = NULL;
@@ -328,7 +308,7 @@ int main(void) {
     /* an existing, non-empty directory is refused and left as it was */
     char keep[1024];
     snprintf(keep, sizeof keep, "%s/synth_nonempty", tmp);
-    rm_tree(keep);
+    t_rm_tree(keep);
     mkdir(keep, 0755);
     snprintf(path, sizeof path, "%s/keep.txt", keep);
     FILE *kf = fopen(path, "w");
@@ -359,13 +339,13 @@ int main(void) {
     memset(&bad, 0, sizeof bad);
     CHECK(cls_synth_camera(ctx, keep, lamp, &bad) == CLS_ERR_USAGE);
     CHECK_MSG(strstr(cls_ctx_message(ctx), "seed") != NULL, "%s", cls_ctx_message(ctx));
-    rm_tree(keep);
+    t_rm_tree(keep);
 
     /* a failure half-way (the full-sensor target images exceed the image limit, after the
      * lamp frames were written) leaves no directory behind */
     char fail[1024];
     snprintf(fail, sizeof fail, "%s/synth_fail", tmp);
-    rm_tree(fail);
+    t_rm_tree(fail);
     cls_ctx_clear(ctx);
     size_t saved = cls_ctx_limits(ctx)->max_image_pixels;
     cls_ctx_limits(ctx)->max_image_pixels = 100000;
@@ -379,8 +359,8 @@ int main(void) {
     char one[1024], two[1024];
     snprintf(one, sizeof one, "%s/synth_t1", tmp);
     snprintf(two, sizeof two, "%s/synth_t2", tmp);
-    rm_tree(one);
-    rm_tree(two);
+    t_rm_tree(one);
+    t_rm_tree(two);
 #ifdef _OPENMP
     int nth = omp_get_max_threads();
     omp_set_num_threads(1);
@@ -402,9 +382,9 @@ int main(void) {
         snprintf(c, sizeof c, "%s/%s", two, files[i]);
         CHECK_MSG(same_file(a, c), "%s differs between 1 and several threads", files[i]);
     }
-    rm_tree(one);
-    rm_tree(two);
-    rm_tree(dir);
+    t_rm_tree(one);
+    t_rm_tree(two);
+    t_rm_tree(dir);
 
     cls_lamp_free(lamp);
     cls_ctx_free(ctx);

@@ -21,17 +21,6 @@ static const char *tpath(const char *name) {
     return buf[k];
 }
 
-static int slurp(const char *path, unsigned char **data, size_t *len) {
-    FILE *f = fopen(path, "rb");
-    if (!f) return 0;
-    fseek(f, 0, SEEK_END);
-    long n = ftell(f);
-    fseek(f, 0, SEEK_SET);
-    *data = malloc(n > 0 ? (size_t)n : 1);
-    *len = fread(*data, 1, (size_t)n, f);
-    fclose(f);
-    return *len == (size_t)n;
-}
 
 static void spit(const char *path, const unsigned char *data, size_t len) {
     FILE *f = fopen(path, "wb");
@@ -275,7 +264,8 @@ static void test_bad_inputs(cls_ctx *ctx) {
     if (!write_rays(ctx, p, rays, N, CLS_LUMINANCE)) return;
     unsigned char *good = NULL;
     size_t len = 0;
-    int ok = slurp(p, &good, &len) && len == HDR_END + N * REC;
+    good = (unsigned char *)t_read_file(p, &len);
+    int ok = good && len == HDR_END + N * REC;
     CHECK(ok);
     if (!ok) { free(good); return; }
 

@@ -1,5 +1,5 @@
-/* Minimal test helpers shared by tests/test_*.c: CHECK macros that count failures,
- * the corpus directory, a scratch directory. */
+/* Test helpers shared by tests/test_*.c: CHECK macros that count failures, the corpus
+ * directory, a scratch directory, reading, writing and removing files. */
 #ifndef CLS_TESTUTIL_H
 #define CLS_TESTUTIL_H
 #include <stdio.h>
@@ -67,6 +67,66 @@ static inline int t_unnamed_outputs(const char *dir) {
     (void)dir;
     return 0;
 #endif
+}
+/* The whole file, NUL-terminated (malloc'd; *len, if given, its size without the NUL), or
+ * NULL when it cannot be opened or read. */
+static inline char *t_read_file(const char *path, size_t *len) {
+    FILE *f = fopen(path, "rb");
+    if (!f) return NULL;
+    char *buf = NULL;
+    size_t n = 0, cap = 0;
+    for (;;) {
+        if (n + 1 >= cap) {
+            size_t nc = cap ? 2 * cap : 4096;
+            char *b = realloc(buf, nc);
+            if (!b) { free(buf); fclose(f); return NULL; }
+            buf = b;
+            cap = nc;
+        }
+        size_t got = fread(buf + n, 1, cap - 1 - n, f);
+        n += got;
+        if (got == 0) break;
+    }
+    int bad = ferror(f);
+    fclose(f);
+    if (bad) { free(buf); return NULL; }
+    buf[n] = 0;
+    if (len) *len = n;
+    return buf;
+}
+static inline int t_file_exists(const char *path) {
+    struct stat st;
+    return stat(path, &st) == 0;
+}
+/* Writes n bytes to path (replacing it); a CHECK fails when it cannot. */
+static inline void t_write_file(const char *path, const void *data, size_t n) {
+    FILE *f = fopen(path, "wb");
+    CHECK_MSG(f != NULL, "cannot write %s", path);
+    if (!f) return;
+    CHECK(fwrite(data, 1, n, f) == n);
+    CHECK(fclose(f) == 0);
+}
+static inline void t_write_text(const char *path, const char *text) { t_write_file(path, text, strlen(text)); }
+/* Removes a file or a folder with everything below it (symbolic links are not followed). */
+static inline void t_rm_tree(const char *path) {
+    struct stat st;
+    if (lstat(path, &st) != 0) return;
+    if (S_ISDIR(st.st_mode)) {
+        DIR *d = opendir(path);
+        if (d) {
+            struct dirent *e;
+            while ((e = readdir(d)) != NULL) {
+                if (!strcmp(e->d_name, ".") || !strcmp(e->d_name, "..")) continue;
+                char c[4096];
+                int k = snprintf(c, sizeof c, "%s/%s", path, e->d_name);
+                if (k > 0 && (size_t)k < sizeof c) t_rm_tree(c);
+            }
+            closedir(d);
+        }
+        rmdir(path);
+    } else {
+        unlink(path);
+    }
 }
 /* A scratch directory for this test (created). */
 static inline const char *t_tmpdir(void) {
