@@ -685,8 +685,6 @@ typedef struct reader {
     exr_io io;
 } reader;
 
-#define BAD(r, ...) cls_error((r)->ctx, CLS_ERR_INPUT, (r)->path, 0, __VA_ARGS__)
-
 static cls_status load_attrs(reader *r, int k, part_attrs *pa) {
     for (size_t i = 0; i < NSPECS; i++) {
         const exr_attribute_t *a = NULL;
@@ -694,21 +692,21 @@ static cls_status load_attrs(reader *r, int k, part_attrs *pa) {
         exr_result_t rv = exr_get_attribute_by_name(r->ex, k, SPECS[i].name, &a);
         if (rv == EXR_ERR_NO_ATTR_BY_NAME || (rv == EXR_ERR_SUCCESS && !a)) {
             if (SPECS[i].required)
-                return BAD(r, "part %s lacks the attribute %s — not a canned light source (.cls.exr format %d)",
+                return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "part %s lacks the attribute %s — not a canned light source (.cls.exr format %d)",
                            cls_face_name(k), SPECS[i].name, CLS_FORMAT_VERSION);
             pa->a[i] = NULL;
             continue;
         }
         if (rv != EXR_ERR_SUCCESS)
-            return BAD(r, "cannot read attribute %s of part %s: %s — the header is damaged",
+            return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "cannot read attribute %s of part %s: %s — the header is damaged",
                        SPECS[i].name, cls_face_name(k), exr_why(&r->io, rv));
         if (a->type != SPECS[i].type)
-            return BAD(r, "attribute %s of part %s has type %s, expected %s — the file is not a valid .cls.exr",
+            return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "attribute %s of part %s has type %s, expected %s — the file is not a valid .cls.exr",
                        SPECS[i].name, cls_face_name(k), a->type_name ? a->type_name : type_name(a->type),
                        type_name(SPECS[i].type));
         if (a->type == EXR_ATTR_STRING &&
             (!a->string || a->string->length < 0 || (a->string->length > 0 && !a->string->str)))
-            return BAD(r, "attribute %s of part %s is a damaged string", SPECS[i].name, cls_face_name(k));
+            return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "attribute %s of part %s is a damaged string", SPECS[i].name, cls_face_name(k));
         if (a->type == EXR_ATTR_STRING && (size_t)a->string->length > cls_ctx_limits(r->ctx)->max_string)
             return cls_error(r->ctx, CLS_ERR_LIMIT, r->path, 0,
                              "attribute %s of part %s is %d bytes long, over the limit of %zu — raise the string limit if this is intended",
@@ -716,7 +714,7 @@ static cls_status load_attrs(reader *r, int k, part_attrs *pa) {
                              cls_ctx_limits(r->ctx)->max_string);
         if (a->type == EXR_ATTR_STRING && a->string->length > 0 &&
             memchr(a->string->str, 0, (size_t)a->string->length))
-            return BAD(r, "attribute %s of part %s contains a NUL byte", SPECS[i].name, cls_face_name(k));
+            return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "attribute %s of part %s contains a NUL byte", SPECS[i].name, cls_face_name(k));
         pa->a[i] = a;
     }
     return CLS_OK;
@@ -736,25 +734,25 @@ static cls_status check_image(reader *r, int k, int nu, int nv, int ns, int nt, 
     r->io.msg[0] = 0;
     exr_result_t rv = exr_get_storage(r->ex, k, &stor);
     if (rv != EXR_ERR_SUCCESS || stor != EXR_STORAGE_TILED)
-        return BAD(r, "part %s is not a tiled image — a .cls.exr stores one tile per uv sample", face);
+        return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "part %s is not a tiled image — a .cls.exr stores one tile per uv sample", face);
     exr_attr_box2i_t dw;
     rv = exr_get_data_window(r->ex, k, &dw);
-    if (rv != EXR_ERR_SUCCESS) return BAD(r, "part %s: cannot read its data window: %s", face, exr_why(&r->io, rv));
+    if (rv != EXR_ERR_SUCCESS) return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "part %s: cannot read its data window: %s", face, exr_why(&r->io, rv));
     int64_t w = (int64_t)dw.max.x - dw.min.x + 1, h = (int64_t)dw.max.y - dw.min.y + 1;
     if (w != (int64_t)nu * ns || h != (int64_t)nv * nt)
-        return BAD(r, "part %s has a %lldx%lld data window, expected %lldx%lld from the resolutions — the file is inconsistent",
+        return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "part %s has a %lldx%lld data window, expected %lldx%lld from the resolutions — the file is inconsistent",
                    face, (long long)w, (long long)h, (long long)nu * ns, (long long)nv * nt);
     uint32_t tx = 0, ty = 0;
     exr_tile_level_mode_t lm;
     exr_tile_round_mode_t rm;
     rv = exr_get_tile_descriptor(r->ex, k, &tx, &ty, &lm, &rm);
-    if (rv != EXR_ERR_SUCCESS) return BAD(r, "part %s: cannot read its tile description: %s", face, exr_why(&r->io, rv));
+    if (rv != EXR_ERR_SUCCESS) return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "part %s: cannot read its tile description: %s", face, exr_why(&r->io, rv));
     if (tx != (uint32_t)ns || ty != (uint32_t)nt || lm != EXR_TILE_ONE_LEVEL)
-        return BAD(r, "part %s has %ux%u tiles (level mode %d), expected %dx%d one-level tiles — one tile per uv sample",
+        return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "part %s has %ux%u tiles (level mode %d), expected %dx%d one-level tiles — one tile per uv sample",
                    face, (unsigned)tx, (unsigned)ty, (int)lm, ns, nt);
     const exr_attr_chlist_t *cl = NULL;
     rv = exr_get_channels(r->ex, k, &cl);
-    if (rv != EXR_ERR_SUCCESS || !cl) return BAD(r, "part %s: cannot read its channel list", face);
+    if (rv != EXR_ERR_SUCCESS || !cl) return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "part %s: cannot read its channel list", face);
     int y = 0, wgt = 0, sig = 0;
     for (int c = 0; c < cl->num_channels; c++) {
         const exr_attr_chlist_entry_t *e = &cl->entries[c];
@@ -762,16 +760,16 @@ static cls_status check_image(reader *r, int k, int nu, int nv, int ns, int nt, 
         int *slot = strcmp(nm, "Y") == 0 ? &y : strcmp(nm, "weight") == 0 ? &wgt : strcmp(nm, "sigma") == 0 ? &sig : NULL;
         if (!slot) continue; /* other channels are not ours; they are left unread */
         if (e->pixel_type != EXR_PIXEL_FLOAT || e->x_sampling != 1 || e->y_sampling != 1)
-            return BAD(r, "channel %s of part %s is not full-resolution FLOAT — a .cls.exr stores 32-bit floats",
+            return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "channel %s of part %s is not full-resolution FLOAT — a .cls.exr stores 32-bit floats",
                        nm, face);
         *slot = 1;
     }
-    if (!y) return BAD(r, "part %s has no FLOAT channel Y — it holds no radiance", face);
+    if (!y) return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "part %s has no FLOAT channel Y — it holds no radiance", face);
     if (k == 0) {
         *has_w = wgt;
         *has_s = sig;
     } else if (wgt != *has_w || sig != *has_s) {
-        return BAD(r, "part %s has a different set of weight/sigma channels than part +x — all six parts must be alike", face);
+        return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "part %s has a different set of weight/sigma channels than part +x — all six parts must be alike", face);
     }
     return CLS_OK;
 }
@@ -781,9 +779,9 @@ static cls_status check_slab(reader *r, int k, const part_attrs *pa, cls_box box
     const char *face = cls_face_name(k);
     int axis = k / 2, sign = (k % 2) ? -1 : 1;
     if (!str_is(get(pa, "clsFace"), face))
-        return BAD(r, "part %s has clsFace different from its name — the file is inconsistent", face);
+        return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "part %s has clsFace different from its name — the file is inconsistent", face);
     if (get_i(pa, "clsAxis") != axis || get_i(pa, "clsSign") != sign)
-        return BAD(r, "part %s has clsAxis %d clsSign %d, expected %d and %d for that face", face,
+        return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "part %s has clsAxis %d clsSign %d, expected %d and %d for that face", face,
                    get_i(pa, "clsAxis"), get_i(pa, "clsSign"), axis, sign);
     cls_slab sl;
     memset(&sl, 0, sizeof sl);
@@ -797,7 +795,7 @@ static cls_status check_slab(reader *r, int k, const part_attrs *pa, cls_box box
     sl.s0 = sw->x; sl.s1 = sw->y; sl.t0 = tw->x; sl.t1 = tw->y;
     const char *why = slab_problem(&sl, k, box);
     if (why)
-        return BAD(r, "part %s: %s (clsPlaneW, clsH, clsUWindow..clsTWindow) — the file is inconsistent", face, why);
+        return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "part %s: %s (clsPlaneW, clsH, clsUWindow..clsTWindow) — the file is inconsistent", face, why);
     /* The redundant frame was computed from the same doubles; allow for other writers'
      * rounding but not for a different geometry. */
     cls_vec3 frame[6];
@@ -809,7 +807,7 @@ static cls_status check_slab(reader *r, int k, const part_attrs *pa, cls_box box
     double tol = 1e-9 * scale;
     for (int i = 0; i < 6; i++)
         if (!near3(get_v3d(pa, FRAME_ATTR[i]), frame[i], tol))
-            return BAD(r, "part %s: %s disagrees with the windows and clsH — the file is inconsistent", face,
+            return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "part %s: %s disagrees with the windows and clsH — the file is inconsistent", face,
                        FRAME_ATTR[i]);
     *out = sl;
     return CLS_OK;
@@ -871,7 +869,7 @@ static cls_status read_part_tiles(reader *r, int k, cls_lightfield *lf) {
     }
     if (inited) exr_decoding_destroy(r->ex, &dec);
     if (rv != EXR_ERR_SUCCESS)
-        return BAD(r, "part %s: error %s tile (%d,%d): %s — the file is truncated or damaged", cls_face_name(k),
+        return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "part %s: error %s tile (%d,%d): %s — the file is truncated or damaged", cls_face_name(k),
                    what, bad_iu, bad_iv, exr_why(&r->io, rv));
     size_t cells = cls_lf_slab_cells(lf);
     const float *L = lf->L[k];
@@ -879,7 +877,7 @@ static cls_status read_part_tiles(reader *r, int k, cls_lightfield *lf) {
         if (!isfinite(L[i])) {
             size_t is = i % (size_t)lf->ns, it = (i / (size_t)lf->ns) % (size_t)lf->nt;
             size_t iuv = i / tile;
-            return BAD(r, "part %s: Y at node (iu=%zu, iv=%zu, is=%zu, it=%zu) is %s — radiance must be finite",
+            return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "part %s: Y at node (iu=%zu, iv=%zu, is=%zu, it=%zu) is %s — radiance must be finite",
                        cls_face_name(k), iuv % (size_t)lf->nu, iuv / (size_t)lf->nu, is, it,
                        isnan(L[i]) ? "NaN" : "infinite");
         }
@@ -894,14 +892,14 @@ static cls_status read_checks(reader *r, cls_lightfield *lf, const exr_attribute
     if (!a) return CLS_OK;
     const exr_attr_float_vector_t *fv = a->floatvector;
     if (!fv || fv->length < 0 || fv->length % 5 != 0 || fv->length / 5 > CLS_LF_MAX_CHECKS || (fv->length > 0 && !fv->arr))
-        return BAD(r, "clsValidationChecks holds %d floats; expected 5 per check (face, distance, side, error, noise), at most %d checks",
+        return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "clsValidationChecks holds %d floats; expected 5 per check (face, distance, side, error, noise), at most %d checks",
                    fv ? fv->length : -1, CLS_LF_MAX_CHECKS);
     for (int i = 0; i < fv->length / 5; i++) {
         const float *v = fv->arr + 5 * i;
         int face = (int)v[0];
         if (!(isfinite(v[0]) && v[0] == (float)face && face >= 0 && face < CLS_SLABS && v[1] > 0 && isfinite(v[1]) &&
               v[2] > 0 && isfinite(v[2]) && v[3] >= 0 && isfinite(v[3]) && v[4] >= 0 && isfinite(v[4])))
-            return BAD(r, "clsValidationChecks: check %d (%g, %g, %g, %g, %g) is not a face 0..5, two positive lengths and two non-negative errors",
+            return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "clsValidationChecks: check %d (%g, %g, %g, %g, %g) is not a face 0..5, two positive lengths and two non-negative errors",
                        i, (double)v[0], (double)v[1], (double)v[2], (double)v[3], (double)v[4]);
         cls_lf_check *c = &lf->checks[lf->n_checks++];
         c->face = face;
@@ -916,16 +914,16 @@ static cls_status read_checks(reader *r, cls_lightfield *lf, const exr_attribute
 static cls_status read_all(reader *r, cls_lightfield **out) {
     int count = 0;
     exr_result_t rv = exr_get_count(r->ex, &count);
-    if (rv != EXR_ERR_SUCCESS) return BAD(r, "cannot count the parts: %s", exr_why(&r->io, rv));
+    if (rv != EXR_ERR_SUCCESS) return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "cannot count the parts: %s", exr_why(&r->io, rv));
     if (count != CLS_SLABS)
-        return BAD(r, "has %d part%s, expected 6 (+x,-x,+y,-y,+z,-z) — not a canned light source", count,
+        return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "has %d part%s, expected 6 (+x,-x,+y,-y,+z,-z) — not a canned light source", count,
                    count == 1 ? "" : "s");
     part_attrs pa[CLS_SLABS];
     for (int k = 0; k < CLS_SLABS; k++) {
         const char *name = NULL;
         rv = exr_get_name(r->ex, k, &name);
         if (rv != EXR_ERR_SUCCESS || !name || strcmp(name, cls_face_name(k)) != 0)
-            return BAD(r, "part %d is named '%s', expected '%s' — parts must be +x,-x,+y,-y,+z,-z in that order", k,
+            return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "part %d is named '%s', expected '%s' — parts must be +x,-x,+y,-y,+z,-z in that order", k,
                        name ? name : "(none)", cls_face_name(k));
         cls_status st = load_attrs(r, k, &pa[k]);
         if (st != CLS_OK) return st;
@@ -933,32 +931,32 @@ static cls_status read_all(reader *r, cls_lightfield **out) {
     for (int k = 1; k < CLS_SLABS; k++)
         for (size_t i = 0; i < NSPECS; i++)
             if (SPECS[i].shared && !attr_equal(pa[0].a[i], pa[k].a[i]))
-                return BAD(r, "attribute %s of part %s differs from part +x — it must be the same in all six parts",
+                return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "attribute %s of part %s differs from part +x — it must be the same in all six parts",
                            SPECS[i].name, cls_face_name(k));
 
     const part_attrs *p0 = &pa[0];
     int ver = get_i(p0, "clsFormatVersion");
     if (ver != CLS_FORMAT_VERSION)
-        return BAD(r, "has format version %d, this cls reads version %d — %s", ver, CLS_FORMAT_VERSION,
+        return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "has format version %d, this cls reads version %d — %s", ver, CLS_FORMAT_VERSION,
                    ver > CLS_FORMAT_VERSION ? "use a newer cls" : "the version number is invalid");
     if (!str_is(get(p0, "clsNodePlacement"), NODE_PLACEMENT) || !str_is(get(p0, "clsReconstruction"), RECONSTRUCTION))
-        return BAD(r, "uses a node placement or reconstruction other than '%s'/'%s' — cls cannot interpret it",
+        return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "uses a node placement or reconstruction other than '%s'/'%s' — cls cannot interpret it",
                    NODE_PLACEMENT, RECONSTRUCTION);
     cls_quantity q;
     if (str_is(get(p0, "clsQuantity"), "luminance")) q = CLS_LUMINANCE;
     else if (str_is(get(p0, "clsQuantity"), "radiance")) q = CLS_RADIANCE;
-    else return BAD(r, "clsQuantity is neither 'luminance' nor 'radiance'");
+    else return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "clsQuantity is neither 'luminance' nor 'radiance'");
     if (!str_is(get(p0, "clsUnits"), units_of(q)) || !str_is(get(p0, "clsFluxUnit"), cls_quantity_flux_unit(q)))
-        return BAD(r, "clsUnits/clsFluxUnit do not match clsQuantity %s (expected '%s' and '%s')",
+        return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "clsUnits/clsFluxUnit do not match clsQuantity %s (expected '%s' and '%s')",
                    cls_quantity_name(q), units_of(q), cls_quantity_flux_unit(q));
     double flux = get_d(p0, "clsFlux"), coverage = get_d(p0, "clsCoverage");
     if (!isfinite(flux) || !isfinite(coverage) || coverage < 0)
-        return BAD(r, "clsFlux = %g or clsCoverage = %g is not a finite (non-negative) number", flux, coverage);
+        return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "clsFlux = %g or clsCoverage = %g is not a finite (non-negative) number", flux, coverage);
 
     const exr_attr_v2i_t *uv = get(p0, "clsUVResolution")->v2i, *stv = get(p0, "clsSTResolution")->v2i;
     int nu = uv->x, nv = uv->y, ns = stv->x, nt = stv->y;
     if (nu < 1 || nv < 1 || ns < 2 || nt < 2)
-        return BAD(r, "has resolution %d,%d,%d,%d — nu,nv >= 1 and ns,nt >= 2 are required", nu, nv, ns, nt);
+        return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "has resolution %d,%d,%d,%d — nu,nv >= 1 and ns,nt >= 2 are required", nu, nv, ns, nt);
     size_t cells = 1, maxc = cls_ctx_limits(r->ctx)->max_grid_cells;
     if (!cls_size_mul(&cells, (size_t)nu, (size_t)nv) || !cls_size_mul(&cells, cells, (size_t)ns) ||
         !cls_size_mul(&cells, cells, (size_t)nt) || cells > maxc)
@@ -969,7 +967,7 @@ static cls_status read_all(reader *r, cls_lightfield **out) {
     const exr_attr_v3d_t *bmin = get_v3d(p0, "clsBoxMin"), *bmax = get_v3d(p0, "clsBoxMax");
     box.min = cls_v3(bmin->x, bmin->y, bmin->z);
     box.max = cls_v3(bmax->x, bmax->y, bmax->z);
-    if (box_problem(box)) return BAD(r, "clsBoxMin/clsBoxMax: %s", box_problem(box));
+    if (box_problem(box)) return cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "clsBoxMin/clsBoxMax: %s", box_problem(box));
 
     int has_w = 0, has_s = 0;
     cls_slab slabs[CLS_SLABS];
@@ -1014,12 +1012,12 @@ static cls_status read_all(reader *r, cls_lightfield **out) {
         char want[64] = "", got[32];
         snprintf(want, sizeof want, "%.*s", c->string->length < 63 ? (int)c->string->length : 63, c->string->str);
         if (strncmp(want, CHECKSUM_PREFIX, strlen(CHECKSUM_PREFIX)) != 0 || strlen(want) != strlen(CHECKSUM_PREFIX) + 16)
-            st = BAD(r, "part %s: clsChecksum '%s' is not of the form " CHECKSUM_PREFIX "<16 hex digits>",
+            st = cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "part %s: clsChecksum '%s' is not of the form " CHECKSUM_PREFIX "<16 hex digits>",
                      cls_face_name(k), want);
         else if (!part_checksum(lf, k, has_w, has_s, got))
             st = cls_error(r->ctx, CLS_ERR_NOMEM, r->path, 0, "out of memory for the checksum");
         else if (strcmp(want, got) != 0)
-            st = BAD(r, "part %s: the node values do not match the checksum stored with them (clsChecksum %s, "
+            st = cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0, "part %s: the node values do not match the checksum stored with them (clsChecksum %s, "
                         "computed %s) — the file is damaged; make it again from its source",
                      cls_face_name(k), want + strlen(CHECKSUM_PREFIX), got + strlen(CHECKSUM_PREFIX));
     }

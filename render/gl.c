@@ -29,8 +29,6 @@
 
 #define GL_SHADOW_RES 1024 /* shadow map texels per side (square; the st window's frustum) */
 
-#define GLFAIL(ctx, ...) cls_error((ctx), CLS_ERR_INTERNAL, NULL, 0, __VA_ARGS__)
-
 /* ---------------------------------------------------------------- EGL */
 
 typedef struct gl_env {
@@ -97,7 +95,7 @@ static cls_status env_open(gl_env *e, cls_ctx *ctx) {
     pthread_once(&g_display.once, display_open_once);
     EGLint major = g_display.major, minor = g_display.minor;
     if (g_display.dpy == EGL_NO_DISPLAY)
-        return GLFAIL(ctx, "OpenGL: no EGL display could be initialised (EGL error 0x%x) — install Mesa's EGL "
+        return cls_error(ctx, CLS_ERR_INTERNAL, NULL, 0, "OpenGL: no EGL display could be initialised (EGL error 0x%x) — install Mesa's EGL "
                       "(libegl-mesa0, libgl1-mesa-dri) for headless llvmpipe rendering, or use the CPU renderer",
                       (unsigned)g_display.err);
     e->dpy = g_display.dpy;
@@ -105,7 +103,7 @@ static cls_status env_open(gl_env *e, cls_ctx *ctx) {
     if (!eglBindAPI(EGL_OPENGL_API)) {
         EGLint err = eglGetError();
         env_close(e);
-        return GLFAIL(ctx, "OpenGL: EGL %d.%d cannot bind the desktop OpenGL API (EGL error 0x%x) — use a "
+        return cls_error(ctx, CLS_ERR_INTERNAL, NULL, 0, "OpenGL: EGL %d.%d cannot bind the desktop OpenGL API (EGL error 0x%x) — use a "
                       "Mesa EGL driver with OpenGL support, or the CPU renderer", major, minor, (unsigned)err);
     }
     EGLConfig cfg = (EGLConfig)0;
@@ -114,7 +112,7 @@ static cls_status env_open(gl_env *e, cls_ctx *ctx) {
     if (!eglChooseConfig(e->dpy, cattr, &cfg, 1, &ncfg) || ncfg < 1) {
         if (!has_ext(dext, "EGL_KHR_no_config_context")) {
             env_close(e);
-            return GLFAIL(ctx, "OpenGL: the EGL display offers no OpenGL configuration — use Mesa's llvmpipe "
+            return cls_error(ctx, CLS_ERR_INTERNAL, NULL, 0, "OpenGL: the EGL display offers no OpenGL configuration — use Mesa's llvmpipe "
                           "(libgl1-mesa-dri) or the CPU renderer");
         }
         cfg = EGL_NO_CONFIG_KHR;
@@ -125,13 +123,13 @@ static cls_status env_open(gl_env *e, cls_ctx *ctx) {
     if (e->ctx == EGL_NO_CONTEXT) {
         EGLint err = eglGetError();
         env_close(e);
-        return GLFAIL(ctx, "OpenGL: no OpenGL 4.5 core context (EGL error 0x%x) — the driver is too old; Mesa's "
+        return cls_error(ctx, CLS_ERR_INTERNAL, NULL, 0, "OpenGL: no OpenGL 4.5 core context (EGL error 0x%x) — the driver is too old; Mesa's "
                       "llvmpipe provides 4.5, or use the CPU renderer", (unsigned)err);
     }
     if (!eglMakeCurrent(e->dpy, EGL_NO_SURFACE, EGL_NO_SURFACE, e->ctx)) {
         EGLint err = eglGetError();
         env_close(e);
-        return GLFAIL(ctx, "OpenGL: cannot make the context current without a surface (EGL error 0x%x) — the "
+        return cls_error(ctx, CLS_ERR_INTERNAL, NULL, 0, "OpenGL: cannot make the context current without a surface (EGL error 0x%x) — the "
                       "driver lacks EGL_KHR_surfaceless_context; use Mesa or the CPU renderer", (unsigned)err);
     }
     e->current = 1;
@@ -257,7 +255,7 @@ static GLuint compile(cls_ctx *ctx, cls_status *st, GLenum type, const char *src
         char log[1024] = "";
         glGetShaderInfoLog(sh, sizeof log, NULL, log);
         glDeleteShader(sh);
-        *st = GLFAIL(ctx, "OpenGL: the %s shader does not compile: %s — a driver bug or a GLSL 4.50 feature "
+        *st = cls_error(ctx, CLS_ERR_INTERNAL, NULL, 0, "OpenGL: the %s shader does not compile: %s — a driver bug or a GLSL 4.50 feature "
                      "it lacks", what, log);
         return 0;
     }
@@ -283,7 +281,7 @@ static GLuint program(cls_ctx *ctx, cls_status *st, const char *vs, const char *
         char log[1024] = "";
         glGetProgramInfoLog(p, sizeof log, NULL, log);
         glDeleteProgram(p);
-        *st = GLFAIL(ctx, "OpenGL: the %s program does not link: %s — a driver bug", what, log);
+        *st = cls_error(ctx, CLS_ERR_INTERNAL, NULL, 0, "OpenGL: the %s program does not link: %s — a driver bug", what, log);
         return 0;
     }
     return p;
@@ -329,7 +327,7 @@ static GLuint make_tex(GLenum ifmt, int w, int h, GLint filter) {
 static cls_status check_fbo(cls_ctx *ctx, GLuint fbo, const char *what) {
     GLenum s = glCheckNamedFramebufferStatus(fbo, GL_FRAMEBUFFER);
     if (s != GL_FRAMEBUFFER_COMPLETE)
-        return GLFAIL(ctx, "OpenGL: the %s framebuffer is incomplete (status 0x%x) — the driver cannot render "
+        return cls_error(ctx, CLS_ERR_INTERNAL, NULL, 0, "OpenGL: the %s framebuffer is incomplete (status 0x%x) — the driver cannot render "
                       "to 32-bit float targets; use Mesa's llvmpipe or the CPU renderer", what, (unsigned)s);
     return CLS_OK;
 }
@@ -337,7 +335,7 @@ static cls_status check_fbo(cls_ctx *ctx, GLuint fbo, const char *what) {
 static cls_status check_gl(cls_ctx *ctx, const char *what) {
     GLenum e = glGetError();
     if (e != GL_NO_ERROR)
-        return GLFAIL(ctx, "OpenGL: error 0x%x while %s — a driver limit or bug; try a smaller image or the "
+        return cls_error(ctx, CLS_ERR_INTERNAL, NULL, 0, "OpenGL: error 0x%x while %s — a driver limit or bug; try a smaller image or the "
                       "CPU renderer", (unsigned)e, what);
     return CLS_OK;
 }
@@ -599,7 +597,7 @@ static cls_status render(float *img, unsigned char *mask, cls_ctx *ctx, const cl
     glGetIntegerv(GL_MAX_TEXTURE_SIZE, &maxtex);
     glGetIntegerv(GL_MAX_RENDERBUFFER_SIZE, &maxrb);
     if (w > maxtex || h > maxtex || w > maxrb || h > maxrb)
-        return GLFAIL(ctx, "OpenGL: image %d x %d exceeds the driver's limit of %d texels per side — render "
+        return cls_error(ctx, CLS_ERR_INTERNAL, NULL, 0, "OpenGL: image %d x %d exceeds the driver's limit of %d texels per side — render "
                       "a smaller image or use the CPU renderer", w, h, maxtex < maxrb ? maxtex : maxrb);
 
     gl_cam cam;
