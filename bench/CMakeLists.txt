@@ -13,3 +13,7 @@ add_dependencies(bench_camera cls_cli)
 get_filename_component(CLS_BENCH_CORPUS "${CMAKE_SOURCE_DIR}/../shared/corpus" ABSOLUTE)
 target_compile_definitions(bench_startup PRIVATE CLS_BINARY="$<TARGET_FILE:cls_cli>" CLS_CORPUS_DEFAULT="${CLS_BENCH_CORPUS}")
 add_dependencies(bench_startup cls_cli)
+# bench_bigfile writes a large ray file with the cls command and resamples it (wall, RSS).
+target_compile_definitions(bench_bigfile PRIVATE CLS_BINARY="$<TARGET_FILE:cls_cli>")
+target_link_libraries(bench_bigfile PRIVATE PkgConfig::JSONC)
+add_dependencies(bench_bigfile cls_cli)

@@ -97,7 +97,44 @@ typedef struct px_pass {
     double *angles;            /* 2 per frame, filled as frames arrive */
     unsigned char *seen;       /* frame fetched */
     uint64_t stored_total;     /* shared, atomic */
+    double *lens;              /* per sensor pixel (row-major): the camera-frame direction d
+                                  and S V (photometric scale x vignetting), d.x NaN where
+                                  the lens model has no direction; NULL: computed per sample */
 } px_pass;
+
+/* The part of cls_rig_pixel_line that depends on the pixel only: the unit camera-frame
+ * direction through pixel (px, py) and S V, the photometric scale times the vignetting on
+ * the undistorted normalised coordinates (cls_cam_vignetting); 0 where undistortion fails. */
+static inline int px_lens(const double *p, double px, double py, cls_vec3 *d, double *SV) {
+    if (!cls_cam_unproject(p, px, py, d)) return 0;
+    double xn = d->x / d->z, yn = d->y / d->z, r2 = xn * xn + yn * yn;
+    double V = 1.0 + r2 * (p[CLS_RIG_VIG1] + p[CLS_RIG_VIG2] * r2);
+    *SV = p[CLS_RIG_PHOT_SCALE] * V;
+    return 1;
+}
+
+/* The lens table: every frame of a set sees through the same lens, so the undistortion (an
+ * iteration per pixel, a quarter of the frame pass) is done once per sensor pixel instead of
+ * once per sample — about 85 times fewer on the demo's set. Held when it takes at most
+ * PX_LENS_MAX bytes (8 M pixels); the same numbers either way. */
+#define PX_LENS_MAX ((size_t)256 << 20)
+static double *px_lens_table(const cls_rig *rig) {
+    size_t npx = (size_t)rig->width * (size_t)rig->height;
+    if (rig->width <= 0 || rig->height <= 0 || npx > PX_LENS_MAX / (4 * sizeof(double))) return NULL;
+    double *t = malloc(npx * 4 * sizeof(double));
+    if (!t) return NULL; /* a speed-up only: without it each sample is undistorted itself */
+    const double *p = rig->p;
+#pragma omp parallel for schedule(static)
+    for (int y = 0; y < rig->height; y++)
+        for (int x = 0; x < rig->width; x++) {
+            double *q = t + 4 * ((size_t)y * (size_t)rig->width + (size_t)x);
+            cls_vec3 d;
+            double SV;
+            if (px_lens(p, x, y, &d, &SV)) { q[0] = d.x; q[1] = d.y; q[2] = d.z; q[3] = SV; }
+            else q[0] = q[1] = q[2] = q[3] = NAN;
+        }
+    return t;
+}
 
 /* Pushes one sample; 0 when out of memory. */
 static inline int push_sample(px_thread *th, int k, const px_sample *s) {
@@ -139,7 +176,6 @@ static cls_status frame_samples(px_pass *ps, px_thread *th, cls_ctx *tctx, size_
     ps->seen[fi] = 1;
 
     const cls_lightfield *geo = ps->geo;
-    double S = p[CLS_RIG_PHOT_SCALE], v1 = p[CLS_RIG_VIG1], v2 = p[CLS_RIG_VIG2];
     /* cls_rig_pixel_line, split: the rig transform once per frame, the lens per pixel */
     double R[9], t[3];
     cls_rig_lamp_to_camera(p, f->outer_deg, f->inner_deg, R, t);
@@ -153,13 +189,16 @@ static cls_status frame_samples(px_pass *ps, px_thread *th, cls_ctx *tctx, size_
             if (!isfinite(rate)) continue;
             double var = f->var ? f->var[i] : 0.0;
             if (!(var >= 0 && isfinite(var))) continue;
-            double px = roi[0] + x, py = roi[1] + y;
             cls_vec3 d;
-            if (!cls_cam_unproject(p, px, py, &d)) continue;
-            /* vignetting on the undistorted normalised coordinates (cls_cam_vignetting) */
-            double xn = d.x / d.z, yn = d.y / d.z, r2 = xn * xn + yn * yn;
-            double V = 1.0 + r2 * (v1 + v2 * r2);
-            double SV = S * V;
+            double SV;
+            if (ps->lens) {
+                const double *q = ps->lens + 4 * ((size_t)(roi[1] + y) * (size_t)rig->width + (size_t)(roi[0] + x));
+                if (isnan(q[0])) continue;
+                d = cls_v3(q[0], q[1], q[2]);
+                SV = q[3];
+            } else if (!px_lens(p, roi[0] + x, roi[1] + y, &d, &SV)) {
+                continue;
+            }
             if (!(SV > 0)) continue;
             cls_vec3 w = cls_v3(-(R[0] * d.x + R[3] * d.y + R[6] * d.z), -(R[1] * d.x + R[4] * d.y + R[7] * d.z),
                                 -(R[2] * d.x + R[5] * d.y + R[8] * d.z));
@@ -833,6 +872,7 @@ static cls_status px_pass_init(cls_ctx *ctx, px_pass *ps, const cls_rig *rig, cl
     ps->angles = malloc(src->n * 2 * sizeof(double));
     ps->seen = calloc(src->n, 1);
     if (!ps->angles || !ps->seen) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
+    ps->lens = px_lens_table(rig);
     return CLS_OK;
 }
 
@@ -940,6 +980,7 @@ done:
         free(ths);
     }
     free(ps.angles);
+    free(ps.lens);
     free(ps.seen);
     cls_lf_free(geo);
     cls_lf_free(lf);
