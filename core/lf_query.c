@@ -310,8 +310,9 @@ cls_status cls_lf_etendue_table(cls_etendue **out, cls_ctx *ctx, const cls_light
     int ok = 1;
     for (int k = 0; k < CLS_SLABS && ok; k++) ok = (t->G[k] = malloc(t->cells * sizeof(float))) != NULL;
     if (!ok) {
+        size_t nodes = t->cells * CLS_SLABS;
         cls_etendue_free(t);
-        return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the etendue table (%zu nodes)", t->cells * CLS_SLABS);
+        return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the etendue table (%zu nodes)", nodes);
     }
     /* slab_etendue_tab spreads its own work over the threads; the direct sum (its fallback
      * when out of memory) too */
