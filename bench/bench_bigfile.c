@@ -91,7 +91,7 @@ int main(int argc, char **argv) {
     const char *lamp = argc > 3 ? argv[3] : "parabolic";
     if (n < 1000) { fprintf(stderr, "bench_bigfile: N must be at least 1000\n"); return 2; }
     mkdir(dir, 0755);
-    char rays[4096], exr[4096], js[4096], nbuf[32], marker[4096];
+    char rays[4096], exr[4096], js[4096], nbuf[32], marker[4200];
     snprintf(rays, sizeof rays, "%s/%s-%lld.tm25ray", dir, lamp, n);
     snprintf(exr, sizeof exr, "%s/%s-%lld.cls.exr", dir, lamp, n);
     snprintf(js, sizeof js, "%s/out.json", dir);

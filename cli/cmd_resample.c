@@ -140,7 +140,9 @@ json_object *cli_resample_report_json(const cls_resample_report *r, const cls_li
 cls_status cli_resample_file(cls_ctx *ctx, const char *in, const cls_resample_opts *o, uint64_t ff_rays, int half,
                              cls_lightfield **lf, cls_resample_report *rep) {
     cls_source src;
-    cls_status st = cls_source_open(&src, ctx, in);
+    /* unscanned: the resampler makes its own passes over the rays, and a scan here would be
+     * one more read of the whole file (20 s at 10^9 rays) for a box nothing uses */
+    cls_status st = cls_source_open_unscanned(&src, ctx, in);
     if (st) { cls_source_close(&src); return st; }
     if (src.kind != CLS_SRC_TM25 && src.kind != CLS_SRC_FARFIELD) {
         cls_source_close(&src);

@@ -70,6 +70,9 @@ typedef struct cls_ray_source {
  * builds from the even rays and scores on the odd ones). *out borrows `in`, which must
  * outlive it; cls_ray_source_half_free releases what the call allocated. */
 cls_status cls_ray_source_half(cls_ray_source *out, cls_ctx *ctx, cls_ray_source *in, int parity);
+/* The same for every period-th ray, those whose index is `phase` modulo `period` (half: 2,
+ * parity); released with cls_ray_source_half_free too. */
+cls_status cls_ray_source_every(cls_ray_source *out, cls_ctx *ctx, cls_ray_source *in, uint64_t period, uint64_t phase);
 void cls_ray_source_half_free(cls_ray_source *out);
 
 /* A light known by its radiance function, not by a table: an exact synthetic lamp (the

@@ -88,6 +88,7 @@ double rs_focus_depth(const rs_focus_moments *m, double dmax);
 #define RS_VAL_CELLS (RS_VAL_N * RS_VAL_N)
 #define RS_VAL_MAX CLS_LF_MAX_CHECKS        /* planes: 3 per direction, 6 directions */
 #define RS_VAL_MIN_RAYS 1000                /* held-out rays a plane needs to be scored */
+#define RS_VAL_MAX_SHARE 10000000           /* rays in each share of the split, at most */
 
 typedef struct rs_val_plane {
     int face, axis, sign;     /* the direction (a face index), its axis and sign */

@@ -1173,7 +1173,27 @@ static cls_status dir_fn(void *user, const cls_ray *r, size_t n) {
     return CLS_OK;
 }
 
-typedef struct { rs_val *v; uint64_t index; } held_state;
+/* The rays the candidates are built from, held in memory when they fit: one pass over the
+ * file collects them (beside the held-out binning), instead of two passes per candidate. */
+typedef struct { cls_ray *r; size_t n, cap, next; } mem_rays;
+
+static cls_status mem_read(void *user, cls_ray *buf, size_t max, size_t *n) {
+    mem_rays *m = user;
+    size_t k = m->n - m->next < max ? m->n - m->next : max;
+    memcpy(buf, m->r + m->next, k * sizeof *buf);
+    m->next += k;
+    *n = k;
+    return CLS_OK;
+}
+
+static cls_status mem_rewind(void *user) {
+    ((mem_rays *)user)->next = 0;
+    return CLS_OK;
+}
+
+/* The split's pass: index 1 modulo the period binned on the planes (n counts them), index 0
+ * kept in mem (when it holds memory). */
+typedef struct { rs_val *v; uint64_t index, period, n; mem_rays *mem; } held_state;
 
 /* The final build's progress in the upper half of the caller's [0, 1]. */
 typedef struct { void (*fn)(void *, double); void *user; } progress_half;
@@ -1184,8 +1204,13 @@ static void progress_upper(void *user, double f) {
 
 static cls_status held_fn(void *user, const cls_ray *r, size_t n) {
     held_state *h = user;
-    for (size_t i = 0; i < n; i++)
-        if ((h->index + i) & 1u) rs_val_add_ray(h->v, &r[i]);
+    uint64_t k = h->index % h->period;
+    mem_rays *m = h->mem;
+    for (size_t i = 0; i < n; i++) {
+        if (k == 1) { rs_val_add_ray(h->v, &r[i]); h->n++; }
+        else if (k == 0 && m->r && m->n < m->cap) m->r[m->n++] = r[i];
+        if (++k == h->period) k = 0;
+    }
     h->index += n;
     return CLS_OK;
 }
@@ -1239,8 +1264,8 @@ static cls_status score_candidate(cls_ctx *ctx, cls_ray_source *half, rs_val *v,
 /* The validation's outcome into the report and the light field (its checks and the
  * "validation" text), with a warning when the near field is unknown or poor. */
 static cls_status record_validation(cls_lightfield *lf, cls_ctx *ctx, const cls_ray_source *src, cls_resample_report *rep,
-                                    const rs_cand *cand, int ncand, int best, const rs_val *v, uint64_t nrays, int nu,
-                                    int nv) {
+                                    const rs_cand *cand, int ncand, int best, const rs_val *v, uint64_t nrays, uint64_t period,
+                                    int nu, int nv) {
     rep->n_candidates = ncand;
     for (int c = 0; c < ncand; c++) {
         rep->candidate_thickness[c] = cand[c].thickness;
@@ -1274,10 +1299,16 @@ static cls_status record_validation(cls_lightfield *lf, cls_ctx *ctx, const cls_
                  "the held-out near-field error is %.1f %% (RMS over %d planes at 1, 2 and 5 box sizes) with %llu rays: "
                  "too few rays for an accurate near field", 100 * cand[best].score, lf->n_checks, (unsigned long long)nrays);
     memcpy(rep->checks, lf->checks, sizeof rep->checks);
-    char how[256];
-    snprintf(how, sizeof how,
-             "split-half: built from the even rays, odd rays binned on %dx%d cells; error = sqrt(rel_l2^2 - noise^2 - lines^2)",
-             RS_VAL_N, RS_VAL_N);
+    char how[320];
+    if (period == 2)
+        snprintf(how, sizeof how,
+                 "split-half: built from the even rays, odd rays binned on %dx%d cells; error = sqrt(rel_l2^2 - noise^2 - lines^2)",
+                 RS_VAL_N, RS_VAL_N);
+    else
+        snprintf(how, sizeof how,
+                 "split: built from the rays whose index is 0 modulo %llu, those that are 1 binned on %dx%d cells (at most "
+                 "%d rays each); error = sqrt(rel_l2^2 - noise^2 - lines^2)",
+                 (unsigned long long)period, RS_VAL_N, RS_VAL_N, RS_VAL_MAX_SHARE);
     return cls_lf_set_text(lf, ctx, "validation", how);
 }
 
@@ -1303,11 +1334,11 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
     if (auto_grid) work.reserve = (size_t)o.nu * (size_t)o.nv * RS_FINE_NS * RS_FINE_NS;
     rs_val *v = calloc(1, sizeof *v);
     cls_ray *buf = malloc(RS_BLOCK * sizeof(cls_ray));
-    cls_ray_source half = {0}; /* the even rays, from which the candidates are built */
+    cls_ray_source half = {0}; /* the rays the candidates are built from, streamed */
+    mem_rays mem = {NULL, 0, 0, 0}; /* or held */
     if (!v || !buf) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the validation"); goto done; }
-    if ((st = cls_ray_source_half(&half, ctx, src, 0)) != CLS_OK) goto done;
 
-    /* the planes, then the odd rays binned on them */
+    /* the planes, then the held-out rays binned on them */
     dir_state ds = {{{INFINITY, INFINITY, INFINITY}, {-INFINITY, -INFINITY, -INFINITY}}, {0}, 0};
     st = stream_rays(ctx, src, buf, dir_fn, &ds);
     if (st) goto done;
@@ -1315,9 +1346,25 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
     cls_box ext = ds.b;
     if (o.have_box) ext = o.box;
     if (rs_val_planes(v, ext, ds.dir) == 0) { st = resample_once(out, ctx, src, &o, rep_out, 0, NULL); goto done; }
-    held_state hs = {v, 0};
+    /* The split: the rays whose index is 0 modulo the period build the candidates, those
+     * that are 1 judge them. Period 2 (even and odd) up to 2 RS_VAL_MAX_SHARE rays; beyond, a
+     * larger period keeps each share at most RS_VAL_MAX_SHARE rays ("Large files",
+     * docs/RESAMPLING.md). */
+    uint64_t period = 2;
+    if (ds.n > 2 * (uint64_t)RS_VAL_MAX_SHARE) period = 2 * ((ds.n + 2 * (uint64_t)RS_VAL_MAX_SHARE - 1) / (2 * (uint64_t)RS_VAL_MAX_SHARE));
+    if ((st = cls_ray_source_every(&half, ctx, src, period, 0)) != CLS_OK) goto done;
+    /* A large file (period > 2) is read again on every pass, from the disk once it exceeds
+     * the page cache, so its build share is held (10^7 rays, 560 MB); a file of up to
+     * 2 RS_VAL_MAX_SHARE rays is streamed (holding it gained nothing at 10^7 rays from the
+     * page cache, 6.56-6.69 s against 6.58-6.65 s, and costs 280 MB). Either way the same
+     * rays in the same order, so the same numbers. */
+    mem.cap = (size_t)((ds.n + period - 1) / period); /* indices 0, period, 2 period, ... */
+    mem.r = period > 2 ? malloc(mem.cap * sizeof(cls_ray)) : NULL; /* NULL: stream instead */
+    held_state hs = {v, 0, period, 0, &mem};
     st = stream_rays(ctx, src, buf, held_fn, &hs);
     if (st) goto done;
+    cls_ray_source mem_src = {mem_read, mem_rewind, &mem, src->quantity, src->name};
+    cls_ray_source *build = mem.r && mem.n == mem.cap ? &mem_src : &half;
 
     /* the candidates, built from the even rays: the box shapes at the default grid, then
      * (unless the grid was given) the chosen shape with the st grid refined */
@@ -1330,7 +1377,7 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
     }
     int nsteps = ncand + (auto_grid ? 1 : 0);
     for (int c = 0; c < ncand; c++) {
-        st = score_candidate(ctx, &half, v, hs.index, &o, &cand[c], &work);
+        st = score_candidate(ctx, build, v, 2 * hs.n, &o, &cand[c], &work);
         if (st) goto done;
         if (o.progress_fn) o.progress_fn(o.progress_user, 0.5 * (c + 1) / nsteps);
     }
@@ -1349,7 +1396,7 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
         f->thickness = cand[best].thickness;
         f->ns = RS_FINE_NS;
         f->nt = RS_FINE_NS;
-        st = score_candidate(ctx, &half, v, hs.index, &o, f, &work);
+        st = score_candidate(ctx, build, v, 2 * hs.n, &o, f, &work);
         if (st) goto done;
         double gain = 0, sd = 0;
         size_t nv = (size_t)v->n * RS_VAL_CELLS;
@@ -1375,7 +1422,7 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
     cls_resample_report rep;
     st = resample_once(out, ctx, src, &o, &rep, 0, &work);
     if (st) { if (rep_out) *rep_out = rep; goto done; }
-    st = record_validation(*out, ctx, src, &rep, cand, ncand, best, v, ds.n, o.nu, o.nv);
+    st = record_validation(*out, ctx, src, &rep, cand, ncand, best, v, ds.n, period, o.nu, o.nv);
     if (st) { cls_lf_free(*out); *out = NULL; goto done; }
     rep.seconds_validation = t_val;
     rep.seconds_total = omp_get_wtime() - t0;
@@ -1385,6 +1432,7 @@ done:
     for (int c = 0; c < RS_MAX_CAND; c++) free(cand[c].pred);
     free(v);
     free(buf);
+    free(mem.r);
     cls_ray_source_half_free(&half);
     return st;
 }

@@ -50,7 +50,7 @@ int cls_is_farfield_file(const char *path, int *is_ldt);
 cls_farfield *cls_source_farfield_table(cls_source *s); /* the source's table, or NULL */
 void cls_source_close(cls_source *s);
 /* Restricts a TM-25 source to every other ray, those whose index has the parity (0 even,
- * 1 odd), for a split-half measurement; *flux receives the half's flux. */
+ * 1 odd), for a split-half measurement; *flux (if not NULL: it costs a pass) receives the half's flux. */
 cls_status cls_source_half(cls_source *s, cls_ctx *ctx, int parity, double *flux);
 
 /* A receiver plane z = z_m, square of side size_m, n x n cells (row j = y index). sub says

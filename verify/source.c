@@ -132,6 +132,7 @@ cls_status cls_source_half(cls_source *s, cls_ctx *ctx, int parity, double *flux
     cls_status st = cls_ray_source_half(&s->rays, ctx, &s->whole, parity);
     if (st) { s->rays = s->whole; return st; }
     s->half = 1 + (parity & 1);
+    if (!flux) return CLS_OK; /* the half's flux only when asked for: it costs a pass */
     cls_ray *buf = malloc(SRC_BLOCK * sizeof(cls_ray));
     if (!buf) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
     double sum = 0;
@@ -143,7 +144,7 @@ cls_status cls_source_half(cls_source *s, cls_ctx *ctx, int parity, double *flux
         for (size_t i = 0; i < got; i++) sum += buf[i].flux;
     }
     free(buf);
-    if (flux) *flux = sum;
+    *flux = sum;
     return st;
 }
 
