@@ -115,9 +115,50 @@ static void test_sources(cls_ctx *ctx) {
     CHECK(cls_is_farfield_file("x.ies", &is_ldt) == 1 && is_ldt == 0);
 }
 
+/* cls_ray_source_every (core), the shares of a split: ray i of a stream of 10 carries flux i. */
+typedef struct { size_t next; } ten_rays;
+static cls_status ten_read(void *u, cls_ray *b, size_t max, size_t *n) {
+    ten_rays *t = u;
+    size_t k = 0;
+    while (k < max && k < 3 && t->next < 10) { /* small blocks: the period crosses them */
+        b[k] = (cls_ray){cls_v3(0, 0, 0), cls_v3(0, 0, 1), (double)t->next};
+        k++;
+        t->next++;
+    }
+    *n = k;
+    return CLS_OK;
+}
+static cls_status ten_rewind(void *u) { ((ten_rays *)u)->next = 0; return CLS_OK; }
+
+static void test_every(cls_ctx *ctx) {
+    ten_rays t = {0};
+    cls_ray_source in = {ten_read, ten_rewind, &t, CLS_LUMINANCE, "ten"};
+    const uint64_t cases[4][2] = {{3, 1}, {2, 0}, {4, 3}, {1, 0}};
+    for (int c = 0; c < 4; c++) {
+        cls_ray_source sh;
+        CHECK(cls_ray_source_every(&sh, ctx, &in, cases[c][0], cases[c][1]) == CLS_OK);
+        for (int pass = 0; pass < 2; pass++) { /* and again after a rewind */
+            CHECK(sh.rewind(sh.user) == CLS_OK);
+            cls_ray b[16];
+            size_t n = 0, got, m = 0;
+            int ok = 1;
+            while (sh.read(sh.user, b + m, 16 - m, &got) == CLS_OK && got) m += got;
+            for (size_t i = 0; i < m; i++) ok &= b[i].flux == (double)(cases[c][1] + i * cases[c][0]);
+            for (uint64_t i = cases[c][1]; i < 10; i += cases[c][0]) n++;
+            CHECK_MSG(ok && m == n, "period %llu phase %llu: %zu rays", (unsigned long long)cases[c][0],
+                      (unsigned long long)cases[c][1], m);
+        }
+        cls_ray_source_half_free(&sh);
+    }
+    cls_ray_source sh;
+    CHECK(cls_ray_source_every(&sh, ctx, &in, 2, 2) == CLS_ERR_USAGE); /* phase within the period */
+    CHECK(cls_ray_source_every(&sh, ctx, &in, 0, 0) == CLS_ERR_USAGE);
+}
+
 int main(void) {
     cls_ctx *ctx;
     if (cls_ctx_create(&ctx)) return 3;
+    test_every(ctx);
     test_receiver();
     test_rel_l2();
     test_sources(ctx);
