@@ -11,6 +11,7 @@
  *        bench_bigfile 1000000000 /big  (28 GB: more than this machine's memory, so every
  *                                        pass reads from the disk) */
 #include "cls_core.h"
+#include "benchrun.h"
 
 #include <errno.h>
 #include <fcntl.h>
@@ -25,25 +26,6 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-/* Runs `cls args...` with stdout to out_path; the exit status, wall time and peak RSS (MiB). */
-static int run(char *const argv[], const char *out_path, double *secs, double *rss_mib) {
-    double t0 = omp_get_wtime();
-    fflush(stdout);
-    pid_t pid = fork();
-    if (pid < 0) return -1;
-    if (pid == 0) {
-        FILE *f = freopen(out_path, "w", stdout);
-        (void)f;
-        execv(CLS_BINARY, argv);
-        _exit(127);
-    }
-    int status = 0;
-    struct rusage ru;
-    if (wait4(pid, &status, 0, &ru) < 0) return -1;
-    *secs = omp_get_wtime() - t0;
-    *rss_mib = ru.ru_maxrss / 1024.0;
-    return WIFEXITED(status) ? WEXITSTATUS(status) : 128;
-}
 
 /* One sequential read of the whole file; bytes read, or -1. */
 static long long read_once(const char *path, double *secs) {
@@ -76,11 +58,6 @@ static json_object *load_json(const char *path) {
     return json_tokener_parse(buf);
 }
 
-static double jnum(json_object *o, const char *key) {
-    json_object *v;
-    return o && json_object_object_get_ex(o, key, &v) ? json_object_get_double(v) : NAN;
-}
-
 int main(int argc, char **argv) {
     if (argc < 2) {
         fprintf(stderr, "usage: bench_bigfile N [DIR] [LAMP]\n");
@@ -106,7 +83,7 @@ int main(int argc, char **argv) {
     struct stat st;
     if (stat(marker, &st) != 0 || stat(rays, &st) != 0) {
         char *a[] = {"cls", "synth", "rays", (char *)lamp, "-n", nbuf, "-o", rays, NULL};
-        int rc = run(a, js, &secs, &rss);
+        int rc = bench_run(a, js, &secs, &rss);
         if (rc != 0) { fprintf(stderr, "bench_bigfile: cls synth rays failed (%d)\n", rc); return 1; }
         FILE *m = fopen(marker, "w");
         if (m) fclose(m);
@@ -121,13 +98,13 @@ int main(int argc, char **argv) {
     printf("  file: %.2f GB (%s this machine's memory); one sequential read: %.1f s (%.0f MB/s)\n", gb,
            gb * 1e9 > ram_gib * (1 << 30) ? "more than" : "less than", secs, (double)got / 1e6 / secs);
     char *b[] = {"cls", "resample", rays, "-o", exr, "--json", NULL};
-    int rc = run(b, js, &secs, &rss);
+    int rc = bench_run(b, js, &secs, &rss);
     if (rc != 0) { fprintf(stderr, "bench_bigfile: cls resample failed (%d)\n", rc); return 1; }
     json_object *o = load_json(js);
     json_object *val = NULL;
     if (o) json_object_object_get_ex(o, "validation", &val);
     printf("  cls resample: %.1f s wall (its own total %.1f s, validation %.1f s), peak RSS %.0f MiB, %.1f M rays/s\n",
-           secs, jnum(o, "seconds"), jnum(val, "seconds"), rss, (double)n / 1e6 / secs);
+           secs, bench_jnum(o, "seconds"), bench_jnum(val, "seconds"), rss, (double)n / 1e6 / secs);
     json_object_put(o);
     return 0;
 }

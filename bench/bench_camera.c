@@ -7,6 +7,7 @@
  *
  * usage: bench_camera [LAMP] [DIR]   (default parabolic, /tmp/bench_camera) */
 #include "cls_core.h"
+#include "benchrun.h"
 
 #include <json-c/json.h>
 #include <omp.h>
@@ -17,31 +18,6 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-/* Runs `cls args...` with stdout to out_path; returns the exit status, the wall time and
- * the peak RSS (MiB). */
-static int run(char *const argv[], const char *out_path, double *secs, double *rss_mib) {
-    double t0 = omp_get_wtime();
-    fflush(stdout); /* the child must not inherit unwritten output */
-    pid_t pid = fork();
-    if (pid < 0) return -1;
-    if (pid == 0) {
-        FILE *f = freopen(out_path, "w", stdout);
-        (void)f;
-        execv(CLS_BINARY, argv);
-        _exit(127);
-    }
-    int status = 0;
-    struct rusage ru;
-    if (wait4(pid, &status, 0, &ru) < 0) return -1;
-    *secs = omp_get_wtime() - t0;
-    *rss_mib = ru.ru_maxrss / 1024.0;
-    return WIFEXITED(status) ? WEXITSTATUS(status) : 128;
-}
-
-static double jnum(json_object *o, const char *k) {
-    json_object *v;
-    return o && json_object_object_get_ex(o, k, &v) ? json_object_get_double(v) : NAN;
-}
 
 int main(int argc, char **argv) {
     const char *lamp = argc > 1 ? argv[1] : "parabolic";
@@ -55,10 +31,10 @@ int main(int argc, char **argv) {
     printf("bench_camera: lamp %s, %d threads, cls = %s\n", lamp, omp_get_max_threads(), CLS_BINARY);
     double s, m;
     char *a1[] = {"cls", "synth", "camera", (char *)lamp, "-o", set, "--json", NULL};
-    if (run(a1, out, &s, &m) != 0) { fprintf(stderr, "synth camera failed\n"); return 1; }
+    if (bench_run(a1, out, &s, &m) != 0) { fprintf(stderr, "synth camera failed\n"); return 1; }
     json_object *j = json_object_from_file(out);
     printf("simulate:  %.1f s, peak %.0f MiB: %.0f positions, %.0f lamp images, %.0f target poses\n", s, m,
-           jnum(j, "frames"), jnum(j, "lamp_images"), jnum(j, "target_frames"));
+           bench_jnum(j, "frames"), bench_jnum(j, "lamp_images"), bench_jnum(j, "target_frames"));
     json_object_put(j);
     snprintf(cmd, sizeof cmd, "du -sm '%s' | cut -f1", set);
     FILE *p = popen(cmd, "r");
@@ -66,16 +42,16 @@ int main(int argc, char **argv) {
     if (p) { if (fscanf(p, "%d", &mb) != 1) mb = 0; pclose(p); }
     printf("           set on disk: %d MiB\n", mb);
     char *a2[] = {"cls", "calibrate", set, "--json", NULL};
-    if (run(a2, out, &s, &m) != 0) { fprintf(stderr, "calibrate failed\n"); return 1; }
+    if (bench_run(a2, out, &s, &m) != 0) { fprintf(stderr, "calibrate failed\n"); return 1; }
     j = json_object_from_file(out);
     printf("calibrate: %.2f s wall (corner detection %.2f s, Ceres solve %.3f s), peak %.0f MiB; %.0f views, "
-           "%.0f corners, rms %.4f px\n", s, jnum(j, "seconds_detect"), jnum(j, "seconds_solve"), m, jnum(j, "views_used"),
-           jnum(j, "points"), jnum(j, "reprojection_rms_px"));
+           "%.0f corners, rms %.4f px\n", s, bench_jnum(j, "seconds_detect"), bench_jnum(j, "seconds_solve"), m, bench_jnum(j, "views_used"),
+           bench_jnum(j, "points"), bench_jnum(j, "reprojection_rms_px"));
     json_object_put(j);
     char *a3[] = {"cls", "resample", set, "-o", exr, "--json", NULL};
-    if (run(a3, out, &s, &m) != 0) { fprintf(stderr, "resample failed\n"); return 1; }
+    if (bench_run(a3, out, &s, &m) != 0) { fprintf(stderr, "resample failed\n"); return 1; }
     j = json_object_from_file(out);
-    double n = jnum(j, "rays"), rs = jnum(j, "seconds"), rf = jnum(j, "seconds_frames");
+    double n = bench_jnum(j, "rays"), rs = bench_jnum(j, "seconds"), rf = bench_jnum(j, "seconds_frames");
     printf("resample:  %.2f s wall, peak %.0f MiB; %.3g radiance samples (calibrated pixels in the windows):\n"
            "           %.3g pixels/s over the whole command, %.3g pixels/s in the resampler (%.2f s), of which the\n"
            "           frame pass (reading the PNGs, HDR merge, pixel lines) takes %.2f s (%.3g pixels/s)\n",
