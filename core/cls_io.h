@@ -43,6 +43,9 @@ const char *cls_output_hint(int err);
  * errno; EEXIST makes it try another name): for temporary folders (mkdir). Malloc'ed; NULL
  * with errno on failure. */
 char *cls_temp_path(const char *path, int (*create)(const char *name, void *user), void *user);
+/* Removes a file or a folder with everything in it (symbolic links are removed, not
+ * followed): for what a writer made itself and abandons. */
+void cls_remove_tree(const char *path);
 /* Several outputs that appear together or not at all (an export of 23 files). open makes the
  * folder `<prefix>.<6 hex>.tmp` beside `prefix`; the writers write into g->prefix (that folder
  * + "/" + prefix's last component, so names and relative references stay as they will be).

@@ -237,8 +237,7 @@ static int rm_entry(const char *p, const struct stat *sb, int flag, struct FTW *
     return remove(p) != 0 && errno != ENOENT ? -1 : 0;
 }
 
-/* Removes a file or a folder with everything in it (symbolic links are removed, not followed). */
-static void rm_tree(const char *path) { (void)nftw(path, rm_entry, 16, FTW_DEPTH | FTW_PHYS); }
+void cls_remove_tree(const char *path) { (void)nftw(path, rm_entry, 16, FTW_DEPTH | FTW_PHYS); }
 
 static int make_dir(const char *name, void *user) {
     (void)user;
@@ -253,7 +252,7 @@ static char *join(const char *a, const char *b) {
 }
 
 void cls_out_group_abort(cls_out_group *g) {
-    if (g->tmp) rm_tree(g->tmp);
+    if (g->tmp) cls_remove_tree(g->tmp);
     free(g->tmp);
     free(g->dest_dir);
     free(g->prefix);
@@ -345,7 +344,7 @@ cls_status cls_out_group_commit(cls_out_group *g, cls_ctx *ctx) {
             (void)rename(dst[i], src[i]);
             if (aside[i]) (void)rename(aside[i], dst[i]);
         }
-    if (old) rm_tree(old);
+    if (old) cls_remove_tree(old);
     for (size_t i = 0; i < n; i++) {
         free(names[i]);
         if (src) free(src[i]);

@@ -191,27 +191,6 @@ static char *path_join(const char *a, const char *b) {
     return p;
 }
 
-/* Removes a directory tree we made (regular files and directories; links are unlinked). */
-static void rm_tree(const char *path) {
-    struct stat st;
-    if (lstat(path, &st) != 0) return;
-    if (S_ISDIR(st.st_mode)) {
-        DIR *d = opendir(path);
-        if (d) {
-            struct dirent *e;
-            while ((e = readdir(d)) != NULL) {
-                if (!strcmp(e->d_name, ".") || !strcmp(e->d_name, "..")) continue;
-                char *c = path_join(path, e->d_name);
-                if (c) rm_tree(c);
-                free(c);
-            }
-            closedir(d);
-        }
-        rmdir(path);
-    } else {
-        unlink(path);
-    }
-}
 
 /* 1 when `path` is a directory with no entries. */
 /* mkdir for cls_temp_path: a temporary folder, 0755 before the umask */
@@ -1208,7 +1187,7 @@ cls_status cls_synth_camera(cls_ctx *ctx, const char *dir, const cls_lamp *lamp,
     if (!st) st = run(&J);
     if (!st && rename(J.tmp, J.final_dir) != 0)
         st = cls_error(ctx, CLS_ERR_IO, J.final_dir, 0, "cannot move the finished set into place: %s", strerror(errno));
-    if (st) rm_tree(J.tmp);
+    if (st) cls_remove_tree(J.tmp);
     else if (J.o.progress_fn) J.o.progress_fn(J.o.progress_user, 1.0);
     if (!st && opts && opts->truth_out) {
         memset(opts->truth_out, 0, sizeof *opts->truth_out);

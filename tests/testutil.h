@@ -12,6 +12,8 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include "cls_io.h" /* cls_remove_tree */
+
 static int t_failures = 0;
 static int t_checks = 0;
 #define CHECK(cond) do { t_checks++; if (!(cond)) { t_failures++; \
@@ -107,27 +109,9 @@ static inline void t_write_file(const char *path, const void *data, size_t n) {
     CHECK(fclose(f) == 0);
 }
 static inline void t_write_text(const char *path, const char *text) { t_write_file(path, text, strlen(text)); }
-/* Removes a file or a folder with everything below it (symbolic links are not followed). */
-static inline void t_rm_tree(const char *path) {
-    struct stat st;
-    if (lstat(path, &st) != 0) return;
-    if (S_ISDIR(st.st_mode)) {
-        DIR *d = opendir(path);
-        if (d) {
-            struct dirent *e;
-            while ((e = readdir(d)) != NULL) {
-                if (!strcmp(e->d_name, ".") || !strcmp(e->d_name, "..")) continue;
-                char c[4096];
-                int k = snprintf(c, sizeof c, "%s/%s", path, e->d_name);
-                if (k > 0 && (size_t)k < sizeof c) t_rm_tree(c);
-            }
-            closedir(d);
-        }
-        rmdir(path);
-    } else {
-        unlink(path);
-    }
-}
+/* Removes a file or a folder with everything below it (symbolic links are not followed):
+ * core's cls_remove_tree. */
+static inline void t_rm_tree(const char *path) { cls_remove_tree(path); }
 /* A scratch directory for this test (created). */
 static inline const char *t_tmpdir(void) {
     mkdir(CLS_TEST_TMP, 0755);
