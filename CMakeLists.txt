@@ -17,6 +17,17 @@ if(CLS_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
+# libFuzzer harnesses (fuzz/, docs/FUZZING.md): everything instrumented for coverage and built
+# with AddressSanitizer and UBSan; needs clang (CC=clang CXX=clang++; fuzz/run.sh does it).
+option(CLS_FUZZ "Build the libFuzzer harnesses in fuzz/ (clang)" OFF)
+if(CLS_FUZZ)
+  if(NOT CMAKE_C_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "CLS_FUZZ needs clang: configure with CC=clang CXX=clang++")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OPENEXR REQUIRED IMPORTED_TARGET OpenEXR)
@@ -129,3 +140,4 @@ add_dependencies(cls_cli cls_all) # every use of cls needs cls-all beside it
 enable_testing()
 add_subdirectory(tests)
 add_subdirectory(bench)
+add_subdirectory(fuzz)
