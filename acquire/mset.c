@@ -24,6 +24,10 @@
 #define MSET_GONIO_TYPE "lamp-rotating-two-axis"
 #define MSET_MAX_MANIFEST ((size_t)256 << 20) /* 1e6 frames of 5 exposures: about 200 MiB */
 #define MSET_MAX_FRAMES 1000000
+#define MSET_MAX_IMAGES 5000000               /* exposures of all lamp frames together */
+#define MSET_MAX_MEMBERS 64                   /* members of the top-level object */
+#define MSET_MAX_VALUE ((size_t)4 << 20)      /* bytes of one top-level member other than the
+                                                 frame lists, or of one frame */
 #define MSET_MAX_EXPOSURES 64                 /* per bracket */
 #define MSET_MAX_SENSOR 65536                 /* pixels along one side */
 #define MSET_ANGLE_TOL 1e-9                   /* degrees, for the range checks */
@@ -31,10 +35,24 @@
 
 /* ---------------------------------------------------------------- reading */
 
+/* The manifest's text and its top-level members, found by a scan (cls_json_value_end):
+ * json-c (about 40 bytes of memory per byte of JSON) parses one member or one frame at a time,
+ * never the whole text, so the memory is the text plus the set (docs/MEASUREMENT_SET.md). */
+typedef struct mmember {
+    char *key;            /* decoded */
+    size_t key_at;        /* offset of the key's opening quote */
+    size_t at, end;       /* the value: buf[at .. end) */
+} mmember;
+
 typedef struct mparse {
     cls_ctx *ctx;
     const char *mpath; /* the manifest, for messages */
     const char *dir;   /* the set directory, to resolve file names */
+    const char *buf;   /* the text */
+    size_t len;
+    json_tokener *tok;
+    size_t n;          /* members, in the order of the text */
+    mmember m[MSET_MAX_MEMBERS];
 } mparse;
 
 /* An error about the field at key path `kp`: "manifest.json: kp: what". */
@@ -466,87 +484,6 @@ static cls_status parse_target(mparse *p, json_object *t, cls_mset *set) {
     return CLS_OK;
 }
 
-static cls_status parse_target_frames(mparse *p, json_object *root, cls_mset *set) {
-    static const char *const known[] = {"outer_deg", "inner_deg", "file", "exposure_s", "gain", "dark", NULL};
-    json_object *a;
-    size_t n;
-    cls_status st = arr_field(p, root, "", "target_frames", 0, 0, MSET_MAX_FRAMES, &a, &n);
-    if (st || n == 0) return st;
-    if (set->target_cols == 0)
-        return bad(p, CLS_ERR_INPUT, "target", "missing (target_frames need the target's description)");
-    if (!(set->target_frames = calloc(n, sizeof *set->target_frames)))
-        return cls_error(p->ctx, CLS_ERR_NOMEM, p->mpath, 0, "out of memory");
-    set->n_target_frames = n;
-    char kp[KP];
-    for (size_t i = 0; i < n && !st; i++) {
-        json_object *f = json_object_array_get_idx(a, i);
-        cls_mset_target_frame *tf = &set->target_frames[i];
-        snprintf(kp, sizeof kp, "target_frames[%zu]", i);
-        char buf[96];
-        if (!json_object_is_type(f, json_type_object))
-            return bad(p, CLS_ERR_INPUT, kp, "expected an object, found %s", describe(f, buf, sizeof buf));
-        /* one object holds both the angles and the exposure */
-        check_keys(p, f, kp, known);
-        st = parse_angles(p, set, f, kp, &tf->outer_deg, &tf->inner_deg);
-        if (!st) st = exposure_fields(p, f, kp, &tf->image);
-    }
-    return st;
-}
-
-static cls_status parse_frames(mparse *p, json_object *root, cls_mset *set) {
-    static const char *const known[] = {"outer_deg", "inner_deg", "roi", "exposures", NULL};
-    json_object *a;
-    size_t n;
-    cls_status st = arr_field(p, root, "", "frames", 1, 1, MSET_MAX_FRAMES, &a, &n);
-    if (st) return st;
-    if (!(set->frames = calloc(n, sizeof *set->frames))) return cls_error(p->ctx, CLS_ERR_NOMEM, p->mpath, 0, "out of memory");
-    set->n_frames = n;
-    char kp[KP], buf[96];
-    for (size_t i = 0; i < n && !st; i++) {
-        json_object *f = json_object_array_get_idx(a, i), *roi;
-        cls_mset_frame *fr = &set->frames[i];
-        snprintf(kp, sizeof kp, "frames[%zu]", i);
-        if (!json_object_is_type(f, json_type_object))
-            return bad(p, CLS_ERR_INPUT, kp, "expected an object {outer_deg, inner_deg, roi, exposures}, found %s",
-                       describe(f, buf, sizeof buf));
-        check_keys(p, f, kp, known);
-        if ((st = parse_angles(p, set, f, kp, &fr->outer_deg, &fr->inner_deg))) break;
-        fr->roi[0] = fr->roi[1] = 0;
-        fr->roi[2] = set->width;
-        fr->roi[3] = set->height;
-        if ((st = member(p, f, kp, "roi", 0, "[x0, y0, w, h]", &roi))) break;
-        if (roi) {
-            char rkp[KP];
-            join_key(rkp, kp, "roi");
-            if ((st = intarr_field(p, f, kp, "roi", 4, 0, MSET_MAX_SENSOR, fr->roi))) break;
-            if (fr->roi[2] < 1 || fr->roi[3] < 1 || fr->roi[0] + fr->roi[2] > set->width ||
-                fr->roi[1] + fr->roi[3] > set->height) {
-                st = bad(p, CLS_ERR_INPUT, rkp, "window [%d, %d, %d, %d] (x0, y0, w, h) is not inside the %d x %d sensor",
-                         fr->roi[0], fr->roi[1], fr->roi[2], fr->roi[3], set->width, set->height);
-                break;
-            }
-        }
-        st = parse_exposures(p, f, kp, "exposures", 1, MSET_MAX_EXPOSURES, &fr->exposures, &fr->n_exposures);
-    }
-    return st;
-}
-
-static cls_status parse_reference(mparse *p, json_object *root, cls_mset *set) {
-    static const char *const known[] = {"type", "luminance_cd_m2", "relative_uncertainty", "frames", NULL};
-    static const char *const types[] = {"luminance_standard", NULL};
-    const char *R = "photometric_reference";
-    json_object *r;
-    int which;
-    cls_status st = obj_field(p, root, "", R, 0, &r);
-    if (st || !r) return st;
-    check_keys(p, r, R, known);
-    if (!st) st = enum_field(p, r, R, "type", types, &which);
-    if (!st) st = num_field(p, r, R, "luminance_cd_m2", 1, 0.0, 1e12, &set->reference_luminance);
-    if (!st) st = num_field(p, r, R, "relative_uncertainty", 0, 0.0, 1.0, &set->reference_rel_uncertainty);
-    if (!st) st = parse_exposures(p, r, R, "frames", 1, MSET_MAX_FRAMES, &set->flat, &set->n_flat);
-    return st;
-}
-
 /* Line and column (1-based) of byte offset `off` of buf. */
 static void line_col(const char *buf, size_t off, long *line, long *col) {
     long l = 1;
@@ -567,67 +504,330 @@ static cls_status load_manifest(cls_ctx *ctx, const char *path, char **out, size
     return CLS_OK;
 }
 
-/* Whether the text is the JSON value null (with white space around): the one document that
- * json-c parses to NULL with success. */
-static int is_json_null(const char *buf, size_t len) {
-    size_t i = 0;
-    while (i < len && (buf[i] == ' ' || buf[i] == '\t' || buf[i] == '\n' || buf[i] == '\r')) i++;
-    if (len - i < 4 || memcmp(buf + i, "null", 4) != 0) return 0;
-    for (i += 4; i < len; i++)
-        if (!(buf[i] == ' ' || buf[i] == '\t' || buf[i] == '\n' || buf[i] == '\r')) return 0;
-    return 1;
+/* "manifest:LINE:COL: JSON syntax error: unexpected X (why)" for the byte at offset `off`. */
+static cls_status syntax(mparse *p, size_t off, const char *why) {
+    long line, col;
+    if (off > p->len) off = p->len;
+    line_col(p->buf, off, &line, &col);
+    char what[64];
+    if (off >= p->len) snprintf(what, sizeof what, "unexpected end of file");
+    else if (p->buf[off] >= 0x20 && p->buf[off] < 0x7f) snprintf(what, sizeof what, "unexpected '%c'", p->buf[off]);
+    else snprintf(what, sizeof what, "unexpected byte 0x%02x", (unsigned char)p->buf[off]);
+    return cls_error(p->ctx, CLS_ERR_INPUT, NULL, 0, "%s:%ld:%ld: JSON syntax error: %s (%s)", p->mpath, line, col, what,
+                     why);
 }
 
-/* Parses the text; a syntax error is "manifest:LINE:COL: JSON syntax error: ...". */
-static cls_status parse_json(cls_ctx *ctx, const char *path, const char *buf, size_t len, json_object **out) {
+/* Whether buf[at .. end) is the JSON value null: the one text that json-c parses to NULL with
+ * success. */
+static int is_json_null(const char *buf, size_t at, size_t end) {
+    return end - at == 4 && memcmp(buf + at, "null", 4) == 0;
+}
+
+/* Parses one value, buf[at .. end) as cls_json_value_end found it, with json-c (strict); *out
+ * NULL for null. Errors give the line and column in the whole text; a key repeated within an
+ * object is refused. */
+static cls_status parse_span(mparse *p, size_t at, size_t end, json_object **out) {
     *out = NULL;
-    if (len > (size_t)INT_MAX) return cls_error(ctx, CLS_ERR_LIMIT, path, 0, "manifest too large");
-    json_tokener *tok = json_tokener_new();
-    if (!tok) return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory");
-    /* strict: no trailing commas, no comments, nothing after the top-level value */
-    json_tokener_set_flags(tok, JSON_TOKENER_STRICT);
-    json_object *root = json_tokener_parse_ex(tok, buf, (int)len);
-    enum json_tokener_error e = json_tokener_get_error(tok);
-    size_t end = json_tokener_get_parse_end(tok);
-    json_tokener_free(tok);
-    if (root && e == json_tokener_success) {
-        /* anything but white space after the value is an error too */
-        while (end < len && (buf[end] == ' ' || buf[end] == '\t' || buf[end] == '\n' || buf[end] == '\r')) end++;
-        size_t at = 0, kl = 0;
-        if (end == len && cls_json_find_duplicate_key(buf, len, &at, &kl)) {
-            json_object_put(root);
+    json_tokener_reset(p->tok);
+    const char *text = p->buf + at;
+    int n = (int)(end - at);
+    char scalar[512];
+    if (n > 0 && text[0] != '{' && text[0] != '[' && text[0] != '"') {
+        /* a number or literal: json-c waits for more unless its text ends in a NUL */
+        if ((size_t)n >= sizeof scalar) return syntax(p, at, "a number or literal of more than 500 bytes");
+        memcpy(scalar, text, (size_t)n);
+        scalar[n++] = 0;
+        text = scalar;
+    }
+    json_object *v = json_tokener_parse_ex(p->tok, text, n);
+    enum json_tokener_error e = json_tokener_get_error(p->tok);
+    size_t stop = at + json_tokener_get_parse_end(p->tok);
+    if (e == json_tokener_success && stop == end) {
+        size_t k = 0, kl = 0;
+        if (cls_json_find_duplicate_key(p->buf + at, end - at, &k, &kl)) {
+            json_object_put(v);
             long line, col;
-            line_col(buf, at, &line, &col);
-            return cls_error(ctx, CLS_ERR_INPUT, NULL, 0,
+            line_col(p->buf, at + k, &line, &col);
+            return cls_error(p->ctx, CLS_ERR_INPUT, NULL, 0,
                              "%s:%ld:%ld: key \"%.*s\" appears twice in the same object — keys must be unique (the "
                              "earlier value would be ignored without a word)",
-                             path, line, col, (int)(kl > 60 ? 60 : kl), buf + at + 1);
+                             p->mpath, line, col, (int)(kl > 60 ? 60 : kl), p->buf + at + k + 1);
         }
-        if (end == len) {
-            *out = root;
-            return CLS_OK;
-        }
-        json_object_put(root);
-        e = json_tokener_error_parse_unexpected;
+        if (!v && !is_json_null(p->buf, at, end))
+            /* json-c 0.16 has no error code for a failed allocation: it stops with "success" */
+            return cls_error(p->ctx, CLS_ERR_NOMEM, p->mpath, 0,
+                             "out of memory while parsing the manifest (a value of %zu bytes at byte %zu)", end - at, at);
+        *out = v;
+        return CLS_OK;
     }
-    if (!root && e == json_tokener_success && !is_json_null(buf, len))
-        /* json-c 0.16 has no error code for a failed allocation: it stops with "success" */
-        return cls_error(ctx, CLS_ERR_NOMEM, path, 0,
-                         "out of memory while parsing the manifest (%zu MiB; json-c takes about 40 bytes of memory per "
-                         "byte of JSON) — free memory, or split the measurement set", len >> 20);
-    if (end > len) end = len;
-    long line, col;
-    line_col(buf, end, &line, &col);
-    char what[64];
-    if (e == json_tokener_continue || end >= len) snprintf(what, sizeof what, "unexpected end of file");
-    else if (buf[end] >= 0x20 && buf[end] < 0x7f) snprintf(what, sizeof what, "unexpected '%c'", buf[end]);
-    else snprintf(what, sizeof what, "unexpected byte 0x%02x", (unsigned char)buf[end]);
-    const char *desc = e == json_tokener_continue ? "the document is incomplete" : json_tokener_error_desc(e);
-    return cls_error(ctx, CLS_ERR_INPUT, NULL, 0, "%s:%ld:%ld: JSON syntax error: %s (json-c: %s)", path, line, col, what, desc);
+    json_object_put(v);
+    if (e == json_tokener_success) return syntax(p, stop, "nothing may follow a value here");
+    if (e == json_tokener_continue) return syntax(p, end, "the value is incomplete");
+    return syntax(p, stop < end ? stop : end, json_tokener_error_desc(e));
+}
+
+/* The extent of the value at `at`; a scan error is a syntax error or, nested too deep, a limit. */
+static cls_status value_end(mparse *p, size_t at, size_t *end) {
+    int r = cls_json_value_end(p->buf, p->len, at, end);
+    if (r == -2)
+        return cls_error(p->ctx, CLS_ERR_LIMIT, p->mpath, 0, "brackets nested more than %d deep (byte %zu)",
+                         CLS_JSON_MAX_DEPTH, *end);
+    return r ? syntax(p, *end, *end >= p->len ? "the document is incomplete" : "expected a value") : CLS_OK;
+}
+
+/* The top-level value that is not an object: "expected a JSON object at the top, found ...". */
+static cls_status not_an_object(mparse *p, size_t at) {
+    size_t end;
+    cls_status st = value_end(p, at, &end);
+    if (st) return st;
+    size_t rest = cls_json_skip_ws(p->buf, p->len, end);
+    if (rest < p->len) return syntax(p, rest, "nothing may follow the top-level value");
+    char buf[96];
+    json_object *v = NULL;
+    if (end - at <= MSET_MAX_VALUE && (st = parse_span(p, at, end, &v))) return st;
+    st = cls_error(p->ctx, CLS_ERR_INPUT, p->mpath, 0, "expected a JSON object at the top, found %s",
+                   end - at <= MSET_MAX_VALUE ? describe(v, buf, sizeof buf) : "a value of many bytes");
+    json_object_put(v);
+    return st;
+}
+
+/* One member "key": value of the top-level object at `i` (the key's quote); *next: after it. */
+static cls_status top_member(mparse *p, size_t i, size_t *next) {
+    size_t kend, vat, vend;
+    cls_status st = value_end(p, i, &kend);
+    json_object *k = NULL;
+    if (!st) st = parse_span(p, i, kend, &k);
+    if (st) return st;
+    if (p->n == MSET_MAX_MEMBERS) {
+        json_object_put(k);
+        return cls_error(p->ctx, CLS_ERR_LIMIT, p->mpath, 0, "more than %d members in the top-level object",
+                         MSET_MAX_MEMBERS);
+    }
+    mmember *m = &p->m[p->n];
+    m->key = strdup(json_object_get_string(k));
+    json_object_put(k);
+    if (!m->key) return cls_error(p->ctx, CLS_ERR_NOMEM, p->mpath, 0, "out of memory");
+    m->key_at = i;
+    p->n++;
+    for (size_t j = 0; j + 1 < p->n; j++)
+        if (!strcmp(p->m[j].key, m->key)) {
+            long line, col;
+            line_col(p->buf, i, &line, &col);
+            return cls_error(p->ctx, CLS_ERR_INPUT, NULL, 0,
+                             "%s:%ld:%ld: key \"%.60s\" appears twice in the same object — keys must be unique (the "
+                             "earlier value would be ignored without a word)",
+                             p->mpath, line, col, m->key);
+        }
+    i = cls_json_skip_ws(p->buf, p->len, kend);
+    if (i >= p->len || p->buf[i] != ':') return syntax(p, i, "expected ':' after the key");
+    vat = cls_json_skip_ws(p->buf, p->len, i + 1);
+    if ((st = value_end(p, vat, &vend))) return st;
+    m->at = vat;
+    m->end = vend;
+    *next = vend;
+    return CLS_OK;
+}
+
+/* The top-level object's members (p->m) by a scan, each checked as JSON when it is parsed. */
+static cls_status scan_document(mparse *p) {
+    size_t i = cls_json_skip_ws(p->buf, p->len, 0);
+    if (i >= p->len) return syntax(p, i, "the document is empty");
+    if (p->buf[i] != '{') return not_an_object(p, i);
+    for (int first = 1;; first = 0) {
+        i = cls_json_skip_ws(p->buf, p->len, i + 1);
+        if (first && i < p->len && p->buf[i] == '}') break;
+        if (i >= p->len || p->buf[i] != '"') return syntax(p, i, first ? "expected a key or '}'" : "expected a key after ','");
+        cls_status st = top_member(p, i, &i);
+        if (st) return st;
+        i = cls_json_skip_ws(p->buf, p->len, i);
+        if (i < p->len && p->buf[i] == '}') break;
+        if (i >= p->len || p->buf[i] != ',') return syntax(p, i, "object value separator ',' expected");
+    }
+    i = cls_json_skip_ws(p->buf, p->len, i + 1);
+    return i < p->len ? syntax(p, i, "nothing may follow the top-level object") : CLS_OK;
+}
+
+static const mmember *find_member(const mparse *p, const char *key) {
+    for (size_t i = 0; i < p->n; i++)
+        if (!strcmp(p->m[i].key, key)) return &p->m[i];
+    return NULL;
+}
+
+/* The small members (all but the frame lists, each at most MSET_MAX_VALUE bytes) parsed into
+ * one object, as the field readers expect them. */
+static cls_status small_members(mparse *p, json_object **root) {
+    if (!(*root = json_object_new_object())) return cls_error(p->ctx, CLS_ERR_NOMEM, p->mpath, 0, "out of memory");
+    for (size_t i = 0; i < p->n; i++) {
+        const mmember *m = &p->m[i];
+        if (!strcmp(m->key, "frames") || !strcmp(m->key, "target_frames")) continue;
+        if (m->end - m->at > MSET_MAX_VALUE)
+            return bad(p, CLS_ERR_LIMIT, m->key, "%zu bytes is more than the limit of %zu MiB for one member", m->end - m->at,
+                       MSET_MAX_VALUE >> 20);
+        json_object *v;
+        cls_status st = parse_span(p, m->at, m->end, &v);
+        if (st) return st;
+        if (json_object_object_add(*root, m->key, v)) {
+            json_object_put(v);
+            return cls_error(p->ctx, CLS_ERR_NOMEM, p->mpath, 0, "out of memory");
+        }
+    }
+    return CLS_OK;
+}
+
+/* A frame list read one entry at a time: its count comes from a scan, nothing parsed. */
+typedef struct marray {
+    size_t n;   /* entries */
+    size_t pos; /* the next entry */
+} marray;
+
+/* The array member `key` (min..max entries; more than max is a limit error); a->n = 0 when
+ * absent and not required. */
+static cls_status array_member(mparse *p, const char *key, int required, size_t min, size_t max, marray *a) {
+    const mmember *m = find_member(p, key);
+    a->n = 0;
+    if (!m) return required ? bad(p, CLS_ERR_INPUT, key, "missing (expected an array)") : CLS_OK;
+    if (p->buf[m->at] != '[') {
+        char buf[96];
+        json_object *v = NULL;
+        cls_status st = m->end - m->at <= MSET_MAX_VALUE ? parse_span(p, m->at, m->end, &v) : CLS_OK;
+        if (st) return st;
+        st = bad(p, CLS_ERR_INPUT, key, "expected an array, found %s",
+                 m->end - m->at <= MSET_MAX_VALUE ? describe(v, buf, sizeof buf) : "a value of many bytes");
+        json_object_put(v);
+        return st;
+    }
+    size_t i = cls_json_skip_ws(p->buf, p->len, m->at + 1), n = 0;
+    a->pos = i;
+    if (p->buf[i] != ']')
+        for (;; n++) {
+            size_t e;
+            cls_status st = value_end(p, i, &e);
+            if (st) return st;
+            i = cls_json_skip_ws(p->buf, p->len, e);
+            if (p->buf[i] == ']') {
+                n++;
+                break;
+            }
+            if (p->buf[i] != ',') return syntax(p, i, "array value separator ',' expected");
+            i = cls_json_skip_ws(p->buf, p->len, i + 1);
+        }
+    if (n > max) return bad(p, CLS_ERR_LIMIT, key, "%zu entries is more than the limit of %zu", n, max);
+    if (n < min) return bad(p, CLS_ERR_INPUT, key, "expected at least %zu entr%s, found %zu", min, min == 1 ? "y" : "ies", n);
+    a->n = n;
+    return CLS_OK;
+}
+
+/* The next entry of a frame list, parsed (the caller puts it). */
+static cls_status array_next(mparse *p, marray *a, const char *kp, json_object **out) {
+    size_t e;
+    cls_status st = value_end(p, a->pos, &e);
+    if (st) return st;
+    if (e - a->pos > MSET_MAX_VALUE)
+        return bad(p, CLS_ERR_LIMIT, kp, "%zu bytes is more than the limit of %zu MiB for one entry", e - a->pos,
+                   MSET_MAX_VALUE >> 20);
+    st = parse_span(p, a->pos, e, out);
+    a->pos = cls_json_skip_ws(p->buf, p->len, e);
+    if (p->buf[a->pos] == ',') a->pos = cls_json_skip_ws(p->buf, p->len, a->pos + 1);
+    return st;
+}
+
+static cls_status parse_target_frames(mparse *p, cls_mset *set) {
+    static const char *const known[] = {"outer_deg", "inner_deg", "file", "exposure_s", "gain", "dark", NULL};
+    marray a;
+    cls_status st = array_member(p, "target_frames", 0, 0, MSET_MAX_FRAMES, &a);
+    size_t n = a.n;
+    if (st || n == 0) return st;
+    if (set->target_cols == 0)
+        return bad(p, CLS_ERR_INPUT, "target", "missing (target_frames need the target's description)");
+    if (!(set->target_frames = calloc(n, sizeof *set->target_frames)))
+        return cls_error(p->ctx, CLS_ERR_NOMEM, p->mpath, 0, "out of memory");
+    set->n_target_frames = n;
+    char kp[KP];
+    for (size_t i = 0; i < n && !st; i++) {
+        json_object *f;
+        cls_mset_target_frame *tf = &set->target_frames[i];
+        snprintf(kp, sizeof kp, "target_frames[%zu]", i);
+        char buf[96];
+        if ((st = array_next(p, &a, kp, &f))) break;
+        if (!json_object_is_type(f, json_type_object))
+            st = bad(p, CLS_ERR_INPUT, kp, "expected an object, found %s", describe(f, buf, sizeof buf));
+        else {
+            /* one object holds both the angles and the exposure */
+            check_keys(p, f, kp, known);
+            st = parse_angles(p, set, f, kp, &tf->outer_deg, &tf->inner_deg);
+            if (!st) st = exposure_fields(p, f, kp, &tf->image);
+        }
+        json_object_put(f);
+    }
+    return st;
+}
+
+/* One lamp frame, parsed from its object f. */
+static cls_status parse_frame(mparse *p, cls_mset *set, json_object *f, const char *kp, cls_mset_frame *fr) {
+    static const char *const known[] = {"outer_deg", "inner_deg", "roi", "exposures", NULL};
+    json_object *roi;
+    char buf[96];
+    if (!json_object_is_type(f, json_type_object))
+        return bad(p, CLS_ERR_INPUT, kp, "expected an object {outer_deg, inner_deg, roi, exposures}, found %s",
+                   describe(f, buf, sizeof buf));
+    check_keys(p, f, kp, known);
+    cls_status st = parse_angles(p, set, f, kp, &fr->outer_deg, &fr->inner_deg);
+    if (st) return st;
+    fr->roi[0] = fr->roi[1] = 0;
+    fr->roi[2] = set->width;
+    fr->roi[3] = set->height;
+    if ((st = member(p, f, kp, "roi", 0, "[x0, y0, w, h]", &roi))) return st;
+    if (roi) {
+        char rkp[KP];
+        join_key(rkp, kp, "roi");
+        if ((st = intarr_field(p, f, kp, "roi", 4, 0, MSET_MAX_SENSOR, fr->roi))) return st;
+        if (fr->roi[2] < 1 || fr->roi[3] < 1 || fr->roi[0] + fr->roi[2] > set->width ||
+            fr->roi[1] + fr->roi[3] > set->height)
+            return bad(p, CLS_ERR_INPUT, rkp, "window [%d, %d, %d, %d] (x0, y0, w, h) is not inside the %d x %d sensor",
+                       fr->roi[0], fr->roi[1], fr->roi[2], fr->roi[3], set->width, set->height);
+    }
+    return parse_exposures(p, f, kp, "exposures", 1, MSET_MAX_EXPOSURES, &fr->exposures, &fr->n_exposures);
+}
+
+/* The lamp frames, one entry of the list parsed at a time. */
+static cls_status parse_frames(mparse *p, cls_mset *set) {
+    marray a;
+    cls_status st = array_member(p, "frames", 1, 1, MSET_MAX_FRAMES, &a);
+    size_t n = a.n, images = 0;
+    if (st) return st;
+    if (!(set->frames = calloc(n, sizeof *set->frames))) return cls_error(p->ctx, CLS_ERR_NOMEM, p->mpath, 0, "out of memory");
+    set->n_frames = n;
+    char kp[KP];
+    for (size_t i = 0; i < n && !st; i++) {
+        json_object *f;
+        snprintf(kp, sizeof kp, "frames[%zu]", i);
+        if ((st = array_next(p, &a, kp, &f))) break;
+        st = parse_frame(p, set, f, kp, &set->frames[i]);
+        json_object_put(f);
+        if (!st && (images += set->frames[i].n_exposures) > MSET_MAX_IMAGES)
+            st = bad(p, CLS_ERR_LIMIT, kp, "more than %d exposures in the frames together (the limit)", MSET_MAX_IMAGES);
+    }
+    return st;
+}
+
+static cls_status parse_reference(mparse *p, json_object *root, cls_mset *set) {
+    static const char *const known[] = {"type", "luminance_cd_m2", "relative_uncertainty", "frames", NULL};
+    static const char *const types[] = {"luminance_standard", NULL};
+    const char *R = "photometric_reference";
+    json_object *r;
+    int which;
+    cls_status st = obj_field(p, root, "", R, 0, &r);
+    if (st || !r) return st;
+    check_keys(p, r, R, known);
+    if (!st) st = enum_field(p, r, R, "type", types, &which);
+    if (!st) st = num_field(p, r, R, "luminance_cd_m2", 1, 0.0, 1e12, &set->reference_luminance);
+    if (!st) st = num_field(p, r, R, "relative_uncertainty", 0, 0.0, 1.0, &set->reference_rel_uncertainty);
+    if (!st) st = parse_exposures(p, r, R, "frames", 1, MSET_MAX_FRAMES, &set->flat, &set->n_flat);
+    return st;
 }
 
 static cls_status parse_set(mparse *p, json_object *root, cls_mset *set) {
-    static const char *const known[] = {"format", "version", "name", "goniometer", "camera", "lamp", "target",
+    static const char *const known_keys[] = {"format", "version", "name", "goniometer", "camera", "lamp", "target",
                                         "target_frames", "frames", "photometric_reference", NULL};
     char buf[96];
     if (!json_object_is_type(root, json_type_object))
@@ -643,7 +843,11 @@ static cls_status parse_set(mparse *p, json_object *root, cls_mset *set) {
     if ((st = int_field(p, root, "", "version", 1, INT_MAX, &version))) return st;
     if (version > MSET_VERSION)
         return bad(p, CLS_ERR_INPUT, "version", "version %d is newer than this reader (%d) — update cls", version, MSET_VERSION);
-    check_keys(p, root, "", known);
+    for (size_t i = 0; i < p->n; i++) {
+        int ok = 0;
+        for (const char *const *k = known_keys; *k && !ok; k++) ok = !strcmp(*k, p->m[i].key);
+        if (!ok) cls_warn(p->ctx, p->mpath, 0, "unknown key %s (ignored; misspelt?)", p->m[i].key);
+    }
     if ((st = str_field(p, root, "", "name", 0, &set->name))) return st;
     if ((st = parse_goniometer(p, root, set))) return st;
     if ((st = parse_camera(p, root, set))) return st;
@@ -651,8 +855,8 @@ static cls_status parse_set(mparse *p, json_object *root, cls_mset *set) {
     json_object *t;
     if ((st = obj_field(p, root, "", "target", 0, &t))) return st;
     if (t && (st = parse_target(p, t, set))) return st;
-    if ((st = parse_target_frames(p, root, set))) return st;
-    if ((st = parse_frames(p, root, set))) return st;
+    if ((st = parse_target_frames(p, set))) return st;
+    if ((st = parse_frames(p, set))) return st;
     return parse_reference(p, root, set);
 }
 
@@ -685,13 +889,24 @@ cls_status cls_mset_read(cls_mset **out, cls_ctx *ctx, const char *dir) {
     size_t len = 0;
     json_object *root = NULL;
     cls_status st = load_manifest(ctx, set->manifest_path, &buf, &len);
-    if (!st) st = parse_json(ctx, set->manifest_path, buf, len, &root);
-    free(buf);
+    mparse *p = st ? NULL : calloc(1, sizeof *p);
+    if (!st && !p) st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
     if (!st) {
-        mparse p = {ctx, set->manifest_path, set->dir};
-        st = parse_set(&p, root, set);
+        *p = (mparse){.ctx = ctx, .mpath = set->manifest_path, .dir = set->dir, .buf = buf, .len = len};
+        if (len > MSET_MAX_MANIFEST) st = cls_error(ctx, CLS_ERR_LIMIT, set->manifest_path, 0, "manifest too large");
+        else if (!(p->tok = json_tokener_new())) st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
+        else json_tokener_set_flags(p->tok, JSON_TOKENER_STRICT); /* no trailing commas, no comments */
     }
+    if (!st) st = scan_document(p);
+    if (!st) st = small_members(p, &root);
+    if (!st) st = parse_set(p, root, set);
     json_object_put(root);
+    if (p) {
+        for (size_t i = 0; i < p->n; i++) free(p->m[i].key);
+        if (p->tok) json_tokener_free(p->tok);
+        free(p);
+    }
+    free(buf);
     if (st) {
         cls_mset_free(set);
         return st;

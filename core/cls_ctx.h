@@ -52,7 +52,10 @@ cls_status cls_error(cls_ctx *ctx, cls_status st, const char *file, long line,
     __attribute__((format(printf, 5, 6)))
 #endif
     ;
-/* Records a warning (kept in order; the caller prints them). */
+/* Records a warning (kept in order; the caller prints them). At most CLS_MAX_WARNINGS are
+ * kept; past them one last entry says how many more there were ("... and N more warnings not
+ * kept"), so that a file with millions of faults cannot fill the memory with messages. */
+#define CLS_MAX_WARNINGS 1000
 void cls_warn(cls_ctx *ctx, const char *file, long line, const char *fmt, ...)
 #if defined(__GNUC__)
     __attribute__((format(printf, 4, 5)))

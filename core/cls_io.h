@@ -88,6 +88,16 @@ int cls_path_inside(const char *dir, const char *name, char **resolved);
  * in *key_len; 0 when no object repeats a key — also for text that is not JSON, which the
  * parser then reports. Keys compare as written, byte for byte. core/json_keys.c. */
 int cls_json_find_duplicate_key(const char *buf, size_t len, size_t *at, size_t *key_len);
+/* The extent of a JSON value without parsing it (core/json_scan.c), for readers that hand a
+ * parser one piece of a large document at a time. cls_json_skip_ws: the first offset from pos
+ * on that is not JSON white space. cls_json_value_end: the value starting at buf[pos] ends at
+ * *end (one past its last byte); 0 on success, -1 when the text is not a value there (*end:
+ * the offending byte, len when the text ends first), -2 when brackets nest deeper than
+ * CLS_JSON_MAX_DEPTH (*end: the bracket). Strings and brackets are checked; a scalar ends at
+ * the next delimiter and is left for the parser. */
+#define CLS_JSON_MAX_DEPTH 64
+size_t cls_json_skip_ws(const char *buf, size_t len, size_t pos);
+int cls_json_value_end(const char *buf, size_t len, size_t pos, size_t *end);
 
 /* Asks the kernel to back [p, p + bytes) with huge pages where it can (transparent huge
  * pages in "madvise" mode; a no-op elsewhere). For the resampler's large grids, written

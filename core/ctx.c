@@ -19,6 +19,7 @@ struct cls_ctx {
     char message[CLS_MSG_MAX];
     char **warnings;
     size_t nwarn, capwarn;
+    size_t dropped; /* warnings past CLS_MAX_WARNINGS, counted in the last entry */
 };
 
 cls_status cls_ctx_create(cls_ctx **out) {
@@ -65,8 +66,15 @@ cls_status cls_error(cls_ctx *ctx, cls_status st, const char *file, long line, c
     return st;
 }
 
+#define DROPPED_LEN 64
+
 void cls_warn(cls_ctx *ctx, const char *file, long line, const char *fmt, ...) {
     if (!ctx) return;
+    if (ctx->nwarn == CLS_MAX_WARNINGS + 1) {
+        /* full (hostile input can make millions): the last entry counts the rest */
+        snprintf(ctx->warnings[CLS_MAX_WARNINGS], DROPPED_LEN, "... and %zu more warnings not kept", ++ctx->dropped);
+        return;
+    }
     char buf[CLS_MSG_MAX];
     va_list ap;
     va_start(ap, fmt);
@@ -74,13 +82,17 @@ void cls_warn(cls_ctx *ctx, const char *file, long line, const char *fmt, ...) {
     va_end(ap);
     if (ctx->nwarn == ctx->capwarn) {
         size_t cap = ctx->capwarn ? ctx->capwarn * 2 : 8;
+        if (cap > CLS_MAX_WARNINGS + 1) cap = CLS_MAX_WARNINGS + 1;
         char **w = realloc(ctx->warnings, cap * sizeof *w);
         if (!w) return; /* a lost warning is better than a failed operation */
         ctx->warnings = w;
         ctx->capwarn = cap;
     }
-    char *copy = strdup(buf);
-    if (copy) ctx->warnings[ctx->nwarn++] = copy;
+    char *copy = malloc(ctx->nwarn == CLS_MAX_WARNINGS ? DROPPED_LEN : strlen(buf) + 1);
+    if (!copy) return;
+    if (ctx->nwarn == CLS_MAX_WARNINGS) snprintf(copy, DROPPED_LEN, "... and %zu more warnings not kept", ctx->dropped = 1);
+    else strcpy(copy, buf);
+    ctx->warnings[ctx->nwarn++] = copy;
 }
 
 size_t cls_ctx_warning_count(const cls_ctx *ctx) { return ctx->nwarn; }
@@ -89,6 +101,7 @@ const char *cls_ctx_warning(const cls_ctx *ctx, size_t i) { return i < ctx->nwar
 void cls_ctx_clear(cls_ctx *ctx) {
     for (size_t i = 0; i < ctx->nwarn; i++) free(ctx->warnings[i]);
     ctx->nwarn = 0;
+    ctx->dropped = 0;
     ctx->status = CLS_OK;
     ctx->message[0] = 0;
 }

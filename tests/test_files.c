@@ -45,8 +45,45 @@ static void test_json_keys(void) {
     free(big);
 }
 
+/* cls_json_value_end: the extent of values without parsing them (the manifest reader's scan). */
+static void test_json_scan(void) {
+    struct { const char *text; int rc; size_t end; } cases[] = {
+        {"{\"a\": [1, {\"b\": \"}\"}]} x", 0, 22}, {"[1, 2]", 0, 6}, {"\"a\\\"b\"", 0, 6}, {"12.5e3, 4", 0, 6},
+        {"true}", 0, 4}, {"[1, 2}", -1, 5}, {"{\"a\": 1", -1, 7}, {"\"open", -1, 5}, {"}", -1, 0}, {"", -1, 0},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        size_t end = 99, len = strlen(cases[i].text);
+        int rc = cls_json_value_end(cases[i].text, len, 0, &end);
+        CHECK_MSG(rc == cases[i].rc && end == cases[i].end, "'%s': rc %d end %zu, wanted %d %zu", cases[i].text, rc, end,
+                  cases[i].rc, cases[i].end);
+    }
+    char deep[200];
+    memset(deep, '[', sizeof deep);
+    size_t end = 0;
+    CHECK(cls_json_value_end(deep, sizeof deep, 0, &end) == -2 && end == CLS_JSON_MAX_DEPTH);
+    CHECK(cls_json_skip_ws(" \t\r\n x", 7, 0) == 5);
+}
+
+/* The context keeps CLS_MAX_WARNINGS warnings and counts the rest in one last entry. */
+static void test_warning_cap(void) {
+    cls_ctx *ctx;
+    CHECK(cls_ctx_create(&ctx) == CLS_OK);
+    for (int i = 0; i < 5000; i++) cls_warn(ctx, "f", i + 1, "warning %d", i);
+    CHECK(cls_ctx_warning_count(ctx) == CLS_MAX_WARNINGS + 1);
+    CHECK(strstr(cls_ctx_warning(ctx, 0), "warning 0") != NULL);
+    CHECK(strstr(cls_ctx_warning(ctx, CLS_MAX_WARNINGS - 1), "warning 999") != NULL);
+    CHECK_MSG(!strcmp(cls_ctx_warning(ctx, CLS_MAX_WARNINGS), "... and 4000 more warnings not kept"), "last: '%s'",
+              cls_ctx_warning(ctx, CLS_MAX_WARNINGS));
+    cls_ctx_clear(ctx);
+    cls_warn(ctx, NULL, 0, "again");
+    CHECK(cls_ctx_warning_count(ctx) == 1);
+    cls_ctx_free(ctx);
+}
+
 int main(void) {
     test_json_keys();
+    test_json_scan();
+    test_warning_cap();
     const char *dir = t_tmpdir();
     char path[512], fifo[512], sub[512];
     snprintf(path, sizeof path, "%s/files-text.txt", dir);

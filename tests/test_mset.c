@@ -583,7 +583,7 @@ static void test_bad_input(const char *tmp) {
     /* syntax errors give line and column */
     EXPECT_ERR(read_text(ctx, dir, "{\n  \"format\": \"cls-measurement-set\",\n  \"version\": 1,\n  \"name\": \"x\"\n  \"camera\": {}\n}\n"),
                "manifest.json:5:3: JSON syntax error: unexpected '\"'");
-    CHECK(strstr(msg_of(ctx), "(json-c: ") != NULL);
+    CHECK(strstr(msg_of(ctx), "(object value separator ',' expected)") != NULL);
     printf("syntax error: %s\n", msg_of(ctx));
     EXPECT_ERR(read_text(ctx, dir, "{\n  \"format\": \"cls-measurement-set\",\n"), ":3:1: JSON syntax error: unexpected end of file");
     EXPECT_ERR(read_text(ctx, dir, "{\"format\": \"cls-measurement-set\", \"version\": 1,}"), ":1:48: JSON syntax error: unexpected '}'");
@@ -593,8 +593,30 @@ static void test_bad_input(const char *tmp) {
     EXPECT_ERR(read_text(ctx, dir, "{\"format\": \"nope\",\n \"format\": \"cls-measurement-set\", \"version\": 1}"),
                "manifest.json:2:2: key \"format\" appears twice in the same object");
     printf("repeated key: %s\n", msg_of(ctx));
-    EXPECT_ERR(read_text(ctx, dir, "{\"format\": \"cls-measurement-set\", \"frames\": [{\"a\": 1, \"b\": {\"c\": 2, \"c\": 3}}]}"),
+    EXPECT_ERR(read_text(ctx, dir, "{\"format\": \"cls-measurement-set\", \"camera\": {\"a\": 1, \"b\": {\"c\": 2, \"c\": 3}}}"),
                "key \"c\" appears twice");
+    {
+        /* in a frame, which is parsed on its own when the list is read: the line and column
+         * are still those of the whole text */
+        const char *t = json_object_to_json_string_ext(base, JSON_C_TO_STRING_PRETTY);
+        const char *f = strstr(t, "\"frames\""), *k = f ? strstr(f, "\"outer_deg\"") : NULL;
+        CHECK(k != NULL);
+        if (k) {
+            size_t n = strlen(t), at = (size_t)(k - t);
+            char *bad_text = malloc(n + 32);
+            memcpy(bad_text, t, at);
+            strcpy(bad_text + at, "\"outer_deg\": 0, ");
+            strcat(bad_text, t + at);
+            long line = 1, col = 1;
+            for (size_t i = 0; i < at; i++) {
+                if (t[i] == '\n') { line++; col = 1; } else col++;
+            }
+            char want[120];
+            snprintf(want, sizeof want, "manifest.json:%ld:%ld: key \"outer_deg\" appears twice", line, col + 16);
+            EXPECT_ERR(read_text(ctx, dir, bad_text), want);
+            free(bad_text);
+        }
+    }
     EXPECT_ERR(read_text(ctx, dir, "{\"format\": \"something-else\"}"), "not a cls measurement set");
 
     /* unknown key: a warning naming it; the set still reads */
