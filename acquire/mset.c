@@ -1130,7 +1130,7 @@ cls_status cls_mset_write(cls_ctx *ctx, const char *dir, const cls_mset *set) {
     json_object *root = set_json(&w, set);
     st = w.st;
     if (!st && !root) st = cls_error(ctx, CLS_ERR_NOMEM, mpath, 0, "out of memory");
-    cls_out out = {-1, NULL, NULL, 0};
+    cls_out out = {-1, NULL, NULL, 0, 0};
     if (!st) st = cls_out_open(&out, ctx, mpath, CLS_OUT_SYNC);
     if (!st && (json_object_to_fd(out.fd, root, JSON_C_TO_STRING_PRETTY | JSON_C_TO_STRING_SPACED |
                                                      JSON_C_TO_STRING_NOSLASHESCAPE) != 0 ||

@@ -15,7 +15,7 @@ extern "C" {
  * destination (cls_check_output) and creates the file's data in its folder with no name
  * (O_TMPFILE: a killed process leaves nothing), or where that is not possible as the named
  * temporary `<path>.<6 hex>.tmp` (umask-filtered 0666 either way). Write to o->fd (for a
- * stdio stream: fdopen(dup(o->fd)), fclose it and check its errors before committing).
+ * stdio stream: cls_out_stream, fclose it and check its errors before committing).
  * cls_out_commit (fsync first with CLS_OUT_SYNC) names it and renames it over the destination;
  * cls_out_abort drops it. Both close the descriptor and free what open took; on failure
  * commit has already aborted. The struct is the caller's; nothing is global. */
@@ -24,16 +24,23 @@ typedef struct cls_out {
     char *path; /* the destination (a copy) */
     char *tmp;  /* its temporary name, once it has one */
     int flags;
+    int stream_err; /* errno of the first failed write through cls_out_stream (0: none); a
+                       commit after one fails, whether or not the writer noticed */
 } cls_out;
 enum { CLS_OUT_SYNC = 1 };
 cls_status cls_out_open(cls_out *o, cls_ctx *ctx, const char *path, int flags);
 cls_status cls_out_commit(cls_out *o, cls_ctx *ctx);
 void cls_out_abort(cls_out *o);
-/* A stdio stream on a duplicate of o->fd (o->fd stays open for the commit): fclose it, and
- * check its errors, before cls_out_commit. NULL with errno on failure. */
+/* A stdio stream (seekable; its bytes through cls_write_all) on a duplicate of o->fd (o->fd
+ * stays open for the commit): fclose it, and check its errors, before cls_out_commit. NULL
+ * with errno on failure. */
 FILE *cls_out_stream(cls_out *o);
-/* write(2) of the whole buffer, retrying short writes and EINTR; 0 ok, -1 with errno. */
+/* write(2) / pwrite(2) at `off` of the whole buffer, retrying short writes and EINTR; 0 ok,
+ * -1 with errno. Every writer's bytes go through these two (cls_out_stream's too), as do the
+ * other steps of an output (create, sync, link, rename, mkdir) through core/outfile.c, where
+ * CLS_FAULT=KIND:N makes the Nth of a kind fail for the fault-injection test. */
 int cls_write_all(int fd, const void *buf, size_t n);
+int cls_pwrite_all(int fd, const void *buf, size_t n, uint64_t off);
 /* Records a CLS_ERR_IO for dest from errno `err`: "what: strerror — hint" (cls_output_hint). */
 cls_status cls_output_error(cls_ctx *ctx, const char *dest, int err, const char *what);
 /* A hint for an errno met while writing an output ("check that the directory exists", "free

@@ -33,10 +33,17 @@ typedef struct exr_io {
     char msg[EXR_MSG_MAX];   /* the last message OpenEXR reported */
 } exr_io;
 
+/* The exr_io of the file this thread is writing. OpenEXR 3.1.5 calls the error handler of a
+ * write context with the context's lock held, and exr_get_user_data takes that lock: asking it
+ * from the handler deadlocks on the first failed write (found by tests/cli_faults.sh: a full
+ * disk hung `cls resample` for ever). Writes happen on the thread that started them; reads
+ * take no lock and use user_data. */
+static _Thread_local exr_io *writing_io;
+
 static void on_exr_error(exr_const_context_t c, exr_result_t code, const char *msg) {
     void *ud = NULL;
-    if (!c || exr_get_user_data(c, &ud) != EXR_ERR_SUCCESS || !ud) return;
-    exr_io *io = ud;
+    exr_io *io = writing_io;
+    if (!io && (!c || exr_get_user_data(c, &ud) != EXR_ERR_SUCCESS || !(io = ud))) return;
     snprintf(io->msg, sizeof io->msg, "%s", msg && *msg ? msg : exr_get_default_error_message(code));
 }
 
@@ -78,23 +85,16 @@ static int64_t io_size(exr_const_context_t c, void *ud) {
 static int64_t io_write(exr_const_context_t c, void *ud, const void *buf, uint64_t sz, uint64_t off,
                         exr_stream_error_func_ptr_t err) {
     exr_io *io = ud;
-    const uint8_t *p = buf;
-    uint64_t done = 0;
     if (sz > (uint64_t)SSIZE_MAX || off > (uint64_t)INT64_MAX) {
         if (err) err(c, EXR_ERR_WRITE_IO, "write request of %llu bytes is out of range", (unsigned long long)sz);
         return -1;
     }
-    while (done < sz) {
-        ssize_t r = pwrite(io->fd, p + done, (size_t)(sz - done), (off_t)(off + done));
-        if (r < 0) {
-            if (errno == EINTR) continue;
-            if (!io->io_errno) io->io_errno = errno;
-            if (err) err(c, EXR_ERR_WRITE_IO, "write failed: %s", strerror(errno));
-            return -1;
-        }
-        done += (uint64_t)r;
+    if (cls_pwrite_all(io->fd, buf, (size_t)sz, off) != 0) {
+        if (!io->io_errno) io->io_errno = errno;
+        if (err) err(c, EXR_ERR_WRITE_IO, "write failed: %s", strerror(errno));
+        return -1;
     }
-    return (int64_t)done;
+    return (int64_t)sz;
 }
 
 /* An OpenEXR write context whose bytes go to io->fd through io_write (path names the file in
@@ -104,7 +104,17 @@ static exr_result_t start_write(exr_context_t *ex, const char *path, exr_io *io)
     init.error_handler_fn = on_exr_error;
     init.user_data = io;
     init.write_fn = io_write;
-    return exr_start_write(ex, path, EXR_WRITE_FILE_DIRECTLY, &init);
+    writing_io = io;
+    exr_result_t rv = exr_start_write(ex, path, EXR_WRITE_FILE_DIRECTLY, &init);
+    if (rv != EXR_ERR_SUCCESS) writing_io = NULL;
+    return rv;
+}
+
+/* exr_finish of a context start_write made (it writes the chunk offset tables). */
+static exr_result_t finish_write(exr_context_t *ex) {
+    exr_result_t rv = exr_finish(ex);
+    writing_io = NULL;
+    return rv;
 }
 
 /* ---------------------------------------------------------------- the ZIP equal-size guard
@@ -550,7 +560,7 @@ cls_status cls_lf_write_exr(cls_ctx *ctx, const char *path, const cls_lightfield
     if (ex) {
         /* exr_finish writes the chunk offset tables; a failure there is a failed write too. */
         io.msg[0] = 0;
-        exr_result_t fr = exr_finish(&ex);
+        exr_result_t fr = finish_write(&ex);
         if (rv == EXR_ERR_SUCCESS && fr != EXR_ERR_SUCCESS) {
             stage = "writing the chunk offset tables";
             rv = fr;
@@ -1138,7 +1148,7 @@ cls_status cls_image_write_exr(cls_ctx *ctx, const char *path, const cls_image *
     if (ex) {
         /* exr_finish writes the chunk offset table: its failure is a failed write too */
         io.msg[0] = 0;
-        exr_result_t fr = exr_finish(&ex);
+        exr_result_t fr = finish_write(&ex);
         if (rv == EXR_ERR_SUCCESS && fr != EXR_ERR_SUCCESS) {
             rv = fr;
             stage = "writing the chunk offset table";

@@ -15,6 +15,7 @@
 
 #include <errno.h>
 #include <fcntl.h>
+#include <pthread.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -22,6 +23,65 @@
 #include <sys/stat.h>
 #include <time.h>
 #include <unistd.h>
+
+/* ---------------------------------------------------------------- fault injection (tests) */
+
+/* CLS_FAULT=KIND:N makes the Nth operation of KIND in this process fail, as a full disk would
+ * (ENOSPC; EIO for sync): write (each cls_write_all / cls_pwrite_all call, through which every
+ * writer's bytes go, streams included), create (opening an output's file), sync, link (naming
+ * an unnamed file), rename (into place, and a group's moves), mkdir (a group's temporary
+ * folders), alloc (the output helpers' own allocations: names, buffers, lists; ENOMEM).
+ * CLS_FAULT=count prints how many of each the process made, at exit. For
+ * tests/test_faults.c; unset, a branch on a static. */
+enum { F_WRITE, F_CREATE, F_SYNC, F_LINK, F_RENAME, F_MKDIR, F_ALLOC, F_KINDS };
+static const char *const fault_names[F_KINDS] = {"write", "create", "sync", "link", "rename", "mkdir", "alloc"};
+static pthread_once_t fault_once = PTHREAD_ONCE_INIT;
+static int fault_state; /* 0 off, 1 on (read once from the environment) */
+static int fault_kind = -1;
+static unsigned long fault_at, fault_seen[F_KINDS]; /* counted atomically: writers run in threads */
+
+static void fault_report(void) {
+    fprintf(stderr, "cls fault points:");
+    for (int k = 0; k < F_KINDS; k++) fprintf(stderr, " %s %lu", fault_names[k], fault_seen[k]);
+    fprintf(stderr, "\n");
+}
+
+static void fault_init(void) {
+    const char *e = getenv("CLS_FAULT");
+    if (e && !strcmp(e, "count")) {
+        fault_state = 1;
+        atexit(fault_report);
+    } else if (e && *e) {
+        for (int k = 0; k < F_KINDS; k++) {
+            size_t n = strlen(fault_names[k]);
+            if (!strncmp(e, fault_names[k], n) && e[n] == ':') {
+                fault_kind = k;
+                fault_at = strtoul(e + n + 1, NULL, 10);
+                fault_state = 1;
+            }
+        }
+    }
+}
+
+/* 0, or the errno with which operation `kind` is to fail now. */
+static int fault(int kind) {
+    pthread_once(&fault_once, fault_init);
+    if (!fault_state) return 0;
+    unsigned long nth = __atomic_add_fetch(&fault_seen[kind], 1, __ATOMIC_RELAXED);
+    if (kind != fault_kind || nth != fault_at) return 0;
+    return kind == F_SYNC ? EIO : kind == F_ALLOC ? ENOMEM : ENOSPC;
+}
+
+/* an allocation of the output helpers, which the fault injection can fail */
+#define OUT_ALLOC(expr) (failed(F_ALLOC) ? NULL : (expr))
+
+/* fault() as a failed call: errno set, -1 */
+static int failed(int kind) {
+    int e = fault(kind);
+    if (!e) return 0;
+    errno = e;
+    return -1;
+}
 
 cls_status cls_check_output(cls_ctx *ctx, const char *path) {
     struct stat sb;
@@ -49,7 +109,7 @@ static void temp_name(char *buf, size_t n, const char *path, uint64_t *seed) {
 
 char *cls_temp_path(const char *path, int (*create)(const char *name, void *user), void *user) {
     size_t n = strlen(path) + 16;
-    char *tmp = malloc(n);
+    char *tmp = OUT_ALLOC(malloc(n));
     if (!tmp) { errno = ENOMEM; return NULL; }
     uint64_t seed = 0;
     for (int attempt = 0; attempt < 100; attempt++) {
@@ -77,18 +137,52 @@ const char *cls_output_hint(int err) {
     }
 }
 
+/* ---------------------------------------------------------------- streams */
+
+/* A stream on a copy of the output's descriptor whose bytes go through cls_write_all (so they
+ * meet the fault injection), seekable (the TM-25 writer patches its header). A failed write
+ * is also kept in the cls_out (stdio can lose it: a buffered fwrite reports success, and an
+ * error flag does not make fflush or fclose fail), so that the commit refuses the file. */
+typedef struct out_cookie { int fd; cls_out *o; } out_cookie;
+
+static ssize_t cookie_write(void *c, const char *buf, size_t n) {
+    out_cookie *k = c;
+    if (cls_write_all(k->fd, buf, n) == 0) return (ssize_t)n;
+    if (!k->o->stream_err) k->o->stream_err = errno ? errno : EIO;
+    return 0; /* fopencookie(3): 0 on error, never negative (glibc's buffer breaks on -1) */
+}
+static int cookie_seek(void *c, off64_t *off, int whence) {
+    off_t r = lseek(((out_cookie *)c)->fd, (off_t)*off, whence);
+    if (r < 0) return -1;
+    *off = (off64_t)r;
+    return 0;
+}
+static int cookie_close(void *c) {
+    int rc = close(((out_cookie *)c)->fd);
+    free(c);
+    return rc;
+}
+
 FILE *cls_out_stream(cls_out *o) {
-    int fd = o->fd >= 0 ? dup(o->fd) : -1;
-    FILE *f = fd >= 0 ? fdopen(fd, "wb") : NULL;
-    if (!f && fd >= 0) {
-        int e = errno;
-        close(fd);
+    out_cookie *k = o->fd >= 0 ? OUT_ALLOC(malloc(sizeof *k)) : NULL;
+    int fd = k ? dup(o->fd) : -1;
+    cookie_io_functions_t io = {.read = NULL, .write = cookie_write, .seek = cookie_seek, .close = cookie_close};
+    FILE *f = NULL;
+    if (fd >= 0) {
+        *k = (out_cookie){fd, o};
+        f = fopencookie(k, "wb", io);
+    }
+    if (!f) {
+        int e = o->fd < 0 ? EBADF : errno;
+        if (fd >= 0) close(fd);
+        free(k);
         errno = e;
     }
     return f;
 }
 
 static int create_file(const char *name, void *user) {
+    if (failed(F_CREATE)) return -1;
     int fd = open(name, O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
     if (fd < 0) return -1;
     *(int *)user = fd;
@@ -98,9 +192,9 @@ static int create_file(const char *name, void *user) {
 /* The folder of `path` ("." when it names none). */
 static char *folder_of(const char *path) {
     const char *slash = strrchr(path, '/');
-    if (!slash) return strdup(".");
+    if (!slash) return OUT_ALLOC(strdup("."));
     size_t n = slash == path ? 1 : (size_t)(slash - path);
-    char *d = malloc(n + 1);
+    char *d = OUT_ALLOC(malloc(n + 1));
     if (d) { memcpy(d, path, n); d[n] = 0; }
     return d;
 }
@@ -108,6 +202,7 @@ static char *folder_of(const char *path) {
 #ifdef O_TMPFILE
 static int link_fd(const char *name, void *user) {
     int fd = *(int *)user;
+    if (failed(F_LINK)) return -1;
     const char *nolink = getenv("CLS_OUT_NOLINK"); /* "1": act as a sandbox that forbids it (tests) */
     if (nolink && nolink[0] == '1') { errno = EPERM; return -1; }
     char proc[64];
@@ -125,17 +220,21 @@ cls_status cls_out_open(cls_out *o, cls_ctx *ctx, const char *path, int flags) {
     cls_status st = cls_check_output(ctx, path);
     if (st != CLS_OK) return st;
     o->flags = flags;
-    if (!(o->path = strdup(path))) return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory");
+    if (!(o->path = OUT_ALLOC(strdup(path)))) return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory");
     const char *named = getenv("CLS_OUT_NAMED"); /* "1": always a named temporary (tests, odd file systems) */
     int err = 0;
 #ifdef O_TMPFILE
     if (!(named && named[0] == '1') && access("/proc/self/fd", X_OK) == 0) {
         char *dir = folder_of(path);
         if (!dir) { cls_out_abort(o); return cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory"); }
-        o->fd = open(dir, O_TMPFILE | O_RDWR | O_CLOEXEC, 0666); /* read-write: see copy_named */
+        o->fd = failed(F_CREATE) ? -1 : open(dir, O_TMPFILE | O_RDWR | O_CLOEXEC, 0666); /* read-write: see copy_named */
         err = errno;
         free(dir);
         if (o->fd >= 0) return CLS_OK;
+        if (err == ENOSPC) {
+            cls_out_abort(o);
+            return cls_output_error(ctx, path, err, "cannot create the file");
+        }
         /* no O_TMPFILE here (EOPNOTSUPP, EISDIR, EINVAL): a named temporary instead; a missing
          * or unwritable folder fails the same way below and is reported there */
     }
@@ -160,21 +259,17 @@ static int copy_named(cls_out *o) {
     char *tmp = cls_temp_path(o->path, create_file, &fd);
     if (!tmp) return -1;
     static const size_t B = 1 << 16;
-    char *buf = malloc(B);
+    char *buf = OUT_ALLOC(malloc(B));
     off_t off = 0;
     int rc = buf ? 0 : -1;
     for (ssize_t n; rc == 0 && (n = pread(o->fd, buf, B, off)) != 0;) {
         if (n < 0) { if (errno != EINTR) rc = -1; continue; }
-        for (ssize_t done = 0; rc == 0 && done < n;) {
-            ssize_t w = write(fd, buf + done, (size_t)(n - done));
-            if (w < 0 && errno != EINTR) rc = -1;
-            else if (w > 0) done += w;
-        }
+        if (cls_write_all(fd, buf, (size_t)n) != 0) rc = -1;
         off += n;
     }
     int e = errno;
     free(buf);
-    if (rc != 0 || ((o->flags & CLS_OUT_SYNC) && fsync(fd) != 0 && errno != EINVAL && errno != EROFS)) {
+    if (rc != 0 || ((o->flags & CLS_OUT_SYNC) && (failed(F_SYNC) || fsync(fd) != 0) && errno != EINVAL && errno != EROFS)) {
         e = rc ? e : errno;
         close(fd);
         unlink(tmp);
@@ -196,8 +291,9 @@ cls_status cls_out_commit(cls_out *o, cls_ctx *ctx) {
     }
     const char *what = NULL;
     int err = 0;
+    if (o->stream_err) what = "cannot write the file", err = o->stream_err;
     /* Without the fsync a crash after the rename can leave an empty file under the name. */
-    if ((o->flags & CLS_OUT_SYNC) && fsync(o->fd) != 0 && errno != EINVAL && errno != EROFS)
+    if (!what && (o->flags & CLS_OUT_SYNC) && (failed(F_SYNC) || fsync(o->fd) != 0) && errno != EINVAL && errno != EROFS)
         what = "cannot flush the file", err = errno;
 #ifdef O_TMPFILE
     if (!what && !o->tmp && !(o->tmp = cls_temp_path(o->path, link_fd, &o->fd)) && copy_named(o) != 0)
@@ -205,7 +301,7 @@ cls_status cls_out_commit(cls_out *o, cls_ctx *ctx) {
 #endif
     if (close(o->fd) != 0 && !what) what = "cannot write the file", err = errno;
     o->fd = -1;
-    if (!what && rename(o->tmp, o->path) != 0) what = "cannot rename the file into place", err = errno;
+    if (!what && (failed(F_RENAME) || rename(o->tmp, o->path) != 0)) what = "cannot rename the file into place", err = errno;
     if (what) {
         cls_status st = cls_error(ctx, CLS_ERR_IO, o->path, 0, "%s: %s — %s", what, strerror(err), cls_output_hint(err));
         cls_out_abort(o);
@@ -241,12 +337,12 @@ void cls_remove_tree(const char *path) { (void)nftw(path, rm_entry, 16, FTW_DEPT
 
 static int make_dir(const char *name, void *user) {
     (void)user;
-    return mkdir(name, 0777);
+    return failed(F_MKDIR) ? -1 : mkdir(name, 0777);
 }
 
 static char *join(const char *a, const char *b) {
     size_t n = strlen(a) + strlen(b) + 2;
-    char *p = malloc(n);
+    char *p = OUT_ALLOC(malloc(n));
     if (p) snprintf(p, n, "%s/%s", a, b);
     return p;
 }
@@ -288,17 +384,17 @@ cls_status cls_out_group_commit(cls_out_group *g, cls_ctx *ctx) {
     for (struct dirent *e; d && (e = readdir(d));) {
         if (!strcmp(e->d_name, ".") || !strcmp(e->d_name, "..")) continue;
         if (n == cap) {
-            char **p = realloc(names, (cap = cap ? 2 * cap : 16) * sizeof *p);
+            char **p = OUT_ALLOC(realloc(names, (cap = cap ? 2 * cap : 16) * sizeof *p));
             if (!p) { st = cls_error(ctx, CLS_ERR_NOMEM, g->tmp, 0, "out of memory"); break; }
             names = p;
         }
-        if (!(names[n] = strdup(e->d_name))) { st = cls_error(ctx, CLS_ERR_NOMEM, g->tmp, 0, "out of memory"); break; }
+        if (!(names[n] = OUT_ALLOC(strdup(e->d_name)))) { st = cls_error(ctx, CLS_ERR_NOMEM, g->tmp, 0, "out of memory"); break; }
         n++;
     }
     if (d) closedir(d);
     else st = cls_error(ctx, CLS_ERR_IO, g->tmp, 0, "cannot read the temporary folder: %s", strerror(errno));
-    char **src = calloc(n ? n : 1, sizeof *src), **dst = calloc(n ? n : 1, sizeof *dst);
-    char **aside = calloc(n ? n : 1, sizeof *aside);
+    char **src = OUT_ALLOC(calloc(n ? n : 1, sizeof *src)), **dst = OUT_ALLOC(calloc(n ? n : 1, sizeof *dst));
+    char **aside = OUT_ALLOC(calloc(n ? n : 1, sizeof *aside));
     if (!st && (!src || !dst || !aside)) st = cls_error(ctx, CLS_ERR_NOMEM, g->tmp, 0, "out of memory");
     /* each destination may be replaced only by its own kind: a file by a file, a folder by a folder */
     for (size_t i = 0; i < n && !st; i++) {
@@ -324,7 +420,7 @@ cls_status cls_out_group_commit(cls_out_group *g, cls_ctx *ctx) {
                                strerror(errno));
                 break;
             }
-            if (!(aside[done] = join(old, names[done])) || rename(dst[done], aside[done]) != 0) {
+            if (!(aside[done] = join(old, names[done])) || failed(F_RENAME) || rename(dst[done], aside[done]) != 0) {
                 st = cls_error(ctx, CLS_ERR_IO, dst[done], 0, "cannot move the old file aside: %s — %s", strerror(errno),
                                cls_output_hint(errno));
                 free(aside[done]);
@@ -332,7 +428,7 @@ cls_status cls_out_group_commit(cls_out_group *g, cls_ctx *ctx) {
                 break;
             }
         }
-        if (rename(src[done], dst[done]) != 0) {
+        if (failed(F_RENAME) || rename(src[done], dst[done]) != 0) {
             st = cls_error(ctx, CLS_ERR_IO, dst[done], 0, "cannot rename the new file into place: %s — %s",
                            strerror(errno), cls_output_hint(errno));
             if (aside[done]) (void)rename(aside[done], dst[done]);
@@ -422,6 +518,7 @@ cls_status cls_output_error(cls_ctx *ctx, const char *dest, int err, const char 
 
 int cls_write_all(int fd, const void *buf, size_t n) {
     const char *p = buf;
+    if (failed(F_WRITE)) return -1;
     while (n > 0) {
         ssize_t w = write(fd, p, n);
         if (w < 0) {
@@ -431,6 +528,27 @@ int cls_write_all(int fd, const void *buf, size_t n) {
         if (w == 0) { errno = EIO; return -1; }
         p += w;
         n -= (size_t)w;
+    }
+    return 0;
+}
+
+int cls_pwrite_all(int fd, const void *buf, size_t n, uint64_t off) {
+    const char *p = buf;
+    if (failed(F_WRITE)) return -1;
+    if (off > (uint64_t)INT64_MAX - n) {
+        errno = EOVERFLOW;
+        return -1;
+    }
+    while (n > 0) {
+        ssize_t w = pwrite(fd, p, n, (off_t)off);
+        if (w < 0) {
+            if (errno == EINTR) continue;
+            return -1;
+        }
+        if (w == 0) { errno = EIO; return -1; }
+        p += w;
+        n -= (size_t)w;
+        off += (uint64_t)w;
     }
     return 0;
 }

@@ -105,31 +105,25 @@ typedef struct exr_sink {
 static int64_t exr_sink_write(exr_const_context_t ectx, void *user, const void *buf, uint64_t sz,
                               uint64_t offset, exr_stream_error_func_ptr_t error_cb) {
     exr_sink *s = user;
-    const char *p = buf;
-    uint64_t left = sz;
-    while (left > 0) {
-        ssize_t w = pwrite(s->fd, p, (size_t)left, (off_t)offset);
-        if (w < 0 && errno == EINTR) continue;
-        if (w <= 0) {
-            if (!s->err) s->err = w < 0 ? errno : EIO;
-            if (error_cb) error_cb(ectx, EXR_ERR_WRITE_IO, "write failed: %s", strerror(s->err));
-            return -1;
-        }
-        p += w;
-        left -= (uint64_t)w;
-        offset += (uint64_t)w;
+    if (sz > (uint64_t)SIZE_MAX / 2 || cls_pwrite_all(s->fd, buf, (size_t)sz, offset) != 0) {
+        if (!s->err) s->err = sz > (uint64_t)SIZE_MAX / 2 ? EOVERFLOW : errno;
+        if (error_cb) error_cb(ectx, EXR_ERR_WRITE_IO, "write failed: %s", strerror(s->err));
+        return -1;
     }
     return (int64_t)sz;
 }
 
 /* The library never prints: OpenEXR's messages are kept and folded into ours. */
+/* The sink of the image this thread is writing: OpenEXR 3.1.5 calls the handler with the write
+ * context's lock held, which exr_get_user_data would take again (a deadlock on the first
+ * failed write; core/lf_exr.c says more). */
+static _Thread_local exr_sink *writing;
+
 static void exr_sink_error(exr_const_context_t ectx, exr_result_t code, const char *msg) {
-    void *user = NULL;
+    (void)ectx;
     (void)code;
-    if (exr_get_user_data(ectx, &user) == EXR_ERR_SUCCESS && user) {
-        exr_sink *s = user;
-        if (!s->msg[0]) snprintf(s->msg, sizeof s->msg, "%s", msg ? msg : "");
-    }
+    exr_sink *s = writing;
+    if (s && !s->msg[0]) snprintf(s->msg, sizeof s->msg, "%s", msg ? msg : "");
 }
 
 static cls_status exr_fail(cls_ctx *ctx, const char *path, exr_sink *s, exr_result_t rv, const char *what) {
@@ -154,6 +148,7 @@ cls_status cls_export_exr_image(cls_ctx *ctx, const char *path, int w, int h, in
     int part = 0;
     exr_result_t rv;
     const char *stage = "start the file";
+    writing = &sink;
     rv = exr_start_write(&ex, path, EXR_WRITE_FILE_DIRECTLY, &init);
     if (rv == EXR_ERR_SUCCESS) { stage = "add the part"; rv = exr_add_part(ex, NULL, EXR_STORAGE_SCANLINE, &part); }
     if (rv == EXR_ERR_SUCCESS) { stage = "set the header"; rv = exr_initialize_required_attr_simple(ex, part, w, h, EXR_COMPRESSION_ZIP); }
@@ -209,6 +204,7 @@ cls_status cls_export_exr_image(cls_ctx *ctx, const char *path, int w, int h, in
         exr_result_t r2 = exr_finish(&ex);
         if (rv == EXR_ERR_SUCCESS) { rv = r2; stage = "finish the file"; }
     }
+    writing = NULL;
     if (rv != EXR_ERR_SUCCESS || sink.err) {
         cls_out_abort(&t);
         return exr_fail(ctx, path, &sink, rv, stage);
