@@ -17,8 +17,10 @@ extern "C" {
  * before LM-63-2019, the ballast-lamp factor; EULUMDAT cd/klm times the lamp sets' total
  * flux / 1000). Type C: h = C angle, counter-clockwise from C0 (+x) seen from above the
  * luminaire — the -z side of the lamp frame, whose +z is the main emission direction (nadir
- * of a downlight) — so C90 is along -y; v = gamma from +z. Type B: h = horizontal angle H (about the luminaire's transverse axis),
- * v = vertical angle V; type A likewise about the other axis (docs/PHOTOMETRY.md). */
+ * of a downlight) — so C90 is along -y; v = gamma from +z. Types A and B: h = horizontal
+ * angle H (toward +x), v = vertical angle V (toward +y), in the coordinates of LM-63 — A's
+ * planes of constant H share the vertical axis, B's planes of constant V the horizontal axis x
+ * (cls_dir_to_hv; docs/PHOTOMETRY.md). */
 typedef enum cls_phot_type { CLS_PHOT_C = 1, CLS_PHOT_B = 2, CLS_PHOT_A = 3 } cls_phot_type;
 
 /* Horizontal symmetry of the stored planes (type C); the rest follows by mirroring. */
@@ -91,6 +93,18 @@ double cls_farfield_intensity(const cls_farfield *ff, cls_vec3 w);
 /* Luminous flux (lm) integrated from the table: over each cell of the (expanded) angle grid
  * the mean of its four corner values times the cell's exact solid angle (docs/PHOTOMETRY.md). */
 double cls_farfield_flux(const cls_farfield *ff);
+/* The (h, v) angles of a unit direction in the file's photometric type, and back (degrees):
+ * type C through cls_dir_to_cgamma; types A and B with V toward +y and H toward +x, V = H = 0
+ * along +z — A: tan H = x/z, sin V = y (planes share the vertical axis); B: tan V = y/z,
+ * sin H = x (planes share the horizontal axis x). docs/PHOTOMETRY.md draws both. */
+void cls_dir_to_hv(cls_phot_type type, cls_vec3 w, double *h_deg, double *v_deg);
+cls_vec3 cls_hv_to_dir(cls_phot_type type, double h_deg, double v_deg);
+/* The solid angle (sr) of the grid cell [h0, h1] x [v0, v1] (degrees): type C
+ * (cos v0 - cos v1) dh, type A (sin v1 - sin v0) dh, type B (sin h1 - sin h0) dv. */
+double cls_farfield_cell_omega(cls_phot_type type, double h0, double h1, double v0, double v1);
+/* What the stored horizontal range stands for, as a factor on its integral: 360/span for a
+ * symmetric type C table, 2 for a type A/B table stored from H = 0 (lateral mirror), else 1. */
+double cls_farfield_h_scale(const cls_farfield *ff);
 
 /* Photometric summary of a table (docs/PHOTOMETRY.md gives every definition). */
 typedef struct cls_farfield_summary {

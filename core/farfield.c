@@ -93,7 +93,7 @@ double cls_farfield_cd(const cls_farfield *ff, double h, double v) {
         }
         return (1 - f) * plane_cd(ff, ih, v) + f * plane_cd(ff, ih + 1, v);
     }
-    /* types A and B: horizontal angles -90..90, stored 0..90 means mirror symmetric */
+    /* types A and B: horizontal angles from -90 (A: -180) on; stored from 0 means mirror symmetric */
     if (ff->h_deg[0] >= 0 && h < 0) h = -h;
     if (ff->nh == 1) return plane_cd(ff, 0, v);
     double f;
@@ -109,44 +109,72 @@ double cls_farfield_intensity(const cls_farfield *ff, cls_vec3 w) {
         cls_dir_to_cgamma(w, &c, &g);
         return cls_farfield_cd(ff, c, g);
     }
-    /* type B: V elevation toward +y, H azimuth from +z toward +x; type A: V toward +x,
-       H from +z toward +y (docs/PHOTOMETRY.md); type C through cls_dir_to_cgamma */
-    double a = ff->type == CLS_PHOT_B ? w.y : w.x, b = ff->type == CLS_PHOT_B ? w.x : w.y;
-    if (a > 1) a = 1;
-    if (a < -1) a = -1;
-    double V = asin(a) * 180 / CLS_PI, H = atan2(b, w.z) * 180 / CLS_PI;
+    double H, V;
+    cls_dir_to_hv(ff->type, w, &H, &V);
     return cls_farfield_cd(ff, H, V);
 }
 
+void cls_dir_to_hv(cls_phot_type type, cls_vec3 w, double *h_deg, double *v_deg) {
+    w = cls_v3_norm(w);
+    if (type == CLS_PHOT_C) {
+        cls_dir_to_cgamma(w, h_deg, v_deg);
+        return;
+    }
+    /* V toward +y (the vertical), H toward +x, V = H = 0 along +z (docs/PHOTOMETRY.md).
+     * Type A: the planes of constant H share the vertical axis y (LM-63 §3): tan H = x / z,
+     * sin V = y. Type B: the planes of constant V share the horizontal axis x, H is measured
+     * within a plane from its equator toward the axis: tan V = y / z, sin H = x. */
+    double s = type == CLS_PHOT_A ? w.y : w.x;
+    if (s > 1) s = 1;
+    if (s < -1) s = -1;
+    double lat = asin(s) * 180 / CLS_PI;
+    double lon = atan2(type == CLS_PHOT_A ? w.x : w.y, w.z) * 180 / CLS_PI;
+    if (type == CLS_PHOT_A) { *h_deg = lon; *v_deg = lat; }
+    else { *h_deg = lat; *v_deg = lon; }
+}
+
+cls_vec3 cls_hv_to_dir(cls_phot_type type, double h_deg, double v_deg) {
+    double h = h_deg * CLS_PI / 180, v = v_deg * CLS_PI / 180;
+    if (type == CLS_PHOT_C) return cls_dir_from_cgamma(h_deg, v_deg);
+    if (type == CLS_PHOT_A) return cls_v3(cos(v) * sin(h), sin(v), cos(v) * cos(h));
+    return cls_v3(sin(h), cos(h) * sin(v), cos(h) * cos(v));
+}
+
+double cls_farfield_cell_omega(cls_phot_type type, double h0, double h1, double v0, double v1) {
+    const double r = CLS_PI / 180;
+    if (type == CLS_PHOT_C) return (cos(v0 * r) - cos(v1 * r)) * (h1 - h0) * r;
+    if (type == CLS_PHOT_A) return (sin(v1 * r) - sin(v0 * r)) * (h1 - h0) * r;
+    return (sin(h1 * r) - sin(h0 * r)) * (v1 - v0) * r; /* B: dOmega = cos H dH dV */
+}
+
 /* Flux of one band of planes [h0, h1] (degrees) with values taken from planes i0 and i1. */
-static double band_flux(const cls_farfield *ff, int i0, int i1, double dh_rad, int type_c) {
+static double band_flux(const cls_farfield *ff, int i0, int i1, double h0, double h1) {
     const double *r0 = ff->cd + (size_t)i0 * ff->nv, *r1 = ff->cd + (size_t)i1 * ff->nv;
     double sum = 0;
-    for (int j = 0; j + 1 < ff->nv; j++) {
-        double a = ff->v_deg[j] * CLS_PI / 180, b = ff->v_deg[j + 1] * CLS_PI / 180;
-        double omega = type_c ? (cos(a) - cos(b)) * dh_rad : (sin(b) - sin(a)) * dh_rad;
-        sum += 0.25 * (r0[j] + r0[j + 1] + r1[j] + r1[j + 1]) * omega;
-    }
+    for (int j = 0; j + 1 < ff->nv; j++)
+        sum += 0.25 * (r0[j] + r0[j + 1] + r1[j] + r1[j + 1]) *
+               cls_farfield_cell_omega(ff->type, h0, h1, ff->v_deg[j], ff->v_deg[j + 1]);
     return sum;
+}
+
+double cls_farfield_h_scale(const cls_farfield *ff) {
+    if (ff->nh < 2) return 1.0;
+    double span = ff->h_deg[ff->nh - 1] - ff->h_deg[0];
+    if (ff->type == CLS_PHOT_C) return ff->symmetry != CLS_SYM_NONE && span > 0 ? 360.0 / span : 1.0;
+    return ff->h_deg[0] >= 0 && span > 0 ? 2.0 : 1.0; /* A/B stored from 0: mirrored laterally */
 }
 
 double cls_farfield_flux(const cls_farfield *ff) {
     if (!ff || ff->nh < 1 || ff->nv < 2) return 0.0;
     int tc = ff->type == CLS_PHOT_C;
-    if (ff->nh == 1) return band_flux(ff, 0, 0, tc ? 2 * CLS_PI : CLS_PI, tc);
+    if (ff->nh == 1) return tc ? band_flux(ff, 0, 0, 0, 360) : band_flux(ff, 0, 0, -90, 90);
     double sum = 0;
-    for (int i = 0; i + 1 < ff->nh; i++)
-        sum += band_flux(ff, i, i + 1, (ff->h_deg[i + 1] - ff->h_deg[i]) * CLS_PI / 180, tc);
-    double span = ff->h_deg[ff->nh - 1] - ff->h_deg[0];
-    if (tc) {
-        if (ff->symmetry == CLS_SYM_NONE) {
-            double gap = ff->h_deg[0] + 360.0 - ff->h_deg[ff->nh - 1];
-            if (gap > 1e-9) sum += band_flux(ff, ff->nh - 1, 0, gap * CLS_PI / 180, tc);
-        } else if (span > 0) sum *= 360.0 / span;
-    } else if (ff->h_deg[0] >= 0 && span > 0) {
-        sum *= 180.0 / span; /* mirror-symmetric 0..90 tables */
+    for (int i = 0; i + 1 < ff->nh; i++) sum += band_flux(ff, i, i + 1, ff->h_deg[i], ff->h_deg[i + 1]);
+    if (tc && ff->symmetry == CLS_SYM_NONE) {
+        double gap = ff->h_deg[0] + 360.0 - ff->h_deg[ff->nh - 1];
+        if (gap > 1e-9) sum += band_flux(ff, ff->nh - 1, 0, ff->h_deg[ff->nh - 1], ff->h_deg[0] + 360.0);
     }
-    return sum;
+    return sum * cls_farfield_h_scale(ff);
 }
 
 cls_status cls_farfield_from_lightfield(cls_farfield **out, cls_ctx *ctx, cls_lightfield *lf, double dc, double dg) {

@@ -114,7 +114,8 @@ static int axis_index(const node *nd, int n) {
 
 /* Adds one band's cells to the zones: each cell's four-corner mean times the part of its
  * solid angle inside each 10-degree zone. */
-static void band_zones(const cls_farfield *ff, int i0, int i1, double dh, int tc, double scale, double *z) {
+static void band_zones(const cls_farfield *ff, int i0, int i1, double h0, double h1, double scale, double *z) {
+    int tc = ff->type == CLS_PHOT_C;
     const double *r0 = ff->cd + (size_t)i0 * ff->nv, *r1 = ff->cd + (size_t)i1 * ff->nv;
     double base = tc ? 0.0 : -90.0;
     for (int j = 0; j + 1 < ff->nv; j++) {
@@ -126,8 +127,7 @@ static void band_zones(const cls_farfield *ff, int i0, int i1, double dh, int tc
         for (int k = k0; k <= k1; k++) {
             double lo = fmax(a, base + 10.0 * k), hi = fmin(b, base + 10.0 * (k + 1));
             if (!(hi > lo)) continue;
-            double om = tc ? cos(lo * RAD) - cos(hi * RAD) : sin(hi * RAD) - sin(lo * RAD);
-            z[k] += m * om * dh * scale;
+            z[k] += m * cls_farfield_cell_omega(ff->type, h0, h1, lo, hi) * scale;
         }
     }
 }
@@ -135,17 +135,16 @@ static void band_zones(const cls_farfield *ff, int i0, int i1, double dh, int tc
 static void zonal(const cls_farfield *ff, double *z) {
     int tc = ff->type == CLS_PHOT_C;
     if (ff->nv < 2) return;
-    if (ff->nh == 1) { band_zones(ff, 0, 0, tc ? 2 * CLS_PI : CLS_PI, tc, 1.0, z); return; }
-    double span = ff->h_deg[ff->nh - 1] - ff->h_deg[0], scale = 1.0;
-    /* the same symmetry scaling as cls_farfield_flux */
-    if (tc) {
-        if (ff->symmetry != CLS_SYM_NONE && span > 0) scale = 360.0 / span;
-    } else if (ff->h_deg[0] >= 0 && span > 0) scale = 180.0 / span;
-    for (int i = 0; i + 1 < ff->nh; i++)
-        band_zones(ff, i, i + 1, (ff->h_deg[i + 1] - ff->h_deg[i]) * RAD, tc, scale, z);
+    if (ff->nh == 1) {
+        if (tc) band_zones(ff, 0, 0, 0, 360, 1.0, z);
+        else band_zones(ff, 0, 0, -90, 90, 1.0, z);
+        return;
+    }
+    double scale = cls_farfield_h_scale(ff); /* the same symmetry scaling as cls_farfield_flux */
+    for (int i = 0; i + 1 < ff->nh; i++) band_zones(ff, i, i + 1, ff->h_deg[i], ff->h_deg[i + 1], scale, z);
     if (tc && ff->symmetry == CLS_SYM_NONE) {
         double gap = ff->h_deg[0] + 360.0 - ff->h_deg[ff->nh - 1];
-        if (gap > 1e-9) band_zones(ff, ff->nh - 1, 0, gap * RAD, tc, 1.0, z);
+        if (gap > 1e-9) band_zones(ff, ff->nh - 1, 0, ff->h_deg[ff->nh - 1], ff->h_deg[0] + 360.0, 1.0, z);
     }
 }
 

@@ -335,12 +335,9 @@ cls_status cls_plot_polar(cls_ctx *ctx, const char *path, const cls_farfield *ff
     if (ff->type == CLS_PHOT_C) {
         d->names[0] = rot ? "all C planes (rotationally symmetric)" : "C0 – C180";
         d->names[1] = "C90 – C270";
-    } else if (ff->type == CLS_PHOT_B) {
+    } else { /* types A and B alike: V toward +y, H toward +x (cls_dir_to_hv) */
         d->names[0] = "V = 0° (x–z plane)";
         d->names[1] = "H = 0° (y–z plane)";
-    } else {
-        d->names[0] = "H = 0° (x–z plane)";
-        d->names[1] = "V = 0° (y–z plane)";
     }
     for (int c = 0; c < d->ncurves; c++)
         for (int k = 0; k <= POLAR_STEPS; k++) {

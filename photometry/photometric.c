@@ -471,9 +471,14 @@ static cls_status ldt_build(ldt_grid *g, cls_ctx *ctx, const char *path, const c
     memset(g, 0, sizeof *g);
     int tc = ff->type == CLS_PHOT_C;
     /* ---- C planes */
+    /* a type A/B table becomes type C on a regular grid as fine as its own finest step (C planes
+       5, 2.5 or 1 deg; gamma 2.5, 1 or 0.5 deg), so that a narrow beam survives the conversion */
+    double fine = 90;
+    for (int i = 1; !tc && i < ff->nh; i++) fine = fmin(fine, ff->h_deg[i] - ff->h_deg[i - 1]);
+    for (int j = 1; !tc && j < ff->nv; j++) fine = fmin(fine, ff->v_deg[j] - ff->v_deg[j - 1]);
     if (!tc) {
         g->isym = 0;
-        g->dc = 5;
+        g->dc = fine >= 5 - 1e-9 ? 5 : fine >= 2.5 - 1e-9 ? 2.5 : 1;
         g->converted = 1;
     } else {
         g->isym = (int)ff->symmetry;
@@ -512,7 +517,7 @@ static cls_status ldt_build(ldt_grid *g, cls_ctx *ctx, const char *path, const c
     /* ---- gamma */
     double dg;
     if (!tc) {
-        dg = 2.5;
+        dg = fine >= 2.5 - 1e-9 ? 2.5 : fine >= 1 - 1e-9 ? 1 : 0.5;
         g->resampled_g = 1;
     } else {
         double anchors[2] = {0, 90};
