@@ -2,9 +2,18 @@
  * many in a call. */
 #include "cli.h"
 
+#include <math.h>
 #include <string.h>
 
 static json_object *str_or_null(const char *s) { return s ? json_object_new_string(s) : NULL; }
+
+/* "  label  X lm, Y W", leaving out a quantity the file does not carry (NaN) */
+static void print_flux_pair(const char *label, double lm, double w) {
+    if (isfinite(lm) && isfinite(w)) printf("  %s  %.6g lm, %.6g W\n", label, lm, w);
+    else if (isfinite(lm)) printf("  %s  %.6g lm (no radiant flux in the file)\n", label, lm);
+    else if (isfinite(w)) printf("  %s  %.6g W (no luminous flux in the file)\n", label, w);
+    else printf("  %s  none stated\n", label);
+}
 
 static int info_tm25(cls_ctx *ctx, cls_source *s, int json) {
     const cls_tm25_header *h = cls_tm25_get_header(s->tm25);
@@ -53,8 +62,8 @@ static int info_tm25(cls_ctx *ctx, cls_source *s, int json) {
         printf("TM-25 ray file, version %d, %s\n", h->version, h->creation_method ? "measurement" : "simulation");
         printf("  rays           %llu (%d bytes each, block at byte %llu of %llu)\n", (unsigned long long)sum.rays,
                4 * h->record_floats, (unsigned long long)h->ray_offset, (unsigned long long)h->file_size);
-        printf("  flux (rays)    %.6g lm, %.6g W\n", sum.flux_lm, sum.flux_W);
-        printf("  flux (header)  %.6g lm, %.6g W\n", h->header_flux_lm, h->header_flux_W);
+        print_flux_pair("flux (rays)  ", sum.flux_lm, sum.flux_W);
+        print_flux_pair("flux (header)", h->header_flux_lm, h->header_flux_W);
         printf("  start points   [%.6g, %.6g, %.6g] .. [%.6g, %.6g, %.6g] m\n", sum.bbox.min.x, sum.bbox.min.y,
                sum.bbox.min.z, sum.bbox.max.x, sum.bbox.max.y, sum.bbox.max.z);
         for (int i = 0; i < CLS_TM25_NTEXT; i++)
@@ -133,14 +142,17 @@ static int info_farfield(cls_ctx *ctx, cls_source *s, int json) {
     cls_farfield_summarize(ff, &sm);
     cli_print_warnings(ctx);
     const char *pt = ff->type == CLS_PHOT_A ? "A" : ff->type == CLS_PHOT_B ? "B" : "C";
-    static const char *const syms[] = {"none (0-360)", "rotational", "C0-C180 plane", "C90-C270 plane", "both planes"};
+    static const char *const csyms[] = {"none (0-360)", "rotational", "C0-C180 plane", "C90-C270 plane", "both planes"};
+    /* types A and B: lateral symmetry when H is stored from 0 (docs/PHOTOMETRY.md) */
+    const char *sym = ff->type != CLS_PHOT_C ? (ff->nh >= 1 && ff->h_deg[0] >= 0 ? "lateral (H 0..90 mirrored)" : "none")
+                                             : csyms[ff->symmetry];
     if (json) {
         json_object *o = json_object_new_object();
         json_object_object_add(o, "file", json_object_new_string(s->spec));
         json_object_object_add(o, "format", json_object_new_string(ff->format ? ff->format : ""));
         json_object_object_add(o, "version", json_object_new_string(ff->version ? ff->version : ""));
         json_object_object_add(o, "photometric_type", json_object_new_string(pt));
-        json_object_object_add(o, "symmetry", json_object_new_string(syms[ff->symmetry]));
+        json_object_object_add(o, "symmetry", json_object_new_string(sym));
         json_object_object_add(o, "horizontal_angles", json_object_new_int(ff->nh));
         json_object_object_add(o, "vertical_angles", json_object_new_int(ff->nv));
         json_object_object_add(o, "flux_lm", cli_json_num(sm.flux_lm));
@@ -168,7 +180,7 @@ static int info_farfield(cls_ctx *ctx, cls_source *s, int json) {
         cli_print_json(o);
     } else {
         printf("%s file (%s), photometric type %s, %d x %d angles, symmetry %s\n", ff->format, ff->version, pt, ff->nh,
-               ff->nv, syms[ff->symmetry]);
+               ff->nv, sym);
         printf("  flux (table)   %.6g lm\n", sm.flux_lm);
         if (!ff->absolute) printf("  lamp flux      %.6g lm, LOR %.4g %% (table: %.4g %%)\n", sm.lamp_flux_lm, 100 * sm.lor,
                                   100 * sm.lor_integrated);
