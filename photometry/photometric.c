@@ -73,9 +73,19 @@ static void sb_printf(sbuf *b, const char *fmt, ...) {
 }
 
 /* A number with 7 significant digits, "0" for -0. */
+/* The shortest text (7 to 17 significant digits) that reads back as v, to 1e-14 relative: a
+ * value read from a file and carried through a unit factor and back comes out as it was
+ * written (a few ulps off is the factor's rounding, not information), and every other value
+ * keeps all its digits, so that IES -> IES and EULUMDAT -> EULUMDAT keep the table. */
 static void sb_num(sbuf *b, double v) {
     if (v == 0) v = 0; /* -0 -> 0 */
-    sb_printf(b, "%.7g", v);
+    char t[40];
+    for (int p = 7; p <= 17; p++) {
+        snprintf(t, sizeof t, "%.*g", p, v);
+        double r = strtod(t, NULL);
+        if (r == v || fabs(r - v) <= 1e-14 * fabs(v)) break;
+    }
+    sb_printf(b, "%s", t);
 }
 
 /* Numbers separated by spaces, at most `per_line` on a line (CR LF after each line). */
@@ -524,9 +534,11 @@ static cls_status ldt_build(ldt_grid *g, cls_ctx *ctx, const char *path, const c
         int na = ff->v_deg[0] < 90 && ff->v_deg[ff->nv - 1] > 90 ? 2 : 1;
         dg = angle_gcd(ff->v_deg, ff->nv, anchors, na);
         if (!(dg >= 0.25 - 1e-9)) dg = 0; /* too fine for a regular list: list the angles */
+        /* EULUMDAT lists its gamma angles (Dg = 0: not equidistant), so unequal steps or a
+           table that starts above 0 are written as stored, never resampled (issue 12) */
         for (int j = 1; j < ff->nv && dg > 0; j++)
-            if (fabs(ff->v_deg[j] - ff->v_deg[j - 1] - dg) > 1e-6) g->resampled_g = 1;
-        if (dg > 0 && ff->v_deg[0] > 1e-9) g->resampled_g = 1;
+            if (fabs(ff->v_deg[j] - ff->v_deg[j - 1] - dg) > 1e-6) dg = 0;
+        if (dg > 0 && ff->v_deg[0] > 1e-9) dg = 0;
     }
     double gmax = tc ? ff->v_deg[ff->nv - 1] : 180;
     if (dg > 0) {

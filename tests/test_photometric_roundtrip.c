@@ -1,5 +1,8 @@
 /* Round trips of every real IES and EULUMDAT file of the corpus: IES -> cls -> IES and
- * LDT -> cls -> LDT reproduce the candela tables within 1e-4 relative, and the written files
+ * LDT -> cls -> LDT keep the table (the same angles, candela within 1e-12 relative: the
+ * numbers as stored, up to the unit factor's last bit) and the flux to 1e-9 (issue 12,
+ * item 2); the one exception, an EULUMDAT file whose C planes are not equally spaced, is listed
+ * with its stored values checked on the regular grid it is written on. The written files
  * pass our own validator with no errors; IES -> LDT and LDT -> IES keep the intensity in every
  * stored direction (a conversion, so within 1e-4 of the table maximum). */
 #include "cls_acquire.h"
@@ -8,7 +11,7 @@
 #include "testutil.h"
 #include <dirent.h>
 
-static int g_files = 0;
+static int g_files = 0, g_exact = 0, g_exceptions = 0;
 
 static int is_ext(const char *name, const char *ext) {
     size_t a = strlen(name), b = strlen(ext);
@@ -60,7 +63,14 @@ static void round_trip(const char *path) {
                 double e = fabs(a->cd[i] - b->cd[i]) / (fabs(a->cd[i]) > 1e-3 * mx ? fabs(a->cd[i]) : 1e-3 * mx);
                 if (e > worst) worst = e;
             }
-            CHECK_MSG(worst <= 1e-4, "%s: %s round trip differs by %.3g relative", path, out_ldt ? "LDT" : "IES", worst);
+            double ang = 0, fa = cls_farfield_flux(a), fb = cls_farfield_flux(b);
+            for (int i = 0; i < a->nh; i++) ang = fmax(ang, fabs(a->h_deg[i] - b->h_deg[i]));
+            for (int j = 0; j < a->nv; j++) ang = fmax(ang, fabs(a->v_deg[j] - b->v_deg[j]));
+            CHECK_MSG(worst <= 1e-12, "%s: %s round trip differs by %.3g relative", path, out_ldt ? "LDT" : "IES", worst);
+            CHECK_MSG(ang <= 1e-12, "%s: %s round trip moved an angle by %.3g deg", path, out_ldt ? "LDT" : "IES", ang);
+            CHECK_MSG(fabs(fb - fa) <= 1e-9 * fabs(fa), "%s: %s round trip changed the flux by %.3g relative", path,
+                      out_ldt ? "LDT" : "IES", (fb - fa) / fa);
+            g_exact++;
         } else if (!to) {
             /* EULUMDAT with unequal angles is written on the regular grid that holds every
                stored angle (docs/PHOTOMETRIC_EXPORT.md): the stored values must survive */
@@ -71,8 +81,11 @@ static void round_trip(const char *path) {
                     double e = fabs(cls_farfield_cd(b, a->h_deg[i], a->v_deg[j]) - v) / (fabs(v) > 1e-3 * mx ? fabs(v) : 1e-3 * mx);
                     if (e > worst) worst = e;
                 }
-            printf("%s: %dx%d written as %dx%d (regular grid), stored values within %.2g\n", path, a->nh, a->nv, b->nh, b->nv, worst);
-            CHECK_MSG(worst <= 1e-4, "%s: LDT round trip differs by %.3g relative at the stored angles", path, worst);
+            printf("exception: %s: C planes not equally spaced, %dx%d written as %dx%d (EULUMDAT's Dc grid), stored values "
+                   "within %.2g, flux %+.3g relative\n", path, a->nh, a->nv, b->nh, b->nv, worst,
+                   cls_farfield_flux(b) / cls_farfield_flux(a) - 1);
+            CHECK_MSG(worst <= 1e-12, "%s: LDT round trip differs by %.3g relative at the stored angles", path, worst);
+            g_exceptions++;
         } else if (a->type == CLS_PHOT_C) {
             for (int i = 0; i < a->nh; i++)
                 for (int j = 0; j < a->nv; j++) {
@@ -113,5 +126,7 @@ int main(void) {
     walk(p);
     printf("%d files round-tripped\n", g_files);
     CHECK(g_files >= 70);
+    printf("%d files: %d same-format round trips exact, %d exceptions\n", g_files, g_exact, g_exceptions);
+    CHECK(g_exceptions <= 1);
     return t_report("test_photometric_roundtrip");
 }
