@@ -136,6 +136,52 @@ static int info_cls(cls_ctx *ctx, cls_source *s, int json) {
     return 0;
 }
 
+/* An IES keyword's value, or NULL. */
+static const char *keyword(const cls_farfield *ff, const char *key) {
+    for (int i = 0; i < ff->nkeywords; i++)
+        if (ff->keywords[i].key && !strcmp(ff->keywords[i].key, key) && ff->keywords[i].value && *ff->keywords[i].value)
+            return ff->keywords[i].value;
+    return NULL;
+}
+
+/* The lines a datasheet reads first: who made it, what lamp, power and efficacy, tilt, and the
+ * luminous opening in words (LM-63: a negative width is a round opening of that diameter;
+ * EULUMDAT: width 0 is round with the length as diameter). Nothing is printed that the file
+ * does not state. */
+static void print_datasheet(const cls_farfield *ff, double flux_lm) {
+    int ldt = ff->format && !strcmp(ff->format, "ldt");
+    const char *maker = ldt ? ff->ldt_text[0] : keyword(ff, "MANUFAC");
+    const char *name = ldt ? ff->ldt_text[2] : keyword(ff, "LUMINAIRE");
+    const char *cat = ldt ? ff->ldt_text[3] : keyword(ff, "LUMCAT");
+    const char *lamp = keyword(ff, "LAMP");
+    if (!lamp && ff->nlampsets > 0 && ff->lampsets[0].type && *ff->lampsets[0].type) lamp = ff->lampsets[0].type;
+    if (maker && *maker) printf("  manufacturer   %s\n", maker);
+    if ((name && *name) || (cat && *cat))
+        printf("  luminaire      %s%s%s%s\n", name && *name ? name : "", name && *name && cat && *cat ? " (" : "",
+               cat && *cat ? cat : "", name && *name && cat && *cat ? ")" : "");
+    if (lamp) printf("  lamp           %s\n", lamp);
+    if (isfinite(ff->input_watts) && ff->input_watts > 0)
+        printf("  input power    %.4g W, efficacy %.4g lm/W (table flux / power)\n", ff->input_watts, flux_lm / ff->input_watts);
+    if (!ldt) {
+        if (ff->tilt_kind == 1) printf("  tilt           INCLUDE (%d angles in the file)\n", ff->ntilt);
+        else if (ff->tilt_kind == 2) printf("  tilt           from %s (%d angles)\n", ff->tilt_file ? ff->tilt_file : "a file", ff->ntilt);
+        else printf("  tilt           NONE\n");
+    }
+    double w = ff->width_m, l = ff->length_m, h = ff->height_m;
+    if (!isfinite(w) || !isfinite(l)) printf("  opening        not stated\n");
+    else if (w < 0 || l < 0 || (ldt && w == 0 && l > 0)) {
+        double d = fmax(fabs(w), fabs(l));
+        printf("  opening        round, diameter %.4g mm", d * 1000);
+        if (isfinite(h) && h != 0) printf(", height %.4g mm", fabs(h) * 1000);
+        printf("\n");
+    } else if (w == 0 && l == 0) printf("  opening        a point (no luminous dimensions stated)\n");
+    else {
+        printf("  opening        rectangular, %.4g mm wide x %.4g mm long", w * 1000, l * 1000);
+        if (isfinite(h) && h != 0) printf(", %.4g mm high", fabs(h) * 1000);
+        printf("\n");
+    }
+}
+
 static int info_farfield(cls_ctx *ctx, cls_source *s, int json) {
     const cls_farfield *ff = s->ff;
     cls_farfield_summary sm;
@@ -188,7 +234,7 @@ static int info_farfield(cls_ctx *ctx, cls_source *s, int json) {
         printf("  max            %.6g cd\n", sm.max_cd);
         printf("  beam / field   %.4g / %.4g deg (IES, 50 %% / 10 %% of max), %.4g deg (CIE, 50 %% of centre)\n",
                sm.beam_angle_ies_deg, sm.field_angle_ies_deg, sm.beam_angle_cie_deg);
-        printf("  opening        %g x %g x %g m (width, length, height)\n", ff->width_m, ff->length_m, ff->height_m);
+        print_datasheet(ff, sm.flux_lm);
     }
     return 0;
 }

@@ -1,0 +1,42 @@
+#!/usr/bin/env bash
+# cls info reads as a datasheet (issue 12, item 5): manufacturer, luminaire, lamp, input power
+# and efficacy, tilt, the opening in words (LM-63's negative width: round, with its diameter),
+# and never "nan" — for a file written here and, when the corpus is present, a real type B
+# floodlight; a TM-25 file without a radiant-flux column says so instead of "nan W".
+# usage: cli_info_datasheet.sh CLS CORPUS_DIR TMPDIR
+set -u
+cls="$1"; corpus="$2"; tmp="$3"
+rm -rf "$tmp"; mkdir -p "$tmp"
+fail=0
+bad() { echo "FAILED: $*"; fail=1; }
+expect() { grep -qF -- "$2" "$1" || bad "$(basename "$1"): no '$2' in: $(cat "$1")"; }
+
+printf 'IESNA:LM-63-2002\r\n[TEST] T1\r\n[MANUFAC] Example Lighting\r\n[LUMINAIRE] Round downlight\r\n[LUMCAT] RD-80\r\n[LAMP] LED module 2700 K\r\nTILT=NONE\r\n1 -1 1 3 1 1 2 -0.08 0 0.01\r\n1 1 12.5\r\n0 45 90\r\n0\r\n100 70 0\r\n' > "$tmp/round.ies"
+"$cls" info "$tmp/round.ies" > "$tmp/round.txt" 2>&1 || bad "cls info round.ies: $(cat "$tmp/round.txt")"
+expect "$tmp/round.txt" "manufacturer   Example Lighting"
+expect "$tmp/round.txt" "luminaire      Round downlight (RD-80)"
+expect "$tmp/round.txt" "lamp           LED module 2700 K"
+expect "$tmp/round.txt" "input power    12.5 W, efficacy"
+expect "$tmp/round.txt" "tilt           NONE"
+expect "$tmp/round.txt" "opening        round, diameter 80 mm, height 10 mm"
+grep -qi nan "$tmp/round.txt" && bad "round.ies: 'nan' in the summary: $(cat "$tmp/round.txt")"
+cat "$tmp/round.txt"
+
+"$cls" synth rays disk -n 100 -o "$tmp/d.tm25ray" > /dev/null || bad "synth rays"
+"$cls" info "$tmp/d.tm25ray" > "$tmp/rays.txt" 2>&1 || bad "cls info d.tm25ray"
+expect "$tmp/rays.txt" "lm (no radiant flux in the file)"
+grep -qi nan "$tmp/rays.txt" && bad "d.tm25ray: 'nan' in the summary: $(cat "$tmp/rays.txt")"
+
+flood="$corpus/ies/appleseed/test_iesparser_2.ies"
+if [ -f "$flood" ]; then
+    "$cls" info "$flood" > "$tmp/flood.txt" 2>&1 || bad "cls info $flood"
+    expect "$tmp/flood.txt" "photometric type B"
+    expect "$tmp/flood.txt" "symmetry lateral (H 0..90 mirrored)"
+    expect "$tmp/flood.txt" "manufacturer   American Electric Lighting"
+    expect "$tmp/flood.txt" "input power    115 W"
+    expect "$tmp/flood.txt" "opening        rectangular, 329.2 mm wide x 198.1 mm long"
+    grep -qi nan "$tmp/flood.txt" && bad "flood: 'nan' in the summary"
+else
+    echo "corpus absent ($flood): the real floodlight is not checked"
+fi
+exit $fail
