@@ -23,6 +23,7 @@
 
 #include <errno.h>
 #include <locale.h>
+#include <ctype.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -293,6 +294,41 @@ static double input_watts(const cls_farfield *ff) {
 
 /* ---------------------------------------------------------------- IES LM-63-2019 */
 
+/* The date in an EULUMDAT line 12 ("date/user": "22.08.2024/EHT", "2024-01-15", "1967/12/23
+ * BeepBeep", "... on 07-02-2022"): the first run of three digit groups joined by '.', '/' or
+ * '-' with a group of four digits, or 8 digits yyyymmdd at the start; copied into out. 0 when
+ * the line states no date (then [ISSUEDATE] is the day this file is written). */
+static int ldt_line_date(const char *s, char *out, size_t cap) {
+    if (!s) return 0;
+    size_t n = strlen(s);
+    for (size_t i = 0; i < n; i++) {
+        if (!isdigit((unsigned char)s[i]) || (i > 0 && isdigit((unsigned char)s[i - 1]))) continue;
+        size_t j = i, groups = 0, four = 0, len[3] = {0};
+        char sep = 0;
+        while (groups < 3) {
+            size_t k = j;
+            while (k < n && isdigit((unsigned char)s[k])) k++;
+            len[groups] = k - j;
+            if (len[groups] < 1 || len[groups] > 4) break;
+            four |= len[groups] == 4;
+            groups++;
+            j = k;
+            if (groups == 3) break;
+            if (j >= n || !(s[j] == '.' || s[j] == '/' || s[j] == '-') || (sep && s[j] != sep)) break;
+            sep = s[j++];
+        }
+        if (groups == 3 && four && len[0] + len[1] + len[2] >= 6) {
+            snprintf(out, cap, "%.*s", (int)(j - i), s + i);
+            return 1;
+        }
+        if (i == 0 && len[0] == 8) { /* 20210102-...: yyyymmdd */
+            snprintf(out, cap, "%.4s-%.2s-%.2s", s, s + 4, s + 6);
+            return 1;
+        }
+    }
+    return 0;
+}
+
 static void ies_write(sbuf *b, cls_ctx *ctx, const char *path, const cls_farfield *ff) {
     char date[16], buf[512];
     today(date);
@@ -302,13 +338,16 @@ static void ies_write(sbuf *b, cls_ctx *ctx, const char *path, const cls_farfiel
     /* The four required keywords first, then the rest in the table's order. */
     const char *test = find_keyword(ff, "TEST"), *lab = find_keyword(ff, "TESTLAB");
     const char *issue = find_keyword(ff, "ISSUEDATE"), *manu = find_keyword(ff, "MANUFAC");
+    char ldt_date[32];
     if (ldt) {
         if (!test && ff->ldt_text[1] && ff->ldt_text[1][0]) test = ff->ldt_text[1];
         if (!manu && ff->ldt_text[0] && ff->ldt_text[0][0]) manu = ff->ldt_text[0];
-        if (!issue && ff->ldt_text[5] && ff->ldt_text[5][0]) issue = ff->ldt_text[5];
+        if (!issue && ldt_line_date(ff->ldt_text[5], ldt_date, sizeof ldt_date)) issue = ldt_date;
     }
-    ies_keyword(b, "TEST", test ? test : "cls export");
-    ies_keyword(b, "TESTLAB", lab ? lab : "cls export");
+    /* required by LM-63-2019; what the source does not state is said to be unknown, never
+       filled with cls's name (cls did not test the luminaire) */
+    ies_keyword(b, "TEST", test ? test : "not stated in the source");
+    ies_keyword(b, "TESTLAB", lab ? lab : "not stated in the source");
     ies_keyword(b, "ISSUEDATE", issue ? issue : date);
     ies_keyword(b, "MANUFAC", manu ? manu : "unknown");
     if (ldt) {

@@ -2,7 +2,9 @@
 # cls info reads as a datasheet (issue 12, item 5): manufacturer, luminaire, lamp, input power
 # and efficacy, tilt, the opening in words (LM-63's negative width: round, with its diameter),
 # and never "nan" — for a file written here and, when the corpus is present, a real type B
-# floodlight; a TM-25 file without a radiant-flux column says so instead of "nan W".
+# floodlight; a TM-25 file without a radiant-flux column says so instead of "nan W". And the IES
+# export states only what the source states: [TESTLAB] "not stated in the source" rather than
+# cls's name, [ISSUEDATE] the date of an EULUMDAT line 12 ("22.08.2024/EHT" -> 22.08.2024).
 # usage: cli_info_datasheet.sh CLS CORPUS_DIR TMPDIR
 set -u
 cls="$1"; corpus="$2"; tmp="$3"
@@ -26,6 +28,16 @@ cat "$tmp/round.txt"
 "$cls" info "$tmp/d.tm25ray" > "$tmp/rays.txt" 2>&1 || bad "cls info d.tm25ray"
 expect "$tmp/rays.txt" "lm (no radiant flux in the file)"
 grep -qi nan "$tmp/rays.txt" && bad "d.tm25ray: 'nan' in the summary: $(cat "$tmp/rays.txt")"
+
+"$cls" export "$tmp/round.ies" --to ies -o "$tmp/again.ies" > /dev/null 2>&1 || bad "export round.ies"
+expect "$tmp/again.ies" "[TESTLAB] not stated in the source"
+expect "$tmp/again.ies" "[MANUFAC] Example Lighting"
+"$cls" export "$tmp/round.ies" --to ldt -o "$tmp/d.ldt" > /dev/null 2>&1 || bad "export round.ies to ldt"
+sed -i -e '8s|.*|report 7\r|' -e '12s|.*|22.08.2024/EHT\r|' "$tmp/d.ldt" # line 8 report, 12 date/user
+"$cls" export "$tmp/d.ldt" --to ies -o "$tmp/d.ies" > "$tmp/ldt.txt" 2>&1 || bad "export d.ldt: $(cat "$tmp/ldt.txt")"
+expect "$tmp/d.ies" "[ISSUEDATE] 22.08.2024"
+expect "$tmp/d.ies" "[TESTLAB] not stated in the source"
+expect "$tmp/d.ies" "[TEST] report 7"
 
 flood="$corpus/ies/appleseed/test_iesparser_2.ies"
 if [ -f "$flood" ]; then
