@@ -516,11 +516,11 @@ cls_status cls_output_error(cls_ctx *ctx, const char *dest, int err, const char 
     return cls_error(ctx, CLS_ERR_IO, dest, 0, "%s: %s — %s", what, strerror(err), cls_output_hint(err));
 }
 
-int cls_write_all(int fd, const void *buf, size_t n) {
-    const char *p = buf;
+/* The whole buffer by write(2) (off < 0) or pwrite(2) at off, retrying short writes and EINTR. */
+static int write_loop(int fd, const char *p, size_t n, int64_t off) {
     if (failed(F_WRITE)) return -1;
     while (n > 0) {
-        ssize_t w = write(fd, p, n);
+        ssize_t w = off < 0 ? write(fd, p, n) : pwrite(fd, p, n, (off_t)off);
         if (w < 0) {
             if (errno == EINTR) continue;
             return -1;
@@ -528,27 +528,17 @@ int cls_write_all(int fd, const void *buf, size_t n) {
         if (w == 0) { errno = EIO; return -1; }
         p += w;
         n -= (size_t)w;
+        if (off >= 0) off += (int64_t)w;
     }
     return 0;
 }
 
+int cls_write_all(int fd, const void *buf, size_t n) { return write_loop(fd, buf, n, -1); }
+
 int cls_pwrite_all(int fd, const void *buf, size_t n, uint64_t off) {
-    const char *p = buf;
-    if (failed(F_WRITE)) return -1;
     if (off > (uint64_t)INT64_MAX - n) {
         errno = EOVERFLOW;
         return -1;
     }
-    while (n > 0) {
-        ssize_t w = pwrite(fd, p, n, (off_t)off);
-        if (w < 0) {
-            if (errno == EINTR) continue;
-            return -1;
-        }
-        if (w == 0) { errno = EIO; return -1; }
-        p += w;
-        n -= (size_t)w;
-        off += (uint64_t)w;
-    }
-    return 0;
+    return write_loop(fd, buf, n, (int64_t)off);
 }
