@@ -1312,6 +1312,57 @@ static cls_status record_validation(cls_lightfield *lf, cls_ctx *ctx, const cls_
     return cls_lf_set_text(lf, ctx, "validation", how);
 }
 
+/* The validation's candidates, built from the build share and scored against the held-out
+ * rays (nheld of them): the box shapes at the default grid, then (unless the grid was given)
+ * the chosen shape with the st grid refined. *ncand, *best: how many were scored, the one
+ * chosen. */
+static cls_status choose_candidate(cls_ctx *ctx, cls_ray_source *build, rs_val *v, uint64_t nheld,
+                                   const cls_resample_opts *o, int auto_box, int auto_grid, rs_cand *cand, rs_work *work,
+                                   int *ncand_out, int *best_out) {
+    int ncand = 0;
+    cls_status st;
+    for (int c = 0; c < (auto_box ? 2 : 1); c++) {
+        cand[c].thickness = auto_box ? (c == 0 ? 0.0 : RS_DEF_THICK) : o->min_thickness;
+        cand[c].ns = o->ns;
+        cand[c].nt = o->nt;
+        ncand++;
+    }
+    int nsteps = ncand + (auto_grid ? 1 : 0);
+    for (int c = 0; c < ncand; c++) {
+        if ((st = score_candidate(ctx, build, v, nheld, o, &cand[c], work))) return st;
+        if (o->progress_fn) o->progress_fn(o->progress_user, 0.5 * (c + 1) / nsteps);
+    }
+    int best = 0;
+    if (ncand == 2 && (!(cand[0].score <= cand[1].score)) && isfinite(cand[1].score)) best = 1;
+    if (ncand == 2 && !isfinite(cand[0].score) && !isfinite(cand[1].score)) best = 1; /* nothing scored: the cube */
+    /* The planes see the light within about 63 deg of their normals only; light beyond the
+     * windows (a flat emitter's grazing flux in the extent box: 1.3 % of the disk's) is lost
+     * flux no plane shows. A candidate that keeps RS_VAL_MAX_LOSS less of the flux is not
+     * chosen. */
+    if (ncand == 2 && cand[best].coverage < cand[1 - best].coverage - RS_VAL_MAX_LOSS) best = 1 - best;
+    /* The finer st grid must beat the default by RS_VAL_SIGNIF standard deviations of the
+     * difference: more nodes cost time and memory, and a file with few rays cannot tell. */
+    if (auto_grid && isfinite(cand[best].score)) {
+        rs_cand *f = &cand[ncand];
+        f->thickness = cand[best].thickness;
+        f->ns = RS_FINE_NS;
+        f->nt = RS_FINE_NS;
+        if ((st = score_candidate(ctx, build, v, nheld, o, f, work))) return st;
+        double gain = 0, sd = 0;
+        size_t nv = (size_t)v->n * RS_VAL_CELLS;
+        if (isfinite(f->score) && rs_val_compare(v, cand[best].pred, cand[best].pred + nv, f->pred, f->pred + nv, &gain, &sd)) {
+            f->gain = gain;
+            f->gain_sd = sd;
+            if (gain > RS_VAL_SIGNIF * sd && f->coverage >= cand[best].coverage - RS_VAL_MAX_LOSS) best = ncand;
+        }
+        ncand++;
+        if (o->progress_fn) o->progress_fn(o->progress_user, 0.5);
+    }
+    *ncand_out = ncand;
+    *best_out = best;
+    return CLS_OK;
+}
+
 cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source *src,
                              const cls_resample_opts *opts_in, cls_resample_report *rep_out) {
     if (!out || !src || !src->read || !src->rewind)
@@ -1366,48 +1417,9 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
     cls_ray_source mem_src = {mem_read, mem_rewind, &mem, src->quantity, src->name};
     cls_ray_source *build = mem.r && mem.n == mem.cap ? &mem_src : &half;
 
-    /* the candidates, built from the even rays: the box shapes at the default grid, then
-     * (unless the grid was given) the chosen shape with the st grid refined */
-    int ncand = 0;
-    for (int c = 0; c < (auto_box ? 2 : 1); c++) {
-        cand[c].thickness = auto_box ? (c == 0 ? 0.0 : RS_DEF_THICK) : o.min_thickness;
-        cand[c].ns = o.ns;
-        cand[c].nt = o.nt;
-        ncand++;
-    }
-    int nsteps = ncand + (auto_grid ? 1 : 0);
-    for (int c = 0; c < ncand; c++) {
-        st = score_candidate(ctx, build, v, 2 * hs.n, &o, &cand[c], &work);
-        if (st) goto done;
-        if (o.progress_fn) o.progress_fn(o.progress_user, 0.5 * (c + 1) / nsteps);
-    }
-    int best = 0;
-    if (ncand == 2 && (!(cand[0].score <= cand[1].score)) && isfinite(cand[1].score)) best = 1;
-    if (ncand == 2 && !isfinite(cand[0].score) && !isfinite(cand[1].score)) best = 1; /* nothing scored: the cube */
-    /* The planes see the light within about 63 deg of their normals only; light beyond the
-     * windows (a flat emitter's grazing flux in the extent box: 1.3 % of the disk's) is lost
-     * flux no plane shows. A candidate that keeps RS_VAL_MAX_LOSS less of the flux is not
-     * chosen. */
-    if (ncand == 2 && cand[best].coverage < cand[1 - best].coverage - RS_VAL_MAX_LOSS) best = 1 - best;
-    /* The finer st grid must beat the default by RS_VAL_SIGNIF standard deviations of the
-     * difference: more nodes cost time and memory, and a file with few rays cannot tell. */
-    if (auto_grid && isfinite(cand[best].score)) {
-        rs_cand *f = &cand[ncand];
-        f->thickness = cand[best].thickness;
-        f->ns = RS_FINE_NS;
-        f->nt = RS_FINE_NS;
-        st = score_candidate(ctx, build, v, 2 * hs.n, &o, f, &work);
-        if (st) goto done;
-        double gain = 0, sd = 0;
-        size_t nv = (size_t)v->n * RS_VAL_CELLS;
-        if (isfinite(f->score) && rs_val_compare(v, cand[best].pred, cand[best].pred + nv, f->pred, f->pred + nv, &gain, &sd)) {
-            f->gain = gain;
-            f->gain_sd = sd;
-            if (gain > RS_VAL_SIGNIF * sd && f->coverage >= cand[best].coverage - RS_VAL_MAX_LOSS) best = ncand;
-        }
-        ncand++;
-        if (o.progress_fn) o.progress_fn(o.progress_user, 0.5);
-    }
+    int ncand = 0, best = 0;
+    st = choose_candidate(ctx, build, v, 2 * hs.n, &o, auto_box, auto_grid, cand, &work, &ncand, &best);
+    if (st) goto done;
     double t_val = omp_get_wtime() - t0;
 
     /* the chosen one from all rays */
