@@ -11,9 +11,10 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
     if (ok) {
         cls_vec3 d;
         double px, py;
-        volatile double s = cls_calib_camera_distance(&rig);
+        double s = cls_calib_camera_distance(&rig);
         if (cls_cam_unproject(rig.p, rig.width / 2.0, rig.height / 3.0, &d)) s += d.x;
         if (cls_rig_project(rig.p, 30, 45, (cls_vec3){0.01, 0.02, 0.03}, &px, &py)) s += px + py;
+        fuzz_sink += s;
     }
     fuzz_done(ctx, ok);
     return 0;

@@ -10,11 +10,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
     if (ok) {
         static const cls_vec3 x[] = {{0, 0, 0.5}, {0.3, -0.2, -0.4}, {-1, 0.1, 0}};
         static const cls_vec3 n[] = {{0, 0, -1}, {0, 0, 1}, {1, 0, 0}};
-        volatile double s = 0;
+        double s = 0;
         for (int i = 0; i < 3; i++) {
             cls_vec3 w = {-x[i].x, -x[i].y, -x[i].z};
             s += cls_lf_radiance(lf, x[i], w) + cls_lf_illuminance(lf, x[i], n[i], 2) + cls_lf_intensity(lf, n[i], 2);
         }
+        fuzz_sink += s;
         cls_lf_free(lf);
     }
     fuzz_done(ctx, ok);

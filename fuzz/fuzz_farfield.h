@@ -17,8 +17,9 @@ static int fuzz_farfield(fuzz_ff_reader read, const char *name, const uint8_t *d
     if (ok) {
         cls_farfield_check(ff, &d);
         static const cls_vec3 w[] = {{0, 0, -1}, {0, 0, 1}, {1, 0, 0}, {0.6, -0.8, 0}, {0.3, 0.4, -0.866}};
-        volatile double s = cls_farfield_flux(ff);
+        double s = cls_farfield_flux(ff);
         for (size_t i = 0; i < sizeof w / sizeof w[0]; i++) s += cls_farfield_intensity(ff, w[i]);
+        fuzz_sink += s;
         cls_farfield_summary sum;
         cls_farfield_summarize(ff, &sum);
         cls_farfield_free(ff);

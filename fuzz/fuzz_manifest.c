@@ -20,10 +20,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
     cls_mset *set = NULL;
     int ok = cls_mset_read(&set, ctx, fuzz_dir()) == CLS_OK && set;
     if (ok) {
-        volatile double s = 0;
+        double s = 0;
         for (size_t i = 0; i < set->n_frames; i++)
             for (size_t e = 0; e < set->frames[i].n_exposures; e++)
                 s += set->frames[i].outer_deg + set->frames[i].exposures[e].exposure_s + (double)strlen(set->frames[i].exposures[e].file);
+        fuzz_sink += s;
         cls_mset_free(set);
     }
     fuzz_done(ctx, ok);

@@ -14,10 +14,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
         (void)cls_tm25_additional_text(r);
         cls_ray buf[64];
         size_t n = 0;
-        volatile double s = 0;
+        double s = 0;
         cls_status st;
         while ((st = cls_tm25_read(r, buf, 64, &n)) == CLS_OK && n > 0)
             for (size_t i = 0; i < n; i++) s += buf[i].flux + buf[i].p.x + buf[i].d.z;
+        fuzz_sink += s;
         cls_tm25_summary sum;
         ok = st == CLS_OK && cls_tm25_rewind(r) == CLS_OK && cls_tm25_scan(r, &sum) == CLS_OK;
         cls_tm25_close(r);

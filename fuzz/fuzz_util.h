@@ -58,6 +58,9 @@ static const char *fuzz_write(const char *name, const uint8_t *data, size_t size
     return p;
 }
 
+/* Where the harnesses put what the queries return, so that the compiler keeps the calls. */
+static volatile double fuzz_sink;
+
 /* Defined by replay.c only (weak here): told whether each input was accepted, and the
  * reader's message when not, so that a seed the reader refuses fails the replay test. */
 void fuzz_replay_result(int accepted, const char *message) __attribute__((weak));

@@ -20,7 +20,8 @@ void cls_diags_add(cls_diags *d, cls_diag_severity sev, const char *code, long l
     char buf[2048];
     va_list ap;
     va_start(ap, fmt);
-    vsnprintf(buf, sizeof buf, fmt ? fmt : "", ap);
+    if (fmt) vsnprintf(buf, sizeof buf, fmt, ap);
+    else buf[0] = 0;
     va_end(ap);
     cls_diag *g = &d->items[d->n];
     memset(g, 0, sizeof *g);
