@@ -517,6 +517,17 @@ static cls_status syntax(mparse *p, size_t off, const char *why) {
                      why);
 }
 
+/* "manifest:LINE:COL: key "K" appears twice ..." for the repeated key whose quote is at `off`
+ * (key: its text, len bytes). */
+static cls_status repeated_key(mparse *p, size_t off, const char *key, size_t len) {
+    long line, col;
+    line_col(p->buf, off, &line, &col);
+    return cls_error(p->ctx, CLS_ERR_INPUT, NULL, 0,
+                     "%s:%ld:%ld: key \"%.*s\" appears twice in the same object — keys must be unique (the earlier "
+                     "value would be ignored without a word)",
+                     p->mpath, line, col, (int)(len > 60 ? 60 : len), key);
+}
+
 /* Whether buf[at .. end) is the JSON value null: the one text that json-c parses to NULL with
  * success. */
 static int is_json_null(const char *buf, size_t at, size_t end) {
@@ -546,12 +557,7 @@ static cls_status parse_span(mparse *p, size_t at, size_t end, json_object **out
         size_t k = 0, kl = 0;
         if (cls_json_find_duplicate_key(p->buf + at, end - at, &k, &kl)) {
             json_object_put(v);
-            long line, col;
-            line_col(p->buf, at + k, &line, &col);
-            return cls_error(p->ctx, CLS_ERR_INPUT, NULL, 0,
-                             "%s:%ld:%ld: key \"%.*s\" appears twice in the same object — keys must be unique (the "
-                             "earlier value would be ignored without a word)",
-                             p->mpath, line, col, (int)(kl > 60 ? 60 : kl), p->buf + at + k + 1);
+            return repeated_key(p, at + k, p->buf + at + k + 1, kl);
         }
         if (!v && !is_json_null(p->buf, at, end))
             /* json-c 0.16 has no error code for a failed allocation: it stops with "success" */
@@ -610,14 +616,7 @@ static cls_status top_member(mparse *p, size_t i, size_t *next) {
     m->key_at = i;
     p->n++;
     for (size_t j = 0; j + 1 < p->n; j++)
-        if (!strcmp(p->m[j].key, m->key)) {
-            long line, col;
-            line_col(p->buf, i, &line, &col);
-            return cls_error(p->ctx, CLS_ERR_INPUT, NULL, 0,
-                             "%s:%ld:%ld: key \"%.60s\" appears twice in the same object — keys must be unique (the "
-                             "earlier value would be ignored without a word)",
-                             p->mpath, line, col, m->key);
-        }
+        if (!strcmp(p->m[j].key, m->key)) return repeated_key(p, i, m->key, strlen(m->key));
     i = cls_json_skip_ws(p->buf, p->len, kend);
     if (i >= p->len || p->buf[i] != ':') return syntax(p, i, "expected ':' after the key");
     vat = cls_json_skip_ws(p->buf, p->len, i + 1);

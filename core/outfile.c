@@ -32,7 +32,7 @@
  * an unnamed file), rename (into place, and a group's moves), mkdir (a group's temporary
  * folders), alloc (the output helpers' own allocations: names, buffers, lists; ENOMEM).
  * CLS_FAULT=count prints how many of each the process made, at exit. For
- * tests/test_faults.c; unset, a branch on a static. */
+ * tests/cli_faults.sh; unset, a branch on a static. */
 enum { F_WRITE, F_CREATE, F_SYNC, F_LINK, F_RENAME, F_MKDIR, F_ALLOC, F_KINDS };
 static const char *const fault_names[F_KINDS] = {"write", "create", "sync", "link", "rename", "mkdir", "alloc"};
 static pthread_once_t fault_once = PTHREAD_ONCE_INIT;
