@@ -94,7 +94,7 @@ int main(int argc, char **argv) {
     cls_ctx_create(&ctx);
     cls_lamp *lamp;
     if (cls_lamp_create(&lamp, ctx, "parabolic")) return die(ctx, "lamp");
-    cls_render_opts o = {size, size, 0, 0};
+    cls_render_opts o = {.width = size, .height = size};
     printf("scene %s, %d x %d, parabolic canned source from 1e6 rays, st 64 x 64\n", scene, size, size);
     for (int nuv = 8; nuv <= 16; nuv *= 2) {
         lamp_src ls = {lamp, 1000000, 0};

@@ -124,7 +124,7 @@ int cli_synth_camera(int argc, char **argv) {
             json_object_object_add(j, "frames", json_object_new_int64((int64_t)nf));
             json_object_object_add(j, "lamp_images", json_object_new_int64((int64_t)nimg));
             json_object_object_add(j, "target_frames", json_object_new_int64((int64_t)nt));
-            json_object_object_add(j, "seconds", cli_json_num(secs));
+            json_object_object_add(j, "time_s", cli_json_num(secs));
             cli_print_json(j);
         } else {
             printf("%s: simulated measurement of '%s': %zu lamp positions (%zu images), %zu target poses, "
@@ -178,8 +178,15 @@ static cls_status calibrate_set(cls_ctx *ctx, const cls_mset *set, cli_calibrati
         free(corners); free(found); free(errs);
         return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
     }
+    static char label[] = "calibrate"; /* one pointer: cli_progress tells steps apart by it */
+    size_t done = 0;
+    cli_progress(label, 0.0);
 #pragma omp parallel for schedule(dynamic)
     for (size_t i = 0; i < n; i++) {
+        size_t now;
+#pragma omp atomic capture
+        now = ++done;
+        if (omp_get_thread_num() == 0 && now < n) cli_progress(label, 0.9 * (double)now / (double)n); /* the solve: the last tenth */
         cls_ctx *tc = NULL;
         if (cli_ctx_create(&tc)) { errs[i] = strdup("out of memory"); continue; }
         cls_hdr hdr;
@@ -232,6 +239,7 @@ static cls_status calibrate_set(cls_ctx *ctx, const cls_mset *set, cli_calibrati
     }
     c->camera_distance_m = cls_calib_camera_distance(&c->rig);
     c->seconds_total = omp_get_wtime() - t0;
+    cli_progress(label, 1.0);
     for (size_t i = 0; i < n; i++) free(errs[i]);
     free(errs); free(found); free(corners); free(obs);
     return st;
@@ -271,9 +279,9 @@ static json_object *calibration_json(const cli_calibration *c, const char *file)
         json_object_object_add(p, cls_rig_param_name(i), e);
     }
     json_object_object_add(j, "parameters", p);
-    json_object_object_add(j, "seconds_detect", cli_json_num(c->seconds_detect));
-    json_object_object_add(j, "seconds_solve", cli_json_num(c->solve.seconds));
-    json_object_object_add(j, "seconds", cli_json_num(c->seconds_total));
+    json_object_object_add(j, "time_detect_s", cli_json_num(c->seconds_detect));
+    json_object_object_add(j, "time_solve_s", cli_json_num(c->solve.seconds));
+    json_object_object_add(j, "time_s", cli_json_num(c->seconds_total));
     return j;
 }
 

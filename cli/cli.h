@@ -39,6 +39,10 @@ int cli_synth_camera(int argc, char **argv); /* `synth camera ...`, argv[0] = "c
 extern const char *cli_command_line;
 /* --allow-outside, taken by main from anywhere after the subcommand. */
 extern int cli_allow_outside;
+/* --quiet, taken by main likewise (docs/CLI.md): no progress and no text report; main sends
+ * stdout to /dev/null and keeps the real one as cli_json_stream for the --json lines. */
+extern int cli_quiet;
+extern FILE *cli_json_stream; /* NULL: stdout */
 /* A context with the command line's settings (limits.allow_outside). 0, or CLS_ERR_NOMEM. */
 int cli_ctx_create(cls_ctx **ctx);
 
@@ -52,8 +56,14 @@ void cli_print_warnings(cls_ctx *ctx);
 int cli_parse_length(const char *s, double *out);
 int cli_parse_int(const char *s, long lo, long hi, long *out);
 int cli_parse_double(const char *s, double *out);
-/* Prints a JSON object as the one line on stdout and frees it. */
+/* Prints a JSON object as the one line on stdout (cli_json_stream) and frees it; numbers
+ * with at most 10 significant digits (docs/CLI.md). */
 void cli_print_json(json_object *o);
+/* docs/CLI.md's key rule: the key form of a unit ("lm" "W" "lx", "W/m^2" -> "W_per_m2",
+ * "cd/m^2" -> "cd_per_m2", "W/(sr m^2)" -> "W_per_sr_m2", "cd", "W/sr", "m", "deg", "s"), or
+ * NULL; and o[STEM_UNIT] = v (null for NaN). */
+const char *cli_unit_key(const char *unit);
+void cli_json_add_unit(json_object *o, const char *stem, const char *unit, double v);
 json_object *cli_json_vec3(cls_vec3 v);
 json_object *cli_json_num(double x); /* null for NaN/Inf */
 /* A light field's held-out checks: as a JSON array of planes, and as text lines (stdout). */
@@ -121,7 +131,8 @@ void cli_args_free(cli_args *a);
 /* The name of `names` nearest to `word` if it is close enough to be a typo, else NULL. */
 const char *cli_nearest(const char *word, const char *const *names, size_t n);
 
-/* Progress bar on stderr when it is a terminal (fraction in [0,1]); `user` is the label. */
+/* Progress on stderr (fraction in [0,1]; `user` is the label): a bar on a terminal, plain lines
+ * for a step that runs more than 2 s elsewhere, nothing with --quiet (docs/CLI.md). */
 void cli_progress(void *label, double fraction);
 
 
@@ -135,8 +146,10 @@ cls_status cli_resample_set(cls_ctx *ctx, const char *dir, const char *calib_pat
 cls_status cli_calibrate_set_file(cls_ctx *ctx, const char *dir, const char *out, cls_rig *rig, double *rms_px,
                                   double *seconds);
 
+/* The resampling report as the JSON object `cls resample --json` prints (cmd_resample.c). */
+json_object *cli_resample_report_json(const cls_resample_report *r, const cls_lightfield *lf);
 /* The result of cls_verify_run as the JSON object `cls verify --json` prints (cmd_verify.c). */
-json_object *cli_verify_json(const cls_verify_result *r);
+json_object *cli_verify_json(const cls_verify_result *r, cls_quantity q);
 void cls_verify_plane_geometry(const cls_lightfield *lf, double boxes, cls_receiver *pl, int res);
 
 #endif

@@ -10,7 +10,8 @@ static void compare_help(void) {
     printf("usage: cls compare A.exr B.exr [--lit F] [--resample] [--json]\n\n"
            "Relative L2 difference |A - B| / |B| of two luminance images (EXR, Y or RGB) over the\n"
            "pixels where either is lit: above F times the larger image maximum (default 0,\n"
-           "i.e. non-zero). Prints rel_l2, the pixel count used and both maxima.\n"
+           "i.e. non-zero). Prints rel_l2, the pixel count used and both maxima (--json:\n"
+           "rel_l2, pixels, max_a_UNIT, max_b_UNIT with the headers' unit, resampled, extent_m).\n"
            "Receiver-plane images (cls render --plane) carry their plane, width and unit in the\n"
            "header: images of different planes or units are refused (exit 1), and so are images\n"
            "of different widths or pixel counts unless --resample is given, which compares them on\n"
@@ -63,8 +64,8 @@ static cls_status check_geometry(cls_ctx *ctx, const char *a, const char *b, con
         if (fabs(pa->size_m - pb->size_m) > 1e-9 * ss || wa != wb || ha != hb) *resample = 1;
     }
     if ((wa != wb || ha != hb) && !(*resample && allow))
-        return cls_error(ctx, CLS_ERR_INPUT, b, 0, "is %d x %d but %s is %d x %d — render both at one size%s", wb, hb, a, wa,
-                         ha, pa->found ? " or add --resample" : "");
+        return cls_error(ctx, CLS_ERR_INPUT, b, 0, "is %d x %d but %s is %d x %d — render both at one size (%s)", wb, hb, a, wa,
+                         ha, pa->found ? "one --res, or add --resample" : "one --pixels");
     return CLS_OK;
 }
 
@@ -142,8 +143,9 @@ int cmd_compare(int argc, char **argv) {
             json_object *o = json_object_new_object();
             json_object_object_add(o, "rel_l2", cli_json_num(rel));
             json_object_object_add(o, "pixels", json_object_new_int64((int64_t)used));
-            json_object_object_add(o, "max_a", cli_json_num(ma));
-            json_object_object_add(o, "max_b", cli_json_num(mb));
+            /* the images' unit in the key where their headers state one (docs/CLI.md) */
+            cli_json_add_unit(o, "max_a", pa.unit, ma);
+            cli_json_add_unit(o, "max_b", pb.unit, mb);
             json_object_object_add(o, "resampled", json_object_new_boolean(resample));
             json_object_object_add(o, "extent_m", cli_json_num(extent));
             cli_print_json(o);

@@ -3,11 +3,23 @@
 #include "cli.h"
 
 #include <errno.h>
+#include <stdarg.h>
 #include <omp.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
 
+
+/* The demo's narration on stdout; with --json only the summary object is printed there. */
+static int demo_json;
+static void say(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
+static void say(const char *fmt, ...) {
+    if (demo_json) return;
+    va_list ap;
+    va_start(ap, fmt);
+    vprintf(fmt, ap);
+    va_end(ap);
+}
 
 #define DEMO_RAYS 1000000
 #define DEMO_LAMP "parabolic"
@@ -33,8 +45,8 @@ static int remove_old_set(const char *dir) {
 /* Calibration errors against the truth the simulator returned (never read from truth.json). */
 static void print_calibration_errors(const cls_rig *cal, const cls_rig *truth, double rms) {
     double d = cls_v3_len(cls_rig_camera_in_lamp(truth->p, 0, 0)); /* ~ camera distance */
-    printf("     reprojection rms %.4f px; errors against the simulator's truth (and in sigmas):\n", rms);
-    printf("     focal %+.4f %% (%.1f sigma), principal point %.3f / %.3f px, k1 %+.3f %%\n",
+    say("     reprojection rms %.4f px; errors against the simulator's truth (and in sigmas):\n", rms);
+    say("     focal %+.4f %% (%.1f sigma), principal point %.3f / %.3f px, k1 %+.3f %%\n",
            100 * (cal->p[CLS_RIG_FX] / truth->p[CLS_RIG_FX] - 1),
            fabs(cal->p[CLS_RIG_FX] - truth->p[CLS_RIG_FX]) / cal->sigma[CLS_RIG_FX],
            fabs(cal->p[CLS_RIG_CX] - truth->p[CLS_RIG_CX]), fabs(cal->p[CLS_RIG_CY] - truth->p[CLS_RIG_CY]),
@@ -48,7 +60,7 @@ static void print_calibration_errors(const cls_rig *cal, const cls_rig *truth, d
         double z = fabs(cal->p[i] - truth->p[i]) / cal->sigma[i];
         if (z > worst) { worst = z; wi = i; }
     }
-    printf("     lamp offset %.3f mm, inner-axis offset %.3f mm (%.4f %% of the %.3f m distance);\n"
+    say("     lamp offset %.3f mm, inner-axis offset %.3f mm (%.4f %% of the %.3f m distance);\n"
            "     photometric scale %+.3f %%; largest deviation %.2f sigma (%s)\n",
            1e3 * lo, 1e3 * go, 100 * fmax(lo, go) / d, d,
            100 * (cal->p[CLS_RIG_PHOT_SCALE] / truth->p[CLS_RIG_PHOT_SCALE] - 1), worst, cls_rig_param_name(wi));
@@ -57,7 +69,7 @@ static void print_calibration_errors(const cls_rig *cal, const cls_rig *truth, d
 static void path_join(char *buf, size_t cap, const char *dir, const char *name) { snprintf(buf, cap, "%s/%s", dir, name); }
 
 static void demo_help(void) {
-    printf("usage: cls demo [--out DIR] [--from camera|rays]\n\n"
+    printf("usage: cls demo [--out DIR] [--from camera|rays] [--json]\n\n"
            "The main job on the embedded default, the synthetic '%s' lamp (a small emitter\n"
            "in the focus of a parabolic mirror):\n"
            "  camera (default): a simulated camera-goniophotometer measurement -> calibration\n"
@@ -66,7 +78,9 @@ static void demo_help(void) {
            "  rays:   %d synthetic rays in a TM-25 file -> resampling;\n"
            "then the canned light source (.cls.exr) -> verification against the exact lamp ->\n"
            "a picture comparing truth, canned light source and point source on one scale ->\n"
-           "IES and EULUMDAT exports. Writes into DIR (default cls-demo) and prints a summary.\n",
+           "IES and EULUMDAT exports. Writes into DIR (default cls-demo) and prints a summary.\n"
+           "--json: one JSON object at the end (docs/CLI.md): lamp, from, flux_exact_lm, files,\n"
+           "resample, verify, better_than_pointsource, time_s.\n",
            DEMO_LAMP, DEMO_RAYS);
 }
 
@@ -93,14 +107,14 @@ static cls_status demo_camera(cls_ctx *ctx, const cls_lamp *lamp, const char *se
         for (size_t i = 0; i < nf; i++) nimg += set->frames[i].n_exposures;
     }
     cls_mset_free(set);
-    printf("  %d. simulated camera-goniophotometer measurement: %zu lamp positions (%zu images), %zu target\n"
+    say("  %d. simulated camera-goniophotometer measurement: %zu lamp positions (%zu images), %zu target\n"
            "     poses, flat field -> %s (%.1f s)\n", (*step)++, nf, nimg, nt, setdir, omp_get_wtime() - t);
     t = omp_get_wtime();
     cls_rig cal;
     double rms, secs;
     st = cli_calibrate_set_file(ctx, setdir, calib, &cal, &rms, &secs);
     if (st) return st;
-    printf("  %d. calibrated (OpenCV corners, one Ceres problem, luminance standard) -> %s (%.1f s)\n", (*step)++, calib,
+    say("  %d. calibrated (OpenCV corners, one Ceres problem, luminance standard) -> %s (%.1f s)\n", (*step)++, calib,
            omp_get_wtime() - t);
     print_calibration_errors(&cal, &truth, rms);
     cls_resample_pixels_opts_default(o);
@@ -149,15 +163,16 @@ done:
 int cmd_demo(int argc, char **argv) {
     const char *dir = "cls-demo";
     int from_rays = 0;
-    enum { O_HELP, O_OUT, O_FROM };
+    enum { O_HELP, O_OUT, O_FROM, O_JSON };
     static const cli_opt opts[] = {[O_HELP] = {"help", 'h', 0}, [O_OUT] = {"out", 0, 1}, [O_FROM] = {"from", 0, 1},
-                                   {NULL, 0, 0}};
+                                   [O_JSON] = {"json", 0, 0},   {NULL, 0, 0}};
     cli_args a;
     int rc = cli_args_init(&a, "demo", opts, argc, argv);
     if (rc) return rc;
     for (int o; rc == 0 && (o = cli_args_next(&a)) != CLI_ARGS_END;) {
         if (o == CLI_ARGS_ERROR) rc = 2;
         else if (o == O_OUT) dir = a.value;
+        else if (o == O_JSON) demo_json = 1;
         else if (o == O_FROM) {
             if (!strcmp(a.value, "rays")) from_rays = 1;
             else if (!strcmp(a.value, "camera")) from_rays = 0;
@@ -195,8 +210,8 @@ int cmd_demo(int argc, char **argv) {
     cls_farfield *ff = NULL;
     cls_status st = cls_lamp_create(&lamp, ctx, DEMO_LAMP);
     if (st) goto done;
-    printf("cls demo: lamp '%s' — %s\n", DEMO_LAMP, cls_lamp_description(lamp));
-    printf("  exact flux %.6g lm\n", cls_lamp_flux(lamp));
+    say("cls demo: lamp '%s' — %s\n", DEMO_LAMP, cls_lamp_description(lamp));
+    say("  exact flux %.6g lm\n", cls_lamp_flux(lamp));
     cls_resample_opts o;
     cls_resample_opts_default(&o);
     int step = 1;
@@ -204,7 +219,7 @@ int cmd_demo(int argc, char **argv) {
         t = omp_get_wtime();
         st = cls_lamp_write_rays(ctx, rays, lamp, DEMO_RAYS, 1, cli_progress, "rays");
         if (st) goto done;
-        printf("  %d. %d rays sampled -> %s (%.1f s)\n", step++, DEMO_RAYS, rays, omp_get_wtime() - t);
+        say("  %d. %d rays sampled -> %s (%.1f s)\n", step++, DEMO_RAYS, rays, omp_get_wtime() - t);
         t = omp_get_wtime();
         st = cli_resample_file(ctx, rays, &o, 0, -1, &lf, &rep);
         if (st) goto done;
@@ -215,37 +230,60 @@ int cmd_demo(int argc, char **argv) {
     }
     st = cls_lf_write_exr(ctx, exr, lf);
     if (st) goto done;
-    printf("  %d. resampled %s to a %d,%d,%d,%d grid on six slabs -> %s (%.1f s)\n", step++,
+    say("  %d. resampled %s to a %d,%d,%d,%d grid on six slabs -> %s (%.1f s)\n", step++,
            from_rays ? "rays" : "calibrated pixels", rep.nu, rep.nv, rep.ns, rep.nt, exr, omp_get_wtime() - t);
     t = omp_get_wtime();
     st = cls_source_open(&ref, ctx, "lamp:" DEMO_LAMP);
     if (st) goto done;
     cls_verify_opts vo;
     cls_verify_opts_default(&vo);
+    vo.progress_fn = cli_progress;
+    vo.progress_user = "verify";
     st = cls_verify_run(ctx, lf, &ref, &vo, &vr);
     if (st) goto done;
-    printf("  %d. verified against the exact lamp (%.1f s):\n", step++, omp_get_wtime() - t);
-    printf("     flux error %+.3f %%, far-field I(C,gamma) error %.2f %%\n", 100 * vr.flux_rel_err, 100 * vr.farfield_rel_l2);
-    printf("     %-10s %-10s %-16s %-16s\n", "distance", "z [m]", "canned source", "point source");
+    say("  %d. verified against the exact lamp (%.1f s):\n", step++, omp_get_wtime() - t);
+    say("     flux error %+.3f %%, far-field I(C,gamma) error %.2f %%\n", 100 * vr.flux_rel_err, 100 * vr.farfield_rel_l2);
+    say("     %-10s %-10s %-16s %-16s\n", "distance", "z [m]", "canned source", "point source");
     for (int i = 0; i < vr.nplanes; i++)
-        printf("     %-4g box   %-10.4g %6.2f %%         %6.2f %%\n", vr.planes[i].boxes, vr.planes[i].z_m,
+        say("     %-4g box   %-10.4g %6.2f %%         %6.2f %%\n", vr.planes[i].boxes, vr.planes[i].z_m,
                100 * vr.planes[i].E_rel_l2, 100 * vr.planes[i].E_rel_l2_ps);
     t = omp_get_wtime();
     st = demo_picture(ctx, lf, &ref, lamp, png, exr);
     if (st) goto done;
-    printf("  %d. picture: truth | canned light source | point source -> %s (%.1f s)\n", step++, png, omp_get_wtime() - t);
+    say("  %d. picture: truth | canned light source | point source -> %s (%.1f s)\n", step++, png, omp_get_wtime() - t);
     t = omp_get_wtime();
     st = cls_farfield_from_lightfield(&ff, ctx, lf, 2.5, 0.5); /* as cls export */
     if (!st) st = cls_export_ies(ctx, ies, ff);
     if (!st) st = cls_export_ldt(ctx, ldt, ff);
     if (st) goto done;
-    printf("  %d. far field exported: %s, %s (%.1f s)\n", step++, ies, ldt, omp_get_wtime() - t);
+    say("  %d. far field exported: %s, %s (%.1f s)\n", step++, ies, ldt, omp_get_wtime() - t);
     int ok = 1;
     for (int i = 0; i < vr.nplanes && vr.planes[i].boxes <= 2; i++) ok &= vr.planes[i].E_rel_l2 * 5 <= vr.planes[i].E_rel_l2_ps;
-    printf("summary: the canned light source is %s the point source near the lamp "
+    say("summary: the canned light source is %s the point source near the lamp "
            "(%.1f %% vs %.1f %% at 1 box size), flux within %.2f %%; total %.1f s\n",
            ok ? "at least 5x better than" : "NOT 5x better than", 100 * vr.planes[0].E_rel_l2, 100 * vr.planes[0].E_rel_l2_ps,
            100 * fabs(vr.flux_rel_err), omp_get_wtime() - t0);
+    if (demo_json) {
+        json_object *j = json_object_new_object(), *files = json_object_new_object();
+        json_object_object_add(j, "lamp", json_object_new_string(DEMO_LAMP));
+        json_object_object_add(j, "from", json_object_new_string(from_rays ? "rays" : "camera"));
+        json_object_object_add(j, "flux_exact_lm", cli_json_num(cls_lamp_flux(lamp)));
+        if (from_rays) json_object_object_add(files, "rays", json_object_new_string(rays));
+        else {
+            json_object_object_add(files, "set", json_object_new_string(setdir));
+            json_object_object_add(files, "calibration", json_object_new_string(calib));
+        }
+        json_object_object_add(files, "canned_source", json_object_new_string(exr));
+        json_object_object_add(files, "picture", json_object_new_string(png));
+        json_object_object_add(files, "ies", json_object_new_string(ies));
+        json_object_object_add(files, "ldt", json_object_new_string(ldt));
+        json_object_object_add(j, "files", files);
+        json_object_object_add(j, "resample", cli_resample_report_json(&rep, lf));
+        json_object_object_add(j, "verify", cli_verify_json(&vr, lf->quantity));
+        json_object_object_add(j, "better_than_pointsource", json_object_new_boolean(ok));
+        json_object_object_add(j, "time_s", cli_json_num(omp_get_wtime() - t0));
+        cli_print_json(j);
+    }
 done:;
     rc = st ? cli_fail(ctx, st) : 0;
     if (!st) cli_print_warnings(ctx);

@@ -9,7 +9,8 @@
 
 static void export_help(FILE *f) {
     fprintf(f, "usage: cls export INPUT... --to ies,ldt,tm25,pbrt -o OUT [--rays N] [--seed S]\n"
-               "                  [--step DC,DG] [--ies-version 2019|2002] [--pbrt-res R] [--pbrt-near-res Q]\n\n"
+               "                  [--step DC,DG] [--ies-version 2019|2002] [--pbrt-res R] [--pbrt-near-res Q]\n"
+               "                  [--json]\n\n"
                "INPUT: a canned light source (.cls.exr) or an IES / EULUMDAT file; or several, or a\n"
                "folder (its .cls.exr, .ies and .ldt files, to any depth, in path order).\n"
                "  ies   IES LM-63-2019 of the far-field intensity (from a .cls.exr: type C, C 0..360,\n"
@@ -31,8 +32,9 @@ static void export_help(FILE *f) {
                "Several inputs or a folder: OUT is a folder (created if absent), and each input's\n"
                "outputs are OUT/NAME.EXT, NAME its file name without .cls.exr, .ies or .ldt. Every\n"
                "input is exported even after one fails; the exit status is the worst.\n"
-               "Prints one JSON line an input: {input, written: [...], farfield_flux_lm, flux}, or\n"
-               "for a failed one of several {input, error, exit_status}.\n");
+               "Prints each input's flux and the files it wrote (every one: OUT-goniometric.exr and\n"
+               "OUT-nearfield/ too). --json: one JSON line an input, {input, written: [...],\n"
+               "farfield_flux_lm, flux_lm}, or for a failed one of several {input, error, exit_status}.\n");
 }
 
 static void draw_lf(const void *user, uint64_t seed, uint64_t stream, uint64_t first, size_t cnt, uint64_t n_total,
@@ -56,6 +58,7 @@ typedef struct export_opts {
     long rays, seed, pres, nres;
     double dc, dg;
     long ies_version; /* 2019 or 2002 */
+    int json;         /* --json: one JSON line an input, else text */
 } export_opts;
 
 static const char *const exts[4] = {".ies", ".ldt", ".tm25ray", ".pbrt"};
@@ -176,13 +179,11 @@ static int export_one(const char *in, const char *out, const export_opts *eo, in
         snprintf(dest_dir, sizeof dest_dir, "%s", grp.dest_dir);
         st = group_finish(&grp, ctx, st);
     }
-    for (size_t i = 0; !st && i < json_object_array_length(written); i++)
-        fprintf(stderr, "cls: wrote %s\n", json_object_get_string(json_object_array_get_idx(written, i)));
     free(copy);
     int rc = st ? cli_fail(ctx, st) : 0;
     if (st) {
         json_object_put(written);
-        if (many) {
+        if (many && eo->json) {
             json_object *o = json_object_new_object();
             json_object_object_add(o, "input", json_object_new_string(in));
             json_object_object_add(o, "error", json_object_new_string(cls_ctx_message(ctx)));
@@ -191,14 +192,24 @@ static int export_one(const char *in, const char *out, const export_opts *eo, in
         }
     } else {
         print_warnings_moved(ctx, tmp_dir, dest_dir);
-        json_object *o = json_object_new_object();
-        json_object_object_add(o, "input", json_object_new_string(in));
-        json_object_object_add(o, "written", written);
-        if (ff) json_object_object_add(o, "farfield_flux_lm", cli_json_num(cls_farfield_flux(ff)));
-        double flux;
-        if (src.kind == CLS_SRC_CANNED && cls_lf_total_flux(&flux, ctx, src.lf) == CLS_OK)
-            json_object_object_add(o, "flux", cli_json_num(flux));
-        cli_print_json(o);
+        double flux = NAN;
+        if (src.kind == CLS_SRC_CANNED && cls_lf_total_flux(&flux, ctx, src.lf) != CLS_OK) flux = NAN;
+        if (eo->json) {
+            json_object *o = json_object_new_object();
+            json_object_object_add(o, "input", json_object_new_string(in));
+            json_object_object_add(o, "written", written);
+            if (ff) json_object_object_add(o, "farfield_flux_lm", cli_json_num(cls_farfield_flux(ff)));
+            if (src.kind == CLS_SRC_CANNED) cli_json_add_unit(o, "flux", cls_quantity_flux_unit(src.quantity), flux);
+            cli_print_json(o);
+        } else {
+            printf("%s:", in);
+            if (src.kind == CLS_SRC_CANNED) printf(" flux %.6g %s", flux, cls_quantity_flux_unit(src.quantity));
+            if (ff) printf("%s far-field flux %.6g lm", src.kind == CLS_SRC_CANNED ? "," : "", cls_farfield_flux(ff));
+            printf("\n");
+            for (size_t i = 0; i < json_object_array_length(written); i++)
+                printf("  wrote %s\n", json_object_get_string(json_object_array_get_idx(written, i)));
+            json_object_put(written);
+        }
     }
     if (own_ff) cls_farfield_free(ff);
     cls_source_close(&src);
@@ -226,11 +237,13 @@ static int export_many(const cli_inputs *in, const char *out, const export_opts 
         if (j < i) {
             cli_err("%s: has the same name as %s, so its outputs would replace that one's — export it on its own",
                     in->path[i], in->path[j]);
-            json_object *o = json_object_new_object();
-            json_object_object_add(o, "input", json_object_new_string(in->path[i]));
-            json_object_object_add(o, "error", json_object_new_string("same name as an earlier input"));
-            json_object_object_add(o, "exit_status", json_object_new_int(2));
-            cli_print_json(o);
+            if (eo->json) {
+                json_object *o = json_object_new_object();
+                json_object_object_add(o, "input", json_object_new_string(in->path[i]));
+                json_object_object_add(o, "error", json_object_new_string("same name as an earlier input"));
+                json_object_object_add(o, "exit_status", json_object_new_int(2));
+                cli_print_json(o);
+            }
             if (rc < 2) rc = 2;
             continue;
         }
@@ -280,15 +293,16 @@ static int export_target(const char *in, const char *out, const char *to, const 
 int cmd_export(int argc, char **argv) {
     static const char *const in_exts[] = {".cls.exr", ".ies", ".ldt", NULL};
     const char *to = NULL, *out = NULL;
-    export_opts eo = {{0, 0, 0, 0}, 0, 1000000, 1, 256, 256, 2.5, 0.5, 2019};
+    export_opts eo = {{0, 0, 0, 0}, 0, 1000000, 1, 256, 256, 2.5, 0.5, 2019, 0};
     cli_inputs in = {0};
     int folder = 0;
-    enum { O_HELP, O_TO, O_OUT, O_RAYS, O_SEED, O_PRES, O_NRES, O_STEP, O_IESV };
+    enum { O_HELP, O_TO, O_OUT, O_RAYS, O_SEED, O_PRES, O_NRES, O_STEP, O_IESV, O_JSON };
     static const cli_opt opts[] = {[O_HELP] = {"help", 'h', 0},        [O_TO] = {"to", 0, 1},
                                    [O_OUT] = {NULL, 'o', 1},           [O_RAYS] = {"rays", 0, 1},
                                    [O_SEED] = {"seed", 0, 1},          [O_PRES] = {"pbrt-res", 0, 1},
                                    [O_NRES] = {"pbrt-near-res", 0, 1}, [O_STEP] = {"step", 0, 1},
-                                   [O_IESV] = {"ies-version", 0, 1},   {NULL, 0, 0}};
+                                   [O_IESV] = {"ies-version", 0, 1},   [O_JSON] = {"json", 0, 0},
+                                   {NULL, 0, 0}};
     cli_args a;
     int rc = cli_args_init(&a, "export", opts, argc, argv);
     if (rc) return rc;
@@ -296,6 +310,7 @@ int cmd_export(int argc, char **argv) {
         const char *v = a.value;
         if (o == CLI_ARGS_ERROR) rc = 2;
         else if (o == O_HELP) { export_help(stdout); cli_args_free(&a); return 0; }
+        else if (o == O_JSON) eo.json = 1;
         else if (o == O_TO) to = v;
         else if (o == O_OUT) out = v;
         else if (o == O_RAYS) {

@@ -37,8 +37,8 @@ static int info_tm25(cls_ctx *ctx, cls_source *s, int json) {
         json_object_object_add(o, "flux_W", cli_json_num(sum.flux_W));
         json_object_object_add(o, "header_flux_lm", cli_json_num(h->header_flux_lm));
         json_object_object_add(o, "header_flux_W", cli_json_num(h->header_flux_W));
-        json_object_object_add(o, "bbox_min", cli_json_vec3(sum.bbox.min));
-        json_object_object_add(o, "bbox_max", cli_json_vec3(sum.bbox.max));
+        json_object_object_add(o, "bbox_min_m", cli_json_vec3(sum.bbox.min));
+        json_object_object_add(o, "bbox_max_m", cli_json_vec3(sum.bbox.max));
         json_object_object_add(o, "quantity", json_object_new_string(cls_quantity_name(cls_tm25_quantity(s->tm25))));
         json_object_object_add(o, "creation_method", json_object_new_int(h->creation_method));
         json_object_object_add(o, "date", json_object_new_string(h->date));
@@ -48,9 +48,9 @@ static int info_tm25(cls_ctx *ctx, cls_source *s, int json) {
         for (int i = 0; i < CLS_TM25_NFLAGS; i++) json_object_object_add(fl, flag_keys[i], json_object_new_boolean(h->flags[i] != 0));
         json_object_object_add(o, "flags", fl);
         json_object_object_add(o, "record_bytes", json_object_new_int(4 * h->record_floats));
-        json_object_object_add(o, "ray_offset", json_object_new_int64((int64_t)h->ray_offset));
-        json_object_object_add(o, "header_end", json_object_new_int64((int64_t)h->header_end));
-        json_object_object_add(o, "file_size", json_object_new_int64((int64_t)h->file_size));
+        json_object_object_add(o, "ray_offset_bytes", json_object_new_int64((int64_t)h->ray_offset));
+        json_object_object_add(o, "header_end_bytes", json_object_new_int64((int64_t)h->header_end));
+        json_object_object_add(o, "file_size_bytes", json_object_new_int64((int64_t)h->file_size));
         json_object *tx = json_object_new_object();
         for (int i = 0; i < CLS_TM25_NTEXT; i++) json_object_object_add(tx, text_keys[i], str_or_null(h->text[i]));
         json_object_object_add(o, "text", tx);
@@ -89,24 +89,24 @@ static int info_cls(cls_ctx *ctx, cls_source *s, int json) {
         json_object_array_add(res, json_object_new_int(lf->nt));
         json_object_object_add(o, "res", res);
         json_object_object_add(o, "slabs", json_object_new_int(CLS_SLABS));
-        json_object_object_add(o, "box_min", cli_json_vec3(lf->box.min));
-        json_object_object_add(o, "box_max", cli_json_vec3(lf->box.max));
+        json_object_object_add(o, "box_min_m", cli_json_vec3(lf->box.min));
+        json_object_object_add(o, "box_max_m", cli_json_vec3(lf->box.max));
         json_object_object_add(o, "quantity", json_object_new_string(cls_quantity_name(lf->quantity)));
-        json_object_object_add(o, "flux", cli_json_num(lf->flux));
-        json_object_object_add(o, "flux_reconstructed", cli_json_num(flux));
-        json_object_object_add(o, "flux_unit", json_object_new_string(cls_quantity_flux_unit(lf->quantity)));
+        const char *fu = cls_quantity_flux_unit(lf->quantity);
+        cli_json_add_unit(o, "flux", fu, lf->flux);
+        cli_json_add_unit(o, "flux_reconstructed", fu, flux);
         json_object_object_add(o, "coverage", cli_json_num(lf->coverage));
         json_object *sl = json_object_new_array();
         for (int k = 0; k < CLS_SLABS; k++) {
             const cls_slab *b = &lf->slab[k];
             json_object *q = json_object_new_object();
             json_object_object_add(q, "face", json_object_new_string(cls_face_name(k)));
-            json_object_object_add(q, "h", cli_json_num(b->h));
+            json_object_object_add(q, "h_m", cli_json_num(b->h));
             json_object *w = json_object_new_array();
             json_object_array_add(w, cli_json_num(b->s0)); json_object_array_add(w, cli_json_num(b->s1));
             json_object_array_add(w, cli_json_num(b->t0)); json_object_array_add(w, cli_json_num(b->t1));
-            json_object_object_add(q, "st_window", w);
-            json_object_object_add(q, "flux", cli_json_num(cls_lf_slab_flux(lf, et, k)));
+            json_object_object_add(q, "st_window_m", w);
+            cli_json_add_unit(q, "flux", fu, cls_lf_slab_flux(lf, et, k));
             json_object_array_add(sl, q);
         }
         json_object_object_add(o, "slab_info", sl);
@@ -379,11 +379,13 @@ int cmd_info(int argc, char **argv) {
                    "them (1 bad input, 2 usage, 3 internal).\n"
                    "--json prints one object a line, one line an input, each with its \"file\"; an input\n"
                    "that failed gives {file, error, exit_status}. TM-25: format, rays, flux_lm, flux_W,\n"
-                   "header_flux_lm, header_flux_W, bbox_min, bbox_max (metres), ...; cls: format, res,\n"
-                   "slabs, box_min, box_max, quantity, flux, coverage, ...; IES/LDT: format, version,\n"
+                   "header_flux_lm, header_flux_W, bbox_min_m, bbox_max_m, file_size_bytes, ...; cls:\n"
+                   "format, res, slabs, box_min_m, box_max_m, quantity, flux_lm (flux_W when radiometric),\n"
+                   "flux_reconstructed_lm, coverage, ...; IES/LDT: format, version,\n"
                    "photometric_type, flux_lm (integrated), lamp_flux_lm, lor (as stated: EULUMDAT LORL,\n"
                    "else integrated), lor_integrated, max_cd, beam_angle_ies_deg, field_angle_ies_deg,\n"
-                   "beam_angle_cie_deg, zonal_lm, luminous_dimensions, ...\n");
+                   "beam_angle_cie_deg, zonal_lm, luminous_dimensions, ... (docs/CLI.md: units in the keys,\n"
+                   "fractions as fractions).\n");
             cli_args_free(&a);
             return 0;
         }

@@ -16,7 +16,7 @@ int cmd_lamps(int argc, char **argv) {
         else if (o == O_HELP) {
             printf("usage: cls lamps [--json]\n\nLists the synthetic lamps with exact light fields: name, box, flux and\n"
                    "parameters. Use them as lamp:NAME wherever a source is expected.\n"
-                   "  --json  {\"lamps\": [{name, description, box_min, box_max, flux, flux_rel_error,\n"
+                   "  --json  {\"lamps\": [{name, description, quantity, box_min_m, box_max_m, flux_lm, flux_rel_error,\n"
                    "          illuminance_rel_error, params}]}\n");
             cli_args_free(&a);
             return 0;
@@ -38,10 +38,9 @@ int cmd_lamps(int argc, char **argv) {
             json_object_object_add(o, "name", json_object_new_string(cls_lamp_name(l)));
             json_object_object_add(o, "description", json_object_new_string(cls_lamp_description(l)));
             json_object_object_add(o, "quantity", json_object_new_string(cls_quantity_name(cls_lamp_quantity(l))));
-            json_object_object_add(o, "box_min", cli_json_vec3(b.min));
-            json_object_object_add(o, "box_max", cli_json_vec3(b.max));
-            json_object_object_add(o, "flux", cli_json_num(cls_lamp_flux(l)));
-            json_object_object_add(o, "flux_unit", json_object_new_string(cls_quantity_flux_unit(cls_lamp_quantity(l))));
+            json_object_object_add(o, "box_min_m", cli_json_vec3(b.min));
+            json_object_object_add(o, "box_max_m", cli_json_vec3(b.max));
+            cli_json_add_unit(o, "flux", cls_quantity_flux_unit(cls_lamp_quantity(l)), cls_lamp_flux(l));
             json_object_object_add(o, "flux_rel_error", cli_json_num(cls_lamp_flux_rel_error(l)));
             json_object_object_add(o, "illuminance_rel_error", cli_json_num(cls_lamp_illuminance_rel_error(l)));
             json_object *p = json_object_new_object();

@@ -12,7 +12,7 @@
 static void render_help(FILE *f) {
     fprintf(f, "usage: cls render SOURCE --plane z=D [--size S] [--res N] [--point | --cell-points K]\n"
                "                  -o OUT.{csv,png,exr} [--json]\n"
-               "       cls render SCENE.scene -o IMG.{exr,png} [--gl] [--light F] [--size WxH] [--sub K]\n"
+               "       cls render SCENE.scene -o IMG.{exr,png} [--gl] [--light F] [--pixels WxH] [--sub K]\n"
                "                  [--false-colour] [--json]\n\n"
                "Illuminance on the receiver plane z = D (normal facing the lamp, -z) over the square\n"
                "x, y in [-S/2, S/2] with N x N cells (default N = 128; default S = the box's larger\n"
@@ -27,18 +27,19 @@ static void render_help(FILE *f) {
                "With a scene file (docs/SCENE.md): an image of its diffuse surfaces lit by its canned\n"
                "light sources, by ray tracing with shadows (quadrilinear reconstruction, K x K points\n"
                "per uv cell, default 2) or with --gl by the paper's OpenGL projective textures\n"
-               "(headless EGL). --light F replaces the scene's @light (a .cls.exr or lamp:NAME). EXR:\n"
-               "linear luminance; PNG: tone-mapped, or false colour with a scale bar.\n");
+               "(headless EGL). --light F replaces the scene's @light (a .cls.exr or lamp:NAME).\n"
+               "--pixels WxH: the image's size (default: the scene camera's). EXR: linear luminance;\n"
+               "PNG: tone-mapped, or false colour with a scale bar. Progress on stderr (docs/CLI.md).\n");
 }
 
 /* The options of both forms, as given (interpreted by the form the first argument picks). */
-enum { O_HELP, O_JSON, O_OUT, O_POINT, O_CELLPTS, O_PLANE, O_SIZE, O_RES, O_GL, O_FC, O_FC_US, O_LIGHT, O_SUB, O_N };
+enum { O_HELP, O_JSON, O_OUT, O_POINT, O_CELLPTS, O_PLANE, O_SIZE, O_RES, O_GL, O_FC, O_FC_US, O_LIGHT, O_SUB, O_PIXELS, O_N };
 static const cli_opt render_opts[] = {
     [O_HELP] = {"help", 'h', 0},           [O_JSON] = {"json", 0, 0},          [O_OUT] = {NULL, 'o', 1},
     [O_POINT] = {"point", 0, 0},           [O_CELLPTS] = {"cell-points", 0, 1}, [O_PLANE] = {"plane", 0, 1},
     [O_SIZE] = {"size", 0, 1},             [O_RES] = {"res", 0, 1},            [O_GL] = {"gl", 0, 0},
     [O_FC] = {"false-colour", 0, 0},       [O_FC_US] = {"false-color", 0, 0},  [O_LIGHT] = {"light", 0, 1},
-    [O_SUB] = {"sub", 0, 1},               {NULL, 0, 0}};
+    [O_SUB] = {"sub", 0, 1},               [O_PIXELS] = {"pixels", 0, 1},      {NULL, 0, 0}};
 typedef struct { int given[O_N]; const char *v[O_N]; char **pos; int npos; } render_args;
 
 /* "unknown option" for one given in the other form's options. */
@@ -49,7 +50,7 @@ static int render_misplaced(const render_args *r, const int *bad, int nbad, cons
     return 0;
 }
 
-/* cls render SCENE -o IMG [--gl] [--light F] [--size WxH] [--false-colour] [--json] */
+/* cls render SCENE -o IMG [--gl] [--light F] [--pixels WxH] [--false-colour] [--json] */
 static int render_scene(const render_args *r) {
     static const int bad[] = {O_POINT, O_CELLPTS, O_PLANE, O_RES};
     int rc = render_misplaced(r, bad, 4, "a scene");
@@ -59,13 +60,17 @@ static int render_scene(const render_args *r) {
     int gl = r->given[O_GL], fc = r->given[O_FC] || r->given[O_FC_US], json = r->given[O_JSON];
     long W = 0, H = 0, sub = 0;
     if (r->given[O_SUB] && !cli_parse_int(r->v[O_SUB], 1, 64, &sub)) return cli_usage_error("render", "--sub wants 1..64");
-    if (r->given[O_SIZE]) {
-        const char *v = r->v[O_SIZE], *x = strchr(v, 'x');
+    /* --size is a length everywhere (docs/CLI.md); an image's size is --pixels */
+    if (r->given[O_SIZE])
+        return cli_usage_error("render", "--size is a length (a receiver plane's side); an image's size is --pixels WxH, e.g. --pixels %s",
+                               r->v[O_SIZE]);
+    if (r->given[O_PIXELS]) {
+        const char *v = r->v[O_PIXELS], *x = strchr(v, 'x');
         char wb[32];
-        if (!x || x - v >= (long)sizeof wb) return cli_usage_error("render", "--size wants WxH, e.g. 512x512");
+        if (!x || x - v >= (long)sizeof wb) return cli_usage_error("render", "--pixels wants WxH, e.g. 512x512");
         snprintf(wb, sizeof wb, "%.*s", (int)(x - v), v);
         if (!cli_parse_int(wb, 1, 16384, &W) || !cli_parse_int(x + 1, 1, 16384, &H))
-            return cli_usage_error("render", "--size wants WxH with 1..16384 each, not '%s'", v);
+            return cli_usage_error("render", "--pixels wants WxH with 1..16384 each, not '%s'", v);
     }
     if (!scene || !out) return cli_usage_error("render", "needs SCENE and -o IMG.{exr,png}");
     if (!(cli_has_suffix(out, ".exr") || cli_has_suffix(out, ".png"))) return cli_usage_error("render", "IMG must end in .exr or .png");
@@ -76,7 +81,7 @@ static int render_scene(const render_args *r) {
     float *img = NULL;
     int w = 0, h = 0;
     cls_status st = cls_scene_load(&sc, ctx, scene, &(cls_scene_opts){.light_override = light, .open_emitter = cls_lamp_open_emitter});
-    cls_render_opts o = {(int)W, (int)H, (int)sub, 0};
+    cls_render_opts o = {(int)W, (int)H, (int)sub, 0, cli_progress, gl ? "render --gl" : "render"};
     double t0 = 0;
 #ifdef _OPENMP
     t0 = omp_get_wtime();
@@ -96,10 +101,10 @@ static int render_scene(const render_args *r) {
             json_object *j = json_object_new_object();
             json_object_object_add(j, "scene", json_object_new_string(scene));
             json_object_object_add(j, "renderer", json_object_new_string(gl ? "gl" : "cpu"));
-            json_object_object_add(j, "width", json_object_new_int(w));
-            json_object_object_add(j, "height", json_object_new_int(h));
-            json_object_object_add(j, "max_luminance", cli_json_num(mx));
-            json_object_object_add(j, "seconds", cli_json_num(secs));
+            json_object_object_add(j, "width_px", json_object_new_int(w));
+            json_object_object_add(j, "height_px", json_object_new_int(h));
+            json_object_object_add(j, "luminance_max_cd_per_m2", cli_json_num(mx));
+            json_object_object_add(j, "time_s", cli_json_num(secs));
             json_object_object_add(j, "output", json_object_new_string(out));
             cli_print_json(j);
         } else
@@ -114,8 +119,8 @@ static int render_scene(const render_args *r) {
 
 /* cls render SOURCE --plane z=D -o OUT [--size S] [--res N] [--cell-points K | --point] [--json] */
 static int render_plane(const render_args *r) {
-    static const int bad[] = {O_GL, O_FC, O_FC_US, O_LIGHT, O_SUB};
-    int rc = render_misplaced(r, bad, 5, "a receiver plane (they are for a .scene)");
+    static const int bad[] = {O_GL, O_FC, O_FC_US, O_LIGHT, O_SUB, O_PIXELS};
+    int rc = render_misplaced(r, bad, 6, "a receiver plane (they are for a .scene)");
     if (rc) return rc;
     if (r->npos > 1) return cli_usage_error("render", "one source only ('%s' is extra)", r->pos[1]);
     const char *in = r->npos ? r->pos[0] : NULL, *out = r->v[O_OUT];
@@ -174,14 +179,19 @@ static int render_plane(const render_args *r) {
             json_object_object_add(o, "values", json_object_new_string(s.kind == CLS_SRC_TM25 || pl.sub >= 1 ? "cell means" : "point values"));
             if (s.kind != CLS_SRC_TM25) json_object_object_add(o, "points_per_cell", json_object_new_int(pl.sub >= 1 ? pl.sub * pl.sub : 1));
             if (isfinite(quad)) json_object_object_add(o, "quadrature_rel_l2", cli_json_num(quad));
-            json_object_object_add(o, "E_max", cli_json_num(mx));
-            json_object_object_add(o, "E_mean", cli_json_num(sum / cells));
-            json_object_object_add(o, "flux_on_plane", cli_json_num(sum * cell * cell));
+            /* illuminance in lx, or irradiance in W/m^2 for a radiometric source */
+            const char *eq = s.quantity == CLS_RADIANCE ? "irradiance" : "illuminance";
+            char key[64];
+            snprintf(key, sizeof key, "%s_max", eq);
+            cli_json_add_unit(o, key, g.unit, mx);
+            snprintf(key, sizeof key, "%s_mean", eq);
+            cli_json_add_unit(o, key, g.unit, sum / cells);
+            cli_json_add_unit(o, "flux_on_plane", cls_quantity_flux_unit(s.quantity), sum * cell * cell);
             json_object_object_add(o, "output", json_object_new_string(out));
             cli_print_json(o);
         } else {
-            printf("%s: plane z = %g m, %g m square, %d x %d cells; E max %.6g %s, flux on the plane %.6g -> %s\n", in,
-                   pl.z_m, pl.size_m, pl.n, pl.n, mx, g.unit, sum * cell * cell, out);
+            printf("%s: plane z = %g m, %g m square, %d x %d cells; E max %.6g %s, flux on the plane %.6g %s -> %s\n", in,
+                   pl.z_m, pl.size_m, pl.n, pl.n, mx, g.unit, sum * cell * cell, cls_quantity_flux_unit(s.quantity), out);
             printf("  values: %s", cls_receiver_values(&s, &pl, values, sizeof values));
             if (isfinite(quad) && s.kind != CLS_SRC_TM25) printf(", estimated quadrature error %.3g %%", 100 * quad);
             printf("\n");

@@ -75,7 +75,6 @@ static int parse_list(const char *s, double *v, int n, int lengths) {
     return k == n && !tok;
 }
 
-json_object *cli_resample_report_json(const cls_resample_report *r, const cls_lightfield *lf);
 json_object *cli_resample_report_json(const cls_resample_report *r, const cls_lightfield *lf) {
     json_object *o = json_object_new_object();
     json_object_object_add(o, "rays", json_object_new_int64((int64_t)r->rays));
@@ -85,14 +84,16 @@ json_object *cli_resample_report_json(const cls_resample_report *r, const cls_li
     json_object_array_add(res, json_object_new_int(r->ns));
     json_object_array_add(res, json_object_new_int(r->nt));
     json_object_object_add(o, "res", res);
-    json_object_object_add(o, "box_min", cli_json_vec3(lf->box.min));
-    json_object_object_add(o, "box_max", cli_json_vec3(lf->box.max));
-    json_object_object_add(o, "flux_in", cli_json_num(r->flux_in));
-    json_object_object_add(o, "flux_out", cli_json_num(r->flux_out));
-    json_object_object_add(o, "flux_conservation", cli_json_num(r->flux_out / (r->flux_in * r->coverage)));
+    json_object_object_add(o, "box_min_m", cli_json_vec3(lf->box.min));
+    json_object_object_add(o, "box_max_m", cli_json_vec3(lf->box.max));
+    const char *fu = cls_quantity_flux_unit(lf->quantity);
+    cli_json_add_unit(o, "flux_in", fu, r->flux_in);
+    cli_json_add_unit(o, "flux_out", fu, r->flux_out);
+    /* flux out over the flux inside the windows: 1 for a resampler that conserves flux */
+    json_object_object_add(o, "flux_conservation_ratio", cli_json_num(r->flux_out / (r->flux_in * r->coverage)));
     json_object_object_add(o, "coverage", cli_json_num(r->coverage));
-    json_object_object_add(o, "flux_missed_window", cli_json_num(r->flux_missed_window));
-    json_object_object_add(o, "flux_missed_box", cli_json_num(r->flux_missed_box));
+    cli_json_add_unit(o, "flux_missed_window", fu, r->flux_missed_window);
+    cli_json_add_unit(o, "flux_missed_box", fu, r->flux_missed_box);
     json_object_object_add(o, "nodes", json_object_new_int64((int64_t)r->nodes_total));
     json_object_object_add(o, "nodes_nonzero", json_object_new_int64((int64_t)r->nodes_nonzero));
     json_object_object_add(o, "nodes_smoothed", json_object_new_int64((int64_t)r->nodes_smoothed));
@@ -105,12 +106,12 @@ json_object *cli_resample_report_json(const cls_resample_report *r, const cls_li
         json_object_object_add(o, "smooth_cells", sm);
         json_object_object_add(o, "focus_depth_m", fd);
     }
-    json_object_object_add(o, "box_thickness", cli_json_num(r->min_thickness));
+    json_object_object_add(o, "box_thickness_ratio", cli_json_num(r->min_thickness)); /* shortest edge / longest */
     if (r->n_candidates > 0) {
         json_object *va = json_object_new_object(), *cands = json_object_new_array(), *planes = json_object_new_array();
         for (int c = 0; c < r->n_candidates; c++) {
             json_object *co = json_object_new_object();
-            json_object_object_add(co, "box_thickness", cli_json_num(r->candidate_thickness[c]));
+            json_object_object_add(co, "box_thickness_ratio", cli_json_num(r->candidate_thickness[c]));
             json_object *gr = json_object_new_array();
             for (int a = 0; a < 4; a++) json_object_array_add(gr, json_object_new_int(r->candidate_res[c][a]));
             json_object_object_add(co, "res", gr);
@@ -119,7 +120,7 @@ json_object *cli_resample_report_json(const cls_resample_report *r, const cls_li
                 json_object_object_add(co, "gain", cli_json_num(r->candidate_gain[c]));
                 json_object_object_add(co, "gain_sd", cli_json_num(r->candidate_gain_sd[c]));
             }
-            json_object_object_add(co, "rms_error", cli_json_num(r->candidate_score[c]));
+            json_object_object_add(co, "rms_rel_error", cli_json_num(r->candidate_score[c]));
             json_object_object_add(co, "coverage", cli_json_num(r->candidate_coverage[c]));
             json_object_array_add(cands, co);
         }
@@ -127,11 +128,11 @@ json_object *cli_resample_report_json(const cls_resample_report *r, const cls_li
         planes = cli_checks_json(r->checks, r->n_checks);
         json_object_object_add(va, "candidates", cands);
         json_object_object_add(va, "planes", planes);
-        json_object_object_add(va, "seconds", cli_json_num(r->seconds_validation));
+        json_object_object_add(va, "time_s", cli_json_num(r->seconds_validation));
         json_object_object_add(o, "validation", va);
     }
-    json_object_object_add(o, "seconds", cli_json_num(r->seconds_total));
-    json_object_object_add(o, "seconds_frames", cli_json_num(r->seconds_pass1)); /* rays: the extent pass */
+    json_object_object_add(o, "time_s", cli_json_num(r->seconds_total));
+    json_object_object_add(o, "time_frames_s", cli_json_num(r->seconds_pass1)); /* rays: the extent pass */
     return o;
 }
 

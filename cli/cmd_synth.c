@@ -61,7 +61,7 @@ int cmd_synth(int argc, char **argv) {
         json_object_object_add(o, "lamp", json_object_new_string(lamp_name));
         json_object_object_add(o, "rays", json_object_new_int64(n));
         json_object_object_add(o, "seed", json_object_new_int64(seed));
-        json_object_object_add(o, "flux", cli_json_num(cls_lamp_flux(lamp)));
+        cli_json_add_unit(o, "flux", cls_quantity_flux_unit(cls_lamp_quantity(lamp)), cls_lamp_flux(lamp));
         json_object_object_add(o, "output", json_object_new_string(out));
         cli_print_json(o);
     } else printf("wrote %ld rays of %s (%.6g %s) to %s\n", n, lamp_name, cls_lamp_flux(lamp),

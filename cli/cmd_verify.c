@@ -4,11 +4,12 @@
 #include <stdlib.h>
 #include <string.h>
 
-json_object *cli_verify_json(const cls_verify_result *r) {
+json_object *cli_verify_json(const cls_verify_result *r, cls_quantity q) {
     json_object *o = json_object_new_object();
-    json_object_object_add(o, "flux", cli_json_num(r->flux));
-    json_object_object_add(o, "flux_ref", cli_json_num(r->flux_ref));
-    json_object_object_add(o, "flux_rel_err", cli_json_num(r->flux_rel_err));
+    const char *fu = cls_quantity_flux_unit(q);
+    cli_json_add_unit(o, "flux", fu, r->flux);
+    cli_json_add_unit(o, "flux_ref", fu, r->flux_ref);
+    json_object_object_add(o, "flux_rel_error", cli_json_num(r->flux_rel_err));
     json_object_object_add(o, "farfield_rel_l2", cli_json_num(r->farfield_rel_l2));
     if (isfinite(r->farfield_noise_rel_l2)) {
         json_object_object_add(o, "farfield_noise_rel_l2", cli_json_num(r->farfield_noise_rel_l2));
@@ -21,21 +22,22 @@ json_object *cli_verify_json(const cls_verify_result *r) {
     for (int i = 0; i < r->nplanes; i++) {
         const cls_verify_plane *p = &r->planes[i];
         json_object *q = json_object_new_object();
-        if (isfinite(p->boxes)) json_object_object_add(q, "box_sizes", cli_json_num(p->boxes));
+        /* the plane's illuminance (irradiance) errors: relative L2 norms, fractions */
+        if (isfinite(p->boxes)) json_object_object_add(q, "distance_boxes", cli_json_num(p->boxes));
         json_object_object_add(q, "z_m", cli_json_num(p->z_m));
         json_object_object_add(q, "size_m", cli_json_num(p->size_m));
-        json_object_object_add(q, "E_rel_l2", cli_json_num(p->E_rel_l2));
-        json_object_object_add(q, "E_rel_l2_pointsource", cli_json_num(p->E_rel_l2_ps));
+        json_object_object_add(q, "rel_l2", cli_json_num(p->E_rel_l2));
+        json_object_object_add(q, "rel_l2_pointsource", cli_json_num(p->E_rel_l2_ps));
         if (isfinite(p->quad_rel)) json_object_object_add(q, "quadrature_rel_l2", cli_json_num(p->quad_rel));
         if (isfinite(p->noise_rel_l2)) {
             json_object_object_add(q, "noise_rel_l2", cli_json_num(p->noise_rel_l2));
-            json_object_object_add(q, "E_true_rel_l2", cli_json_num(p->E_true));
-            json_object_object_add(q, "E_true_rel_l2_upper95", cli_json_num(p->E_true_hi));
-            json_object_object_add(q, "E_true_rel_l2_pointsource", cli_json_num(p->E_true_ps));
+            json_object_object_add(q, "true_rel_l2", cli_json_num(p->E_true));
+            json_object_object_add(q, "true_rel_l2_upper95", cli_json_num(p->E_true_hi));
+            json_object_object_add(q, "true_rel_l2_pointsource", cli_json_num(p->E_true_ps));
         }
         if (isfinite(p->raw_rel_l2)) {
-            json_object_object_add(q, "E_rel_l2_raw", cli_json_num(p->raw_rel_l2));
-            json_object_object_add(q, "E_true_rel_l2_raw", cli_json_num(p->raw_true));
+            json_object_object_add(q, "rel_l2_raw", cli_json_num(p->raw_rel_l2));
+            json_object_object_add(q, "true_rel_l2_raw", cli_json_num(p->raw_true));
         }
         json_object_array_add(a, q);
     }
@@ -93,9 +95,9 @@ static json_object *verdict_json(const verdict_t *v) {
     json_object *o = json_object_new_object();
     json_object_object_add(o, "pass", json_object_new_boolean(v->pass));
     json_object_object_add(o, "failed", json_object_new_string(v->failed));
-    json_object_object_add(o, "tol_flux", cli_json_num(v->tol_flux));
-    json_object_object_add(o, "tol_farfield", cli_json_num(v->tol_ff));
-    json_object_object_add(o, "tol_planes", cli_json_num(v->tol_plane));
+    json_object_object_add(o, "tol_flux_rel", cli_json_num(v->tol_flux));
+    json_object_object_add(o, "tol_farfield_rel", cli_json_num(v->tol_ff));
+    json_object_object_add(o, "tol_planes_rel", cli_json_num(v->tol_plane));
     json_object_object_add(o, "planes_judged", json_object_new_boolean(v->judged_planes));
     return o;
 }
@@ -129,12 +131,13 @@ static void verify_help(FILE *f) {
             "                   reference of the far field only: on the planes its point source\n"
             "                   stands in, which is wrong near the lamp). The exit status is 0\n"
             "                   either way: read the verdict (or JSON's verdict.pass)\n"
-            "  --json           one JSON object: flux_rel_err, farfield_rel_l2 (against rays also\n"
-            "                   farfield_noise_rel_l2, farfield_true_rel_l2), verdict, values, planes[{z_m,\n"
-            "                   E_rel_l2, E_rel_l2_pointsource, quadrature_rel_l2, and against rays\n"
-            "                   noise_rel_l2, E_true_rel_l2, E_true_rel_l2_upper95,\n"
-            "                   E_true_rel_l2_pointsource, with\n"
-            "                   --split-half E_rel_l2_raw, E_true_rel_l2_raw}]\n",
+            "  --json           one JSON object (docs/CLI.md): flux_lm, flux_ref_lm, flux_rel_error,\n"
+            "                   farfield_rel_l2 (against rays also farfield_noise_rel_l2,\n"
+            "                   farfield_true_rel_l2), verdict, values, planes[{z_m, size_m,\n"
+            "                   rel_l2, rel_l2_pointsource, quadrature_rel_l2, and against rays\n"
+            "                   noise_rel_l2, true_rel_l2, true_rel_l2_upper95,\n"
+            "                   true_rel_l2_pointsource, with --split-half rel_l2_raw,\n"
+            "                   true_rel_l2_raw}]; errors are fractions\n",
             CLS_VERIFY_RES);
 }
 
@@ -282,6 +285,8 @@ int cmd_verify(int argc, char **argv) {
         }
     }
     cls_verify_result r;
+    vo.progress_fn = cli_progress;
+    vo.progress_user = "verify";
     if (!st) st = cls_verify_run(ctx, src.lf, &ref, &vo, &r);
     rc = 0;
     if (st) rc = cli_fail(ctx, st);
@@ -289,12 +294,12 @@ int cmd_verify(int argc, char **argv) {
         cli_print_warnings(ctx);
         verdict_of(&r, ref.kind, &vd);
         if (json) {
-            json_object *j = cli_verify_json(&r);
+            json_object *j = cli_verify_json(&r, src.quantity);
             json_object_object_add(j, "verdict", verdict_json(&vd));
             json_object_object_add(j, "reference_scope", json_object_new_string(ref.kind == CLS_SRC_FARFIELD ? "far field only" : "near and far field"));
             if (split) {
                 json_object_object_add(j, "split_half", json_object_new_boolean(1));
-                json_object_object_add(j, "flux_odd", cli_json_num(flux_odd));
+                cli_json_add_unit(j, "flux_odd", cls_quantity_flux_unit(src.quantity), flux_odd);
             }
             cli_print_json(j);
         } else {

@@ -8,10 +8,13 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
+#include <time.h>
 #include <unistd.h>
 
 const char *cli_command_line = "";
 int cli_allow_outside = 0;
+int cli_quiet = 0;
+FILE *cli_json_stream = NULL;
 
 int cli_ctx_create(cls_ctx **ctx) {
     cls_status st = cls_ctx_create(ctx);
@@ -93,10 +96,35 @@ int cli_parse_length(const char *s, double *out) {
     return 1;
 }
 
+/* docs/CLI.md "Numbers": at most 10 significant digits, which is more than any measured or
+ * computed figure of cls carries (a float32 node value carries 7), and the shortest form of a
+ * number given in decimal (0.1, not 0.10000000000000001, json-c's default %.17g). */
 void cli_print_json(json_object *o) {
-    fputs(json_object_to_json_string_ext(o, JSON_C_TO_STRING_PLAIN | JSON_C_TO_STRING_NOSLASHESCAPE), stdout);
-    fputc('\n', stdout);
+    json_c_set_serialization_double_format("%.10g", JSON_C_OPTION_GLOBAL);
+    FILE *f = cli_json_stream ? cli_json_stream : stdout;
+    fputs(json_object_to_json_string_ext(o, JSON_C_TO_STRING_PLAIN | JSON_C_TO_STRING_NOSLASHESCAPE), f);
+    fputc('\n', f);
+    fflush(f);
+    json_c_set_serialization_double_format(NULL, JSON_C_OPTION_GLOBAL);
     json_object_put(o);
+}
+
+const char *cli_unit_key(const char *unit) {
+    static const char *const map[][2] = {{"lm", "lm"},         {"W", "W"},           {"lx", "lx"},
+                                         {"W/m^2", "W_per_m2"}, {"cd", "cd"},          {"W/sr", "W_per_sr"},
+                                         {"cd/m^2", "cd_per_m2"}, {"W/(sr m^2)", "W_per_sr_m2"}, {"m", "m"},
+                                         {"deg", "deg"},        {"s", "s"}};
+    for (size_t i = 0; i < sizeof map / sizeof *map; i++)
+        if (unit && !strcmp(unit, map[i][0])) return map[i][1];
+    return NULL;
+}
+
+void cli_json_add_unit(json_object *o, const char *stem, const char *unit, double v) {
+    const char *u = cli_unit_key(unit);
+    char key[128];
+    if (u) snprintf(key, sizeof key, "%s_%s", stem, u);
+    else snprintf(key, sizeof key, "%s", stem); /* a unit cls does not know: never, but no bad key */
+    json_object_object_add(o, key, cli_json_num(v));
 }
 
 json_object *cli_json_num(double x) { return isfinite(x) ? json_object_new_double(x) : NULL; }
@@ -120,15 +148,51 @@ int cli_has_suffix(const char *s, const char *suffix) {
     return 1;
 }
 
+/* Seconds on a monotonic clock. */
+static double now_s(void) {
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+/* docs/CLI.md "Progress": on a terminal a bar redrawn in place; elsewhere (a log, a pipe) plain
+ * lines "cls: LABEL NN %", once a step has run 2 s, at each 10 % it passes and at its end, so a
+ * step that ends sooner prints nothing. A step is a run of calls with one label and a fraction
+ * that does not fall. --quiet: nothing. */
 void cli_progress(void *label, double fraction) {
     static int tty = -1;
+    static const char *cur;
+    static double t0, last = -1;
+    static int printed, decade;
+    if (cli_quiet) return;
     if (tty < 0) tty = isatty(2);
-    if (!tty) return;
-    int w = 30, k = (int)(fraction * w + 0.5);
-    fprintf(stderr, "\r%-12s [", label ? (const char *)label : "");
-    for (int i = 0; i < w; i++) fputc(i < k ? '#' : '.', stderr);
-    fprintf(stderr, "] %3.0f%%", fraction * 100);
-    if (fraction >= 1) fputc('\n', stderr);
+    const char *lab = label ? (const char *)label : "";
+    if (!(fraction >= 0)) fraction = 0;
+    if (fraction > 1) fraction = 1;
+    if (cur != lab || fraction < last) { cur = lab; t0 = now_s(); printed = 0; decade = -1; }
+    last = fraction;
+    int pct = (int)(fraction * 100 + 0.5);
+    if (tty) {
+        if (pct == decade && fraction < 1) return; /* redraw when the percentage changes */
+        decade = pct;
+        int w = 30, k = (int)(fraction * w + 0.5);
+        fprintf(stderr, "\r%-12s [", lab);
+        for (int i = 0; i < w; i++) fputc(i < k ? '#' : '.', stderr);
+        fprintf(stderr, "] %3d%%", pct);
+        if (fraction >= 1) { fputc('\n', stderr); cur = NULL; }
+        fflush(stderr);
+        return;
+    }
+    int d = (int)(fraction * 10 + 1e-9);
+    if (fraction >= 1) {
+        if (printed) fprintf(stderr, "cls: %s 100 %%\n", lab);
+        cur = NULL; /* the next call starts a new step */
+        return;
+    }
+    if (d == decade || now_s() - t0 < 2.0) return;
+    decade = d;
+    printed = 1;
+    fprintf(stderr, "cls: %s %d %%\n", lab, pct);
     fflush(stderr);
 }
 

@@ -10,6 +10,7 @@
 #include "cli.h"
 
 #include <errno.h>
+#include <fcntl.h>
 #include <limits.h>
 #include <stdlib.h>
 #include <string.h>
@@ -44,9 +45,12 @@ static void usage(FILE *f) {
                "commands:\n", CLS_VERSION_STRING);
     for (size_t i = 0; i < sizeof commands / sizeof *commands; i++)
         fprintf(f, "  %-10s %s\n", commands[i].name, commands[i].summary);
-    fprintf(f, "\nEvery command also takes --allow-outside: files named inside other files (a manifest's\n"
-               "images, a scene's light, an IES file's TILT=) may then lie outside that file's folder;\n"
-               "by default they must lie inside it.\n"
+    fprintf(f, "\nEvery command also takes:\n"
+               "  --json           the result as one JSON object a line on stdout (keys: docs/CLI.md)\n"
+               "  --quiet          no progress and no text report; warnings and errors still on stderr\n"
+               "  --allow-outside  files named inside other files (a manifest's images, a scene's light,\n"
+               "                   an IES file's TILT=) may lie outside that file's folder (default: inside)\n"
+               "Results go to stdout; progress, warnings and errors to stderr (docs/CLI.md).\n"
                "Exit status: 0 ok, 1 bad input, 2 usage, 3 internal error.\n"
                "Lengths accept units (5mm, 0.3m); bare numbers are metres.\n");
 }
@@ -134,15 +138,29 @@ int main(int argc, char **argv) {
         return hand_over(argv); /* with every argument, --allow-outside too */
     }
 #endif
-    /* the global option, wherever it stands after the subcommand (not after "--") */
-    int kept = 2, rest = 0;
+    /* the global options, wherever they stand after the subcommand (not after "--") */
+    int kept = 2, rest = 0, help = 0;
     for (int i = 2; i < argc; i++) {
         if (!rest && !strcmp(argv[i], "--")) rest = 1;
+        if (!rest && (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h"))) help = 1;
         if (!rest && !strcmp(argv[i], "--allow-outside")) cli_allow_outside = 1;
+        else if (!rest && !strcmp(argv[i], "--quiet")) cli_quiet = 1;
         else argv[kept++] = argv[i];
     }
     argc = kept;
     argv[argc] = NULL;
+    /* --quiet (docs/CLI.md): the text report goes nowhere, the --json line still to stdout */
+    if (cli_quiet && !help) {
+        int keep = dup(1), null = open("/dev/null", O_WRONLY);
+        FILE *js = keep >= 0 ? fdopen(keep, "w") : NULL;
+        if (!js || null < 0 || dup2(null, 1) < 0) {
+            fprintf(stderr, "cls: --quiet: cannot set stdout aside (%s)\n", strerror(errno));
+            free(line);
+            return 3;
+        }
+        close(null);
+        cli_json_stream = js;
+    }
     int rc = cmd->run(argc - 1, argv + 1);
     free(line);
     return rc;

@@ -32,7 +32,7 @@ cls_box cls_lamp_box(const cls_lamp *lamp);
 /* Exact total flux (lm) and the stated relative error of that number (0 if closed form). */
 double cls_lamp_flux(const cls_lamp *lamp);
 double cls_lamp_flux_rel_error(const cls_lamp *lamp);
-/* Parameters as (name, value) pairs, names carry their unit ("radius_m", "luminance"). */
+/* Parameters as (name, value) pairs, names carry their unit ("radius_m", "luminance_cd_per_m2"; docs/CLI.md). */
 size_t cls_lamp_param_count(const cls_lamp *lamp);
 const char *cls_lamp_param_name(const cls_lamp *lamp, size_t i);
 double cls_lamp_param_value(const cls_lamp *lamp, size_t i);

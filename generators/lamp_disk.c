@@ -172,6 +172,6 @@ cls_status cls__lamp_disk_init(cls_lamp *lamp, cls_ctx *ctx) {
      * (tests/test_lamps.c) */
     lamp->illuminance_rel_error = 1e-12;
     cls__lamp_add_param(lamp, "radius_m", D->r);
-    cls__lamp_add_param(lamp, "luminance", D->L);
+    cls__lamp_add_param(lamp, "luminance_cd_per_m2", D->L);
     return CLS_OK;
 }

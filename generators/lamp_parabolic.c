@@ -744,7 +744,7 @@ cls_status cls__lamp_parabolic_init(cls_lamp *lamp, cls_ctx *ctx) {
     cls__lamp_add_param(lamp, "focal_length_m", P->f);
     cls__lamp_add_param(lamp, "aperture_radius_m", P->R);
     cls__lamp_add_param(lamp, "emitter_radius_m", P->a);
-    cls__lamp_add_param(lamp, "emitter_luminance", P->Ls);
+    cls__lamp_add_param(lamp, "emitter_luminance_cd_per_m2", P->Ls);
     cls__lamp_add_param(lamp, "reflectance", P->rho);
     cls__lamp_add_param(lamp, "rim_z_m", P->zr);
     cls__lamp_add_param(lamp, "vertex_z_m", P->zv);

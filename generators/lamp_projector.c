@@ -403,6 +403,6 @@ cls_status cls__lamp_projector_init(cls_lamp *lamp, cls_ctx *ctx) {
     cls__lamp_add_param(lamp, "slide_transmittance_black", P->tb);
     cls__lamp_add_param(lamp, "source_gap_m", P->gap);
     cls__lamp_add_param(lamp, "source_radius_m", P->a);
-    cls__lamp_add_param(lamp, "source_luminance", P->Ls);
+    cls__lamp_add_param(lamp, "source_luminance_cd_per_m2", P->Ls);
     return CLS_OK;
 }

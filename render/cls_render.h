@@ -38,6 +38,10 @@ typedef struct cls_render_opts {
     int width, height;   /* 0: the scene's camera resolution */
     int sub;             /* quadrature points per uv cell and axis (CPU; <= 0: 2) */
     int threads;         /* 0: OpenMP's default */
+    /* optional: called with the fraction done (CPU: rows; OpenGL: uv rows of the projected
+     * st images), from the calling thread only; the library never prints */
+    void (*progress_fn)(void *user, double fraction);
+    void *progress_user;
 } cls_render_opts;
 
 /* A rendered image: w x h luminance (cd/m^2 of the diffuse surfaces), row 0 at the top.

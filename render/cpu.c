@@ -139,6 +139,10 @@ cls_status cls_render_cpu(float **out, int *w, int *h, unsigned char *mask, cls_
                          cls_ctx_limits(ctx)->max_image_pixels);
     float *img = malloc(npx * sizeof *img);
     if (!img) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for a %d x %d image", W, H);
+    void (*progress)(void *, double) = o ? o->progress_fn : NULL;
+    void *puser = o ? o->progress_user : NULL;
+    int rows_done = 0;
+    if (progress) progress(puser, 0.0);
 #ifdef _OPENMP
     int nth = threads > 0 ? threads : omp_get_max_threads();
 #pragma omp parallel for schedule(dynamic, 1) num_threads(nth)
@@ -160,7 +164,20 @@ cls_status cls_render_cpu(float **out, int *w, int *h, unsigned char *mask, cls_
             for (int li = 0; li < s->nlights; li++) E += cls_render_light_illuminance(s, &s->lights[li], P, n, sub, 1);
             img[idx] = (float)(Q->reflectance / CLS_PI * E);
         }
+        if (progress) {
+            int done;
+#ifdef _OPENMP
+#pragma omp atomic capture
+#endif
+            done = ++rows_done;
+            /* the calling thread reports (the callback need not be thread-safe) */
+#ifdef _OPENMP
+            if (omp_get_thread_num() == 0)
+#endif
+                if (done < H) progress(puser, (double)done / H);
+        }
     }
+    if (progress) progress(puser, 1.0);
     (void)threads;
     *out = img;
     if (w) *w = W;

@@ -470,7 +470,13 @@ static cls_status draw_gbuffer(cls_ctx *ctx, gl_res *r, const gl_cam *cam, float
 /* The paper's projective-texture passes: for every light, slab and uv node that carries
  * light, its st image projected from the node's point (with a shadow map of the quads seen
  * from it), added into the accumulation target. */
-static cls_status project_lights(cls_ctx *ctx, const cls_scene *s, gl_res *r, float znear, size_t nv, int w, int h) {
+static cls_status project_lights(cls_ctx *ctx, const cls_scene *s, gl_res *r, float znear, size_t nv, int w, int h,
+                                 const cls_render_opts *o) {
+    /* progress: by uv rows of all lights' slabs, each reported once the GPU has finished it */
+    void (*progress)(void *, double) = o ? o->progress_fn : NULL;
+    size_t rows_total = 0, rows_done = 0;
+    for (int li = 0; li < s->nlights; li++) rows_total += (size_t)CLS_SLABS * (size_t)s->lights[li].lf->nv;
+    if (progress) progress(o->progress_user, 0.0);
     cls_status st;
     GLuint ps = r->prog_shadow, pl = r->prog_light;
     glProgramUniform1f(ps, glGetUniformLocation(ps, "znear"), znear);
@@ -514,7 +520,11 @@ static cls_status project_lights(cls_ctx *ctx, const cls_scene *s, gl_res *r, fl
                 cur_nt = lf->nt;
                 glBindTextureUnit(2, r->tex_st);
             }
-            for (int iv = 0; iv < lf->nv; iv++)
+            for (int iv = 0; iv < lf->nv; iv++, rows_done++) {
+                if (progress && rows_done) {
+                    glFinish();
+                    progress(o->progress_user, (double)rows_done / (double)rows_total);
+                }
                 for (int iu = 0; iu < lf->nu; iu++) {
                     const float *tile = lf->L[k] + cls_lf_index(lf, iu, iv, 0, 0);
                     size_t ncell = (size_t)lf->ns * (size_t)lf->nt, c;
@@ -556,6 +566,7 @@ static cls_status project_lights(cls_ctx *ctx, const cls_scene *s, gl_res *r, fl
                     glBindVertexArray(r->vao_empty);
                     glDrawArrays(GL_TRIANGLES, 0, 3);
                 }
+            }
             if ((st = check_gl(ctx, "projecting the st images"))) return st;
         }
     }
@@ -591,7 +602,8 @@ static cls_status read_back(float *img, unsigned char *mask, cls_ctx *ctx, gl_re
     return CLS_OK;
 }
 
-static cls_status render(float *img, unsigned char *mask, cls_ctx *ctx, const cls_scene *s, int w, int h, gl_res *r) {
+static cls_status render(float *img, unsigned char *mask, cls_ctx *ctx, const cls_scene *s, int w, int h, gl_res *r,
+                         const cls_render_opts *o) {
     cls_status st = CLS_OK;
     GLint maxtex = 0, maxrb = 0;
     glGetIntegerv(GL_MAX_TEXTURE_SIZE, &maxtex);
@@ -629,8 +641,10 @@ static cls_status render(float *img, unsigned char *mask, cls_ctx *ctx, const cl
     glBindFramebuffer(GL_FRAMEBUFFER, r->fbo_accum);
     const float zero4[4] = {0, 0, 0, 0};
     glClearBufferfv(GL_COLOR, 0, zero4);
-    if ((st = project_lights(ctx, s, r, znear, nv, w, h))) return st;
-    return read_back(img, mask, ctx, r, w, h);
+    if ((st = project_lights(ctx, s, r, znear, nv, w, h, o))) return st;
+    st = read_back(img, mask, ctx, r, w, h);
+    if (!st && o && o->progress_fn) o->progress_fn(o->progress_user, 1.0);
+    return st;
 }
 
 cls_status cls_render_gl(float **out, int *w, int *h, unsigned char *mask, cls_ctx *ctx, const cls_scene *s,
@@ -660,7 +674,7 @@ cls_status cls_render_gl(float **out, int *w, int *h, unsigned char *mask, cls_c
     if (st) { free(img); return st; }
     gl_res res;
     memset(&res, 0, sizeof res);
-    st = render(img, mask, ctx, s, W, H, &res);
+    st = render(img, mask, ctx, s, W, H, &res, o);
     res_free(&res);
     glFinish();
     env_close(&env);

@@ -17,9 +17,9 @@ bad() { echo "FAILED: $*"; fail=1; }
 echo "an older export" > "$tmp/out/o.ies"
 before=$(cd "$tmp/out" && ls -A | tr '\n' ' ')
 ( ulimit -f 2000; trap '' XFSZ
-  "$cls" export "$tmp/d.cls.exr" --to ies,pbrt,tm25 --rays 1000000 --pbrt-res 16 --pbrt-near-res 8 -o "$tmp/out/o" \
+  "$cls" export "$tmp/d.cls.exr" --to ies,pbrt,tm25 --rays 1000000 --pbrt-res 16 --pbrt-near-res 8 -o "$tmp/out/o" --json \
       > "$tmp/stdout" 2> "$tmp/err" ); rc=$?
-echo "export stopped by the file-size limit: exit $rc: $(grep -v '^cls: wrote' "$tmp/err" | head -2)"
+echo "export stopped by the file-size limit: exit $rc: $(cat "$tmp/err" | head -2)"
 [ $rc -eq 1 ] || bad "exit status $rc, expected 1"
 grep -q "o.tm25ray" "$tmp/err" || bad "the message does not name the file that failed"
 after=$(cd "$tmp/out" && ls -A | tr '\n' ' ')
@@ -27,7 +27,7 @@ after=$(cd "$tmp/out" && ls -A | tr '\n' ' ')
 [ "$(cat "$tmp/out/o.ies")" = "an older export" ] || bad "the old o.ies was replaced by a failed export"
 find "$tmp" -name '*.tmp' | grep -q . && bad "temporaries left: $(find "$tmp" -name '*.tmp')"
 
-"$cls" export "$tmp/d.cls.exr" --to ies,pbrt,tm25 --rays 1000 --pbrt-res 16 --pbrt-near-res 8 -o "$tmp/out/o" \
+"$cls" export "$tmp/d.cls.exr" --to ies,pbrt,tm25 --rays 1000 --pbrt-res 16 --pbrt-near-res 8 -o "$tmp/out/o" --json \
     > "$tmp/stdout" 2> "$tmp/err"; rc=$?
 [ $rc -eq 0 ] || bad "the export without a limit: exit $rc: $(cat "$tmp/err")"
 n=$(find "$tmp/out" -type f | wc -l)

@@ -51,7 +51,7 @@ grep -q "^2 files: 0 with errors, 2 without" "$tmp/v.txt" || bad "validate: no s
 
 # export: a folder to another folder, one JSON line an input; a bad input among them and two
 # inputs of the same name (the second refused before it writes over the first's outputs)
-"$cls" export "$tmp/set" --to ldt -o "$tmp/ldt" > "$tmp/e.json" 2> "$tmp/err"; rc=$?
+"$cls" export "$tmp/set" --to ldt -o "$tmp/ldt" --json > "$tmp/e.json" 2> "$tmp/err"; rc=$?
 cat "$tmp/e.json"
 [ $rc -eq 1 ] || bad "export with one bad input: exit status $rc, expected 1"
 [ "$(wc -l < "$tmp/e.json")" -eq 4 ] || bad "export: $(wc -l < "$tmp/e.json") JSON lines, expected 4"
@@ -60,7 +60,7 @@ outs=$(cd "$tmp/ldt" && ls | tr '\n' ' ')
 grep -q '"input":"'"$tmp"'/set/sub/truncated.ies","error":' "$tmp/e.json" || bad "export: no error line for the bad input"
 "$cls" validate "$tmp/ldt" > /dev/null || bad "the exported EULUMDAT files do not validate"
 cp "$tmp/set/b.ies" "$tmp/b2.ies"
-"$cls" export "$tmp/ldt/b.ldt" "$tmp/set/b.ies" "$tmp/b2.ies" --to ies -o "$tmp/ies" > "$tmp/e2.json" 2> "$tmp/err"; rc=$?
+"$cls" export "$tmp/ldt/b.ldt" "$tmp/set/b.ies" "$tmp/b2.ies" --to ies -o "$tmp/ies" --json > "$tmp/e2.json" 2> "$tmp/err"; rc=$?
 [ $rc -eq 2 ] || bad "export of two inputs named b: exit status $rc, expected 2"
 grep -q "b.ies: has the same name as $tmp/ldt/b.ldt" "$tmp/err" || bad "same-name message: $(cat "$tmp/err")"
 [ "$(cd "$tmp/ies" && ls | tr '\n' ' ')" = "b.ies b2.ies " ] || bad "export of the same names wrote: $(ls "$tmp/ies")"

@@ -40,7 +40,7 @@ info = json.load(open(tmp + "/info.json"))
 with cls.Source(tmp + "/p.cls.exr") as s:
     check(s.kind == "canned", "kind %s" % s.kind)
     f = s.flux()
-    ref = info["flux_reconstructed"]
+    ref = info["flux_reconstructed_lm"]
     print("flux: python %.12g, cls info %.12g (rel %.2g)" % (f, ref, abs(f - ref) / ref))
     check(abs(f - ref) <= 1e-6 * ref, "flux differs from cls info")
     E = s.plane(z=0.3, size=0.8, n=40)
@@ -79,7 +79,7 @@ print("TM-25 info:", r["rays"], "rays,", r["flux_lm"], "lm; cls info", rinfo["ra
 check(r["kind"] == "tm25" and r["rays"] == rinfo["rays"] == 200000, "TM-25 ray count")
 check(abs(r["flux_lm"] - rinfo["flux_lm"]) <= 1e-9 * rinfo["flux_lm"], "TM-25 flux")
 lamp = cls.info("lamp:disk")
-check(abs(lamp["flux"] - 246.7401100272339) < 1e-6 and lamp["box_m"][1][0] > 0.049, "lamp:disk %s" % lamp)
+check(abs(lamp["flux_lm"] - 246.7401100272339) < 1e-6 and lamp["box_m"][1][0] > 0.049, "lamp:disk %s" % lamp)
 try:
     cls.Source(tmp + "/missing.ies")
     check(False, "a missing file must raise")

@@ -19,7 +19,7 @@ for n in 1000 10000; do
             if [ $rc -ne 0 ]; then bad "resample $n rays --res $res $m: exit $rc: $(cat "$tmp/err")"; continue; fi
             "$cls" info --json "$out" > "$tmp/info.json" 2> "$tmp/err"; rc=$?
             [ $rc -eq 0 ] || bad "info of $n rays --res $res $m: exit $rc: $(cat "$tmp/err")"
-            grep -q '"flux":[0-9]' "$tmp/info.json" || bad "no finite flux for $n rays --res $res $m"
+            grep -q '"flux_lm":[0-9]' "$tmp/info.json" || bad "no finite flux for $n rays --res $res $m"
             echo "$n rays, --res $res ${m:-(default)}: written and read back"
         done
     done

@@ -73,13 +73,13 @@ static void check_lightfield(const char *set, const char *lamp, const char *exr,
     CHECK(r.status == 0);
     printf("verify: %s", r.out);
     json_object *o = t_json(r.out), *planes = NULL;
-    double fe = t_jnum(o, "flux_rel_err");
+    double fe = t_jnum(o, "flux_rel_error");
     printf("%s: flux_rel_err %+.4f %%\n", lamp, 100 * fe);
     CHECK_MSG(fabs(fe) <= flux_tol, "%s: flux error %.3f %% > %.1f %%", lamp, 100 * fe, 100 * flux_tol);
     CHECK(o && json_object_object_get_ex(o, "planes", &planes));
     for (size_t i = 0; planes && i < json_object_array_length(planes); i++) {
         json_object *p = json_object_array_get_idx(planes, i);
-        double b = t_jnum(p, "box_sizes"), e = t_jnum(p, "E_rel_l2"), eps = t_jnum(p, "E_rel_l2_pointsource");
+        double b = t_jnum(p, "distance_boxes"), e = t_jnum(p, "rel_l2"), eps = t_jnum(p, "rel_l2_pointsource");
         printf("%s: %g box sizes: E_rel_l2 %.4f, point source %.4f (%.1fx)\n", lamp, b, e, eps, eps / e);
         if (b == 2) CHECK_MSG(e <= e2_max, "%s: E at 2 box sizes %.4f > %.3f", lamp, e, e2_max);
         if (b == 5 && e5_max > 0) CHECK_MSG(e <= e5_max, "%s: E at 5 box sizes %.4f > %.3f", lamp, e, e5_max);

@@ -67,9 +67,9 @@ static json_object *round_trip(const char *tmp, json_object *p0, const char *ray
     t_run_free(&r);
     CHECK(p0 && p1);
     for (size_t i = 0; p0 && p1 && i < json_object_array_length(p0); i++) {
-        double e0 = t_jnum(json_object_array_get_idx(p0, i), "E_rel_l2");
-        double e1 = t_jnum(json_object_array_get_idx(p1, i), "E_rel_l2");
-        double b = t_jnum(json_object_array_get_idx(p0, i), "box_sizes");
+        double e0 = t_jnum(json_object_array_get_idx(p0, i), "rel_l2");
+        double e1 = t_jnum(json_object_array_get_idx(p1, i), "rel_l2");
+        double b = t_jnum(json_object_array_get_idx(p0, i), "distance_boxes");
         CHECK_NEAR(t_jnum(json_object_array_get_idx(p1, i), "z_m"), t_jnum(json_object_array_get_idx(p0, i), "z_m"), 1e-12);
         printf("%g box sizes: original %.4f, after TM-25 round trip (%s) %.4f (ratio %.2f)\n", b, e0, label, e1, e1 / e0);
         CHECK_MSG(e1 <= bound * e0, "round trip (%s) error %.4f > %.1f x %.4f at %g box sizes", label, e1, bound, e0, b);
@@ -88,7 +88,7 @@ int main(void) {
     t_run_free(&r);
     r = t_cls("info %s/x.cls.exr --json", tmp);
     json_object *o = t_json(r.out);
-    double flux = t_jnum(o, "flux");
+    double flux = t_jnum(o, "flux_lm");
     json_object_put(o);
     t_run_free(&r);
 
@@ -161,13 +161,13 @@ int main(void) {
         CHECK(r.status == 0);
         t_run_free(&r);
         json_object *root2 = round_trip(tmp, p64, "y64", "--res 32,32,96,96", "y32", "16,16,64,64 -> 32,32,96,96", 1.5);
-        printf("round trip on 32,32,96,96: flux error %+.4f %%, far field %.4f\n", 100 * t_jnum(root2, "flux_rel_err"),
+        printf("round trip on 32,32,96,96: flux error %+.4f %%, far field %.4f\n", 100 * t_jnum(root2, "flux_rel_error"),
                t_jnum(root2, "farfield_rel_l2"));
-        CHECK(fabs(t_jnum(root2, "flux_rel_err")) <= 0.01);
+        CHECK(fabs(t_jnum(root2, "flux_rel_error")) <= 0.01);
         json_object_put(root2);
         json_object_put(root64);
     }
-    double f0 = t_jnum(root0, "flux_rel_err"), f1 = t_jnum(root1, "flux_rel_err");
+    double f0 = t_jnum(root0, "flux_rel_error"), f1 = t_jnum(root1, "flux_rel_error");
     printf("flux error original %+.4f %%, round trip %+.4f %%; far field %.4f -> %.4f\n", 100 * f0, 100 * f1, ff0,
            t_jnum(root1, "farfield_rel_l2"));
     CHECK(fabs(f1) <= 0.01);

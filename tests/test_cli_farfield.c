@@ -60,7 +60,7 @@ int main(void) {
     CHECK(r.status == 0);
     o = t_json(r.out);
     json_object *bmin = NULL, *bmax = NULL;
-    CHECK(json_object_object_get_ex(o, "box_min", &bmin) && json_object_object_get_ex(o, "box_max", &bmax));
+    CHECK(json_object_object_get_ex(o, "box_min_m", &bmin) && json_object_object_get_ex(o, "box_max_m", &bmax));
     if (bmin && bmax) {
         /* a round opening of 80 mm: the default box is the cube about it, plus 1 % */
         double wx = json_object_get_double(json_object_array_get_idx(bmax, 0)) - json_object_get_double(json_object_array_get_idx(bmin, 0));
@@ -73,13 +73,13 @@ int main(void) {
     CHECK(r.status == 0);
     printf("verify: %s", r.out);
     o = t_json(r.out);
-    CHECK(fabs(t_jnum(o, "flux_rel_err")) <= 0.01);
+    CHECK(fabs(t_jnum(o, "flux_rel_error")) <= 0.01);
     /* noise-limited: 4e5 rays give 6.4 %, the sanitizer build's 1e5 about 10.5 % */
     CHECK(t_jnum(o, "farfield_rel_l2") <= (t_asan() ? 0.15 : 0.10));
     json_object *planes = NULL;
     if (o && json_object_object_get_ex(o, "planes", &planes)) {
-        double e10 = t_jnum(json_object_array_get_idx(planes, 3), "E_rel_l2");
-        double e1 = t_jnum(json_object_array_get_idx(planes, 0), "E_rel_l2");
+        double e10 = t_jnum(json_object_array_get_idx(planes, 3), "rel_l2");
+        double e1 = t_jnum(json_object_array_get_idx(planes, 0), "rel_l2");
         printf("opening vs point source: %.4f at 1 box size, %.4f at 10\n", e1, e10);
         CHECK(e10 < e1);   /* the near field differs from a point, the far field approaches it */
         CHECK(e10 <= (t_asan() ? 0.10 : 0.08));

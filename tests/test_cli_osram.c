@@ -19,7 +19,7 @@ int main(void) {
     json_object *o = t_json(r.out), *bmin = NULL, *bmax = NULL;
     CHECK(t_jnum(o, "rays") == 100000);
     CHECK_REL(t_jnum(o, "flux_lm"), 337, 0.001);
-    CHECK(json_object_object_get_ex(o, "bbox_min", &bmin) && json_object_object_get_ex(o, "bbox_max", &bmax));
+    CHECK(json_object_object_get_ex(o, "bbox_min_m", &bmin) && json_object_object_get_ex(o, "bbox_max_m", &bmax));
     if (bmin && bmax) {
         /* EXPECTED.tsv: x -2.93..2.93, y -3.22..3.27, z -1.18..0.02 mm (0.01 mm) */
         double ex[6] = {-2.93e-3, -3.22e-3, -1.18e-3, 2.93e-3, 3.27e-3, 0.02e-3};
@@ -40,11 +40,11 @@ int main(void) {
     printf("verify: %s", r.out);
     o = t_json(r.out);
     json_object *planes = NULL;
-    CHECK(fabs(t_jnum(o, "flux_rel_err")) <= 0.01);
+    CHECK(fabs(t_jnum(o, "flux_rel_error")) <= 0.01);
     CHECK(o && json_object_object_get_ex(o, "planes", &planes));
     for (size_t i = 0; planes && i < json_object_array_length(planes); i++) {
         json_object *p = json_object_array_get_idx(planes, i);
-        double boxes = t_jnum(p, "box_sizes"), e = t_jnum(p, "E_rel_l2"), eps = t_jnum(p, "E_rel_l2_pointsource");
+        double boxes = t_jnum(p, "distance_boxes"), e = t_jnum(p, "rel_l2"), eps = t_jnum(p, "rel_l2_pointsource");
         double noise = t_jnum(p, "noise_rel_l2");
         printf("osram: %g box sizes: E_rel_l2 %.4f, point source %.4f, ray noise %.4f\n", boxes, e, eps, noise);
         CHECK(isfinite(noise) && noise > 0);
@@ -78,13 +78,13 @@ int main(void) {
     o = t_json(r.out);
     planes = NULL;
     CHECK(o && json_object_object_get_ex(o, "planes", &planes) && json_object_array_length(planes) == 3);
-    CHECK(fabs(t_jnum(o, "flux_rel_err")) <= 0.01);
+    CHECK(fabs(t_jnum(o, "flux_rel_error")) <= 0.01);
     const char *vals = o ? json_object_get_string(json_object_object_get(o, "values")) : NULL;
     CHECK(vals && !strcmp(vals, "cell means") && t_jnum(o, "points_per_cell") == 64);
     for (size_t i = 0; planes && i < json_object_array_length(planes) && i < 3; i++) {
         json_object *p = json_object_array_get_idx(planes, i);
-        double z = t_jnum(p, "z_m"), t = t_jnum(p, "E_true_rel_l2"), hi = t_jnum(p, "E_true_rel_l2_upper95");
-        double raw = t_jnum(p, "E_true_rel_l2_raw"), ps = t_jnum(p, "E_true_rel_l2_pointsource"), q = t_jnum(p, "quadrature_rel_l2");
+        double z = t_jnum(p, "z_m"), t = t_jnum(p, "true_rel_l2"), hi = t_jnum(p, "true_rel_l2_upper95");
+        double raw = t_jnum(p, "true_rel_l2_raw"), ps = t_jnum(p, "true_rel_l2_pointsource"), q = t_jnum(p, "quadrature_rel_l2");
         printf("split half z = %.4f m: true %.4f (<= %.4f at 95 %%), raw even %.4f, point source %.4f, quadrature %.5f; "
                "self-reported %.4f\n", z, t, hi, raw, ps, q, self[i]);
         /* measured 2.72 / 2.95 / 0.00 %, raw 7.50 / 9.02 / 9.66 %, point source 20.7 / 12.1 / 6.9 % */

@@ -16,11 +16,11 @@ int main(void) {
     CHECK(r.status == 0);
     printf("verify: %s", r.out);
     json_object *o = t_json(r.out), *planes = NULL;
-    CHECK(fabs(t_jnum(o, "flux_rel_err")) <= 0.01);
+    CHECK(fabs(t_jnum(o, "flux_rel_error")) <= 0.01);
     CHECK(o && json_object_object_get_ex(o, "planes", &planes));
     for (size_t i = 0; planes && i < json_object_array_length(planes); i++) {
         json_object *p = json_object_array_get_idx(planes, i);
-        double boxes = t_jnum(p, "box_sizes"), e = t_jnum(p, "E_rel_l2"), eps = t_jnum(p, "E_rel_l2_pointsource");
+        double boxes = t_jnum(p, "distance_boxes"), e = t_jnum(p, "rel_l2"), eps = t_jnum(p, "rel_l2_pointsource");
         printf("parabolic: %g box sizes: E_rel_l2 %.4f, point source %.4f, ratio %.1f\n", boxes, e, eps, eps / e);
         if (boxes <= 2) CHECK_MSG(5 * e <= eps, "not 5x better at %g box sizes: %.4f vs %.4f", boxes, e, eps);
     }
@@ -31,7 +31,7 @@ int main(void) {
     r = t_cls("resample %s/p.tm25ray --deposit nearest -o %s/pn.cls.exr --json", tmp, tmp);
     CHECK(r.status == 0);
     o = t_json(r.out);
-    CHECK_NEAR(t_jnum(o, "flux_conservation"), 1.0, 1e-4);
+    CHECK_NEAR(t_jnum(o, "flux_conservation_ratio"), 1.0, 1e-4);
     json_object_put(o);
     t_run_free(&r);
     r = t_cls("verify %s/pn.cls.exr --against lamp:parabolic --json", tmp);
@@ -41,7 +41,7 @@ int main(void) {
     CHECK(o && json_object_object_get_ex(o, "planes", &planes));
     for (size_t i = 0; planes && i < json_object_array_length(planes); i++) {
         json_object *p = json_object_array_get_idx(planes, i);
-        double boxes = t_jnum(p, "box_sizes"), e = t_jnum(p, "E_rel_l2"), eps = t_jnum(p, "E_rel_l2_pointsource");
+        double boxes = t_jnum(p, "distance_boxes"), e = t_jnum(p, "rel_l2"), eps = t_jnum(p, "rel_l2_pointsource");
         printf("parabolic, nearest deposit: %g box sizes: E_rel_l2 %.4f, point source %.4f\n", boxes, e, eps);
         if (boxes <= 2) CHECK_MSG(5 * e <= eps, "nearest deposit: not 5x better at %g box sizes", boxes);
     }

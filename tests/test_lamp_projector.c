@@ -49,7 +49,7 @@ static geo get_geo(const cls_lamp *l) {
     g.hs = 0.5 * param(l, "slide_size_m");
     g.f = param(l, "focal_length_m");
     g.a = param(l, "source_radius_m");
-    g.Ls = param(l, "source_luminance");
+    g.Ls = param(l, "source_luminance_cd_per_m2");
     return g;
 }
 

@@ -167,7 +167,7 @@ static void binning_check(const cls_lamp *l, size_t nrays, int ncell, double box
 static void test_disk(cls_ctx *ctx) {
     cls_lamp *l = make(ctx, "disk");
     if (!l) return;
-    double r = param(l, "radius_m"), L = param(l, "luminance");
+    double r = param(l, "radius_m"), L = param(l, "luminance_cd_per_m2");
     CHECK(r == 0.05 && L == 10000.0);
     cls_box b = cls_lamp_box(l);
     CHECK_NEAR(b.min.x, -r, 1e-15);
@@ -387,7 +387,7 @@ static void test_parabolic(cls_ctx *ctx, int measure) {
     tc = now() - tc;
     if (!l) return;
     double f = param(l, "focal_length_m"), R = param(l, "aperture_radius_m");
-    double a = param(l, "emitter_radius_m"), Ls = param(l, "emitter_luminance");
+    double a = param(l, "emitter_radius_m"), Ls = param(l, "emitter_luminance_cd_per_m2");
     double rho = param(l, "reflectance"), zr = param(l, "rim_z_m"), zv = param(l, "vertex_z_m");
     CHECK(f == 0.015 && R == 0.040 && a == 0.003 && rho == 0.9);
     CHECK_NEAR(zr, R * R / (4 * f) - f, 1e-15);

@@ -142,7 +142,7 @@ static int pixel_point(const cls_scene *s, int w, int h, int x, int y, cls_vec3 
 }
 
 static float *render(cls_ctx *ctx, const cls_scene *s, int w, int h, int sub, unsigned char *mask, double *secs) {
-    cls_render_opts o = {w, h, sub, 0};
+    cls_render_opts o = {.width = w, .height = h, .sub = sub};
     float *img = NULL;
     int ow, oh;
     double t0 = omp_get_wtime();

@@ -222,7 +222,7 @@ static double part_c(cls_ctx *ctx, cls_lightfield *lf, const char *tag) {
     int W, H;
     cls_scene_resolution(s, &W, &H);
     const char *scale = getenv("CLS_TEST_SCALE");
-    cls_render_opts o = {0, 0, 0, 0};
+    cls_render_opts o = {.threads = 0};
     if (scale && !strcmp(scale, "asan")) { o.width = W / 4; o.height = H / 4; }
     unsigned char *mg = malloc((size_t)W * H), *mc = malloc((size_t)W * H);
     float *g = NULL, *c = NULL;

@@ -55,6 +55,7 @@ void cls_source_close(cls_source *s);
 cls_source *cls_source_new(cls_ctx *ctx, const char *spec);
 void cls_source_delete(cls_source *s);
 cls_source_kind cls_source_kind_of(const cls_source *s);
+cls_quantity cls_source_quantity_of(const cls_source *s); /* photometric or radiometric */
 cls_lightfield *cls_source_lightfield(cls_source *s);
 cls_tm25_reader *cls_source_tm25(cls_source *s);
 cls_lamp *cls_source_lamp(cls_source *s);
@@ -138,6 +139,10 @@ typedef struct cls_verify_opts {
     double z[CLS_VERIFY_MAX_PLANES], size[CLS_VERIFY_MAX_PLANES]; /* size <= 0: the rule */
     cls_source *raw; /* split half: the rays the canned source was built from, or NULL */
     double flux_in;  /* split half: their flux (the flux error is against it) */
+    /* optional: called with the fraction done (after each far field and each plane's
+     * sources); the library never prints */
+    void (*progress_fn)(void *user, double fraction);
+    void *progress_user;
 } cls_verify_opts;
 /* The default: planes at 1, 2, 5, 10 box sizes, CLS_VERIFY_RES cells, default cell means. */
 void cls_verify_opts_default(cls_verify_opts *o);

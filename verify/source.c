@@ -141,6 +141,7 @@ void cls_source_delete(cls_source *s) {
 }
 
 cls_source_kind cls_source_kind_of(const cls_source *s) { return s->kind; }
+cls_quantity cls_source_quantity_of(const cls_source *s) { return s->quantity; }
 cls_lightfield *cls_source_lightfield(cls_source *s) { return s->kind == CLS_SRC_CANNED ? s->lf : NULL; }
 cls_tm25_reader *cls_source_tm25(cls_source *s) { return s->kind == CLS_SRC_TM25 ? s->tm25 : NULL; }
 cls_lamp *cls_source_lamp(cls_source *s) { return s->kind == CLS_SRC_LAMP ? s->lamp : NULL; }

@@ -95,16 +95,23 @@ cls_status cls_verify_run(cls_ctx *ctx, const cls_lightfield *lf, cls_source *re
     if (o->raw && !(ff_ps = malloc(ffn * sizeof(double)))) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
     if (!ff_ref || !ff_lf || !ff_var || !E || !Er || !Ep || !N2) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
     int avg = ref->kind == CLS_SRC_TM25;
+    /* progress steps: the far fields (reference, the raw half, the light field), then per
+     * plane the light field, the reference and the raw half */
+    int steps = 2 + (o->raw != NULL) + nplanes * (2 + (o->raw != NULL)), step = 0;
+#define VERIFY_STEP() do { if (o->progress_fn) o->progress_fn(o->progress_user, (double)++step / steps); } while (0)
+    if (o->progress_fn) o->progress_fn(o->progress_user, 0.0);
     st = cls_source_farfield(ref, ctx, avg, ff_ref, ff_var);
+    if (!st) VERIFY_STEP();
     /* split half: the point source from the building half's far field, independent of the
      * judging half's noise */
-    if (!st && o->raw) st = cls_source_farfield(o->raw, ctx, 1, ff_ps, NULL);
+    if (!st && o->raw && !(st = cls_source_farfield(o->raw, ctx, 1, ff_ps, NULL))) VERIFY_STEP();
     if (st) goto done;
     /* the light field as a source, borrowed and only read (cls_source's lf is not const
      * because an opened source owns its own) */
     cls_source self = {.kind = CLS_SRC_CANNED, .lf = (cls_lightfield *)lf, .quantity = lf->quantity, .box = lf->box, .spec = "light field"};
     st = cls_source_farfield(&self, ctx, avg, ff_lf, NULL);
     if (st) goto done;
+    VERIFY_STEP();
     out->farfield_rel_l2 = cls_rel_l2(ff_lf, ff_ref, ffn);
     /* the binned far field's Poisson noise, as on the planes: sum of the cells' variances over
      * the sum of their squares */
@@ -129,8 +136,10 @@ cls_status cls_verify_run(cls_ctx *ctx, const cls_lightfield *lf, cls_source *re
         vp->z_m = pl.z_m;
         vp->size_m = pl.size_m;
         st = cls_source_receiver(&self, ctx, &pl, E, NULL, &vp->quad_rel);
+        if (!st) VERIFY_STEP();
         if (!st) st = cls_source_receiver(ref, ctx, &pl, Er, N2, NULL);
         if (st) goto done;
+        VERIFY_STEP();
         pointsource_plane(ref, ff_ps ? ff_ps : ff_ref, &pl, Ep);
         vp->E_rel_l2 = cls_rel_l2(E, Er, cells);
         vp->E_rel_l2_ps = cls_rel_l2(Ep, Er, cells);
@@ -154,12 +163,14 @@ cls_status cls_verify_run(cls_ctx *ctx, const cls_lightfield *lf, cls_source *re
         if (o->raw) {
             st = cls_source_receiver(o->raw, ctx, &pl, E, NULL, NULL);
             if (st) goto done;
+            VERIFY_STEP();
             vp->raw_rel_l2 = cls_rel_l2(E, Er, cells);
         }
         vp->E_true = true_error(vp->E_rel_l2, vp->noise_rel_l2);
         vp->E_true_ps = true_error(vp->E_rel_l2_ps, vp->noise_rel_l2);
         vp->raw_true = true_error(vp->raw_rel_l2, vp->noise_rel_l2);
     }
+#undef VERIFY_STEP
 done:
     free(ff_ref); free(ff_lf); free(ff_ps); free(ff_var); free(E); free(Er); free(Ep); free(N2);
     return st;

@@ -72,6 +72,7 @@ def _load():
         "cls_source_new": (P, [P, S]),
         "cls_source_delete": (None, [P]),
         "cls_source_kind_of": (I, [P]),
+        "cls_source_quantity_of": (I, [P]),
         "cls_source_lightfield": (P, [P]),
         "cls_source_farfield_table": (P, [P]),
         "cls_source_default_size": (D, [P, D]),
@@ -152,6 +153,8 @@ class Source:
             raise self._ctx.error()
         self.spec = spec
         self.kind = _KINDS[_lib.cls_source_kind_of(self._p)]
+        # "lm" for photometric sources, "W" for radiometric ones (the unit of flux())
+        self.flux_unit = "W" if _lib.cls_source_quantity_of(self._p) == 1 else "lm"
 
     def close(self):
         if self._p:
@@ -200,7 +203,7 @@ class Source:
 
     def flux(self):
         """Luminous flux (lm; W for radiometric sources): a canned source's reconstructed flux
-        (`flux_reconstructed` of cls info --json), a far-field file's integrated flux, a lamp's
+        (`flux_reconstructed_lm` of cls info --json), a far-field file's integrated flux, a lamp's
         exact flux, a ray file's summed ray flux."""
         if self.kind == "canned":
             out = ctypes.c_double()
@@ -295,7 +298,7 @@ def info(spec):
     with Source(spec) as s:
         d = {"file": spec, "kind": s.kind, "box_m": s.box()}
         if s.kind in ("canned", "lamp"):
-            d["flux"] = s.flux()
+            d["flux_" + s.flux_unit] = s.flux()   # units in the key, as cls --json (docs/CLI.md)
         elif s.kind == "tm25":
             d.update(s.rays())
         elif s.kind == "farfield":
