@@ -45,6 +45,7 @@ pkg_check_modules(PNG REQUIRED IMPORTED_TARGET libpng)
 pkg_check_modules(TIFF REQUIRED IMPORTED_TARGET libtiff-4>=4.5)
 find_package(OpenMP REQUIRED COMPONENTS C)
 find_package(Threads REQUIRED) # the TM-25 reader's read-ahead thread
+find_package(ZLIB REQUIRED) # the viewer page's gzip payload (view/)
 # FLANN's pkg-config file drags in HDF5 and MPI for its C++ I/O; the C API needs neither.
 find_library(FLANN_LIB flann REQUIRED)
 find_path(FLANN_INCLUDE flann/flann.h REQUIRED)
@@ -76,6 +77,7 @@ file(GLOB PHOTOMETRY_SRC CONFIGURE_DEPENDS photometry/*.c)
 file(GLOB RENDER_SRC CONFIGURE_DEPENDS render/*.c)
 file(GLOB GENERATORS_SRC CONFIGURE_DEPENDS generators/*.c)
 file(GLOB VERIFY_SRC CONFIGURE_DEPENDS verify/*.c)
+file(GLOB VIEW_SRC CONFIGURE_DEPENDS view/*.c)
 
 add_library(cls_core STATIC ${CORE_SRC})
 target_include_directories(cls_core PUBLIC core)
@@ -118,8 +120,17 @@ add_library(cls_verify STATIC ${VERIFY_SRC})
 target_include_directories(cls_verify PUBLIC verify)
 target_link_libraries(cls_verify PUBLIC cls_generators cls_photometry cls_acquire cls_core)
 
+# The browser viewer (docs/VIEW.md): the page view/page.html goes into the library as a C array.
+add_custom_command(OUTPUT ${CMAKE_BINARY_DIR}/view_page.c
+                   COMMAND ${CMAKE_COMMAND} -DIN=${CMAKE_SOURCE_DIR}/view/page.html -DOUT=${CMAKE_BINARY_DIR}/view_page.c
+                           -P ${CMAKE_SOURCE_DIR}/view/embed.cmake
+                   DEPENDS view/page.html view/embed.cmake VERBATIM)
+add_library(cls_view STATIC ${VIEW_SRC} ${CMAKE_BINARY_DIR}/view_page.c)
+target_include_directories(cls_view PUBLIC view)
+target_link_libraries(cls_view PUBLIC cls_core PRIVATE PkgConfig::JSONC PkgConfig::OPENEXR ZLIB::ZLIB)
+
 add_library(cls INTERFACE)
-target_link_libraries(cls INTERFACE cls_verify cls_generators cls_acquire cls_calibrate cls_resample cls_photometry
+target_link_libraries(cls INTERFACE cls_view cls_verify cls_generators cls_acquire cls_calibrate cls_resample cls_photometry
                       cls_export cls_render cls_core)
 # the tests and benchmarks read OpenEXR and JSON themselves
 target_link_libraries(cls INTERFACE PkgConfig::OPENEXR PkgConfig::JSONC)
@@ -144,7 +155,7 @@ add_dependencies(cls_cli cls_all) # every use of cls needs cls-all beside it
 # libcls.so: every module archive whole, one shared library for other programs. Its third-party
 # libraries are its own (private): a consumer links -lcls and nothing else. Only the cls_*
 # symbols are exported (the version script); SONAME libcls.so.MAJOR.MINOR while the API is 0.x.
-set(CLS_MODULES cls_verify cls_generators cls_acquire cls_calibrate cls_resample cls_photometry cls_export cls_render
+set(CLS_MODULES cls_view cls_verify cls_generators cls_acquire cls_calibrate cls_resample cls_photometry cls_export cls_render
     cls_core)
 # (Not in the fuzz build: clang keeps the sanitizer runtime out of shared libraries.)
 if(NOT CLS_FUZZ)
@@ -166,7 +177,7 @@ if(NOT CLS_FUZZ)
   target_include_directories(cls_shared INTERFACE $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/cls>)
   # the public headers: one per module (internal_*.h stay in the tree), flat under include/cls/
   file(GLOB CLS_PUBLIC_HEADERS core/cls_*.h acquire/cls_*.h calibrate/cls_*.h resample/cls_*.h export/cls_*.h
-       photometry/cls_*.h render/cls_*.h generators/cls_*.h verify/cls_*.h)
+       photometry/cls_*.h render/cls_*.h generators/cls_*.h verify/cls_*.h view/cls_*.h)
   install(TARGETS cls_shared EXPORT clsTargets LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
   install(FILES ${CLS_PUBLIC_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/cls)
   install(EXPORT clsTargets NAMESPACE cls:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/cls)

@@ -32,6 +32,7 @@ int cmd_validate(int argc, char **argv);
 int cmd_export(int argc, char **argv);
 int cmd_plot(int argc, char **argv);
 int cmd_compare(int argc, char **argv);
+int cmd_view(int argc, char **argv);
 int cmd_calibrate(int argc, char **argv);
 int cli_synth_camera(int argc, char **argv); /* `synth camera ...`, argv[0] = "camera" */
 

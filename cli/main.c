@@ -36,6 +36,7 @@ static const cli_command commands[] = {
     {"export", "canned light source -> IES, EULUMDAT, TM-25, pbrt-v4; IES <-> EULUMDAT", HEAVY(cmd_export)},
     {"plot", "polar and Cartesian candela diagrams, isolux pictures (PNG, SVG)", HEAVY(cmd_plot)},
     {"compare", "relative L2 difference of two images over their lit pixels", HEAVY(cmd_compare)},
+    {"view", "a self-contained HTML page showing a source in the browser (WebGL2)", HEAVY(cmd_view)},
 };
 
 static void usage(FILE *f) {

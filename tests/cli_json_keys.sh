@@ -46,6 +46,8 @@ run verify_ies "$cls" verify "$tmp/p.cls.exr" --against "$tmp/exp/p.ies" --res 1
 run plot_polar "$cls" plot polar "$tmp/exp/p.ies" -o "$tmp/polar.png"
 run plot_cartesian "$cls" plot cartesian "$tmp/exp/p.ldt" --units cd/klm -o "$tmp/cart.svg"
 run plot_isolux "$cls" plot isolux "$tmp/p.cls.exr" --plane z=0.3 --res 32 -o "$tmp/iso.png"
+run view "$cls" view "$tmp/p.cls.exr" -o "$tmp/p.html"
+run view_rays "$cls" view "$tmp/p.tm25ray" -o "$tmp/r.html"
 if [ "${CLS_TEST_SCALE:-}" = asan ]; then
     echo "demo: left out under the sanitizers (CLS_TEST_SCALE=asan); the normal build runs it"
 else

@@ -2,7 +2,8 @@
 # docs/ARCHITECTURE.md §2: which module may include which. The stage modules acquire/,
 # calibrate/, resample/, photometry/, export/ and render/ include only core's headers and
 # their own, never each other; generators/ adds acquire (the files it writes); verify/ adds
-# acquire, photometry and generators (the sources it reads); core includes no module.
+# acquire, photometry and generators (the sources it reads); view/ (the browser viewer) includes
+# only core, taking what the command opened; core includes no module.
 # (Run by ctest like the other tests/cli_*.sh; the arguments are not needed here.)
 set -u
 root="$(cd "$(dirname "$0")/.." && pwd)"
@@ -14,7 +15,7 @@ allowed() { # module -> the other modules' public headers it may include
         *) echo "" ;;
     esac
 }
-for mod in acquire calibrate resample photometry export render generators verify; do
+for mod in acquire calibrate resample photometry export render generators verify view; do
     own="cls_${mod}.h"
     ok=" $(allowed "$mod") "
     for f in "$root/$mod"/*.c "$root/$mod"/*.cpp "$root/$mod"/*.h; do
