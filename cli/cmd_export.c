@@ -23,7 +23,8 @@ static void export_help(FILE *f) {
                "  pbrt  OUT.pbrt + OUT-goniometric.exr: a pbrt-v4 goniometric light (equal-area image,\n"
                "        R x R, default 256) whose 4 pi x mean(image) is the flux; from a .cls.exr also\n"
                "        OUT-nearfield.pbrt + OUT-nearfield/: one projection light per uv sample, Q x Q\n"
-               "        RGB images (default 256; pbrt looks them up nearest-pixel)\n"
+               "        RGB images (default 384: pbrt looks them up nearest-pixel, and from 384 on the\n"
+               "        lights' summed far field is within 2 %% of the canned source's)\n"
                "One input: with one format and OUT ending in its extension, OUT is the file; with\n"
                "several, OUT ending in one of theirs stands for its name without it; otherwise OUT is\n"
                "a prefix and each format appends .ies, .ldt, .tm25ray, .pbrt. OUT ending in '/' or\n"
@@ -293,7 +294,7 @@ static int export_target(const char *in, const char *out, const char *to, const 
 int cmd_export(int argc, char **argv) {
     static const char *const in_exts[] = {".cls.exr", ".ies", ".ldt", NULL};
     const char *to = NULL, *out = NULL;
-    export_opts eo = {{0, 0, 0, 0}, 0, 1000000, 1, 256, 256, 2.5, 0.5, 2019, 0};
+    export_opts eo = {{0, 0, 0, 0}, 0, 1000000, 1, CLS_PBRT_RES, CLS_PBRT_NEAR_RES, 2.5, 0.5, 2019, 0};
     cli_inputs in = {0};
     int folder = 0;
     enum { O_HELP, O_TO, O_OUT, O_RAYS, O_SEED, O_PRES, O_NRES, O_STEP, O_IESV, O_JSON };

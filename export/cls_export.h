@@ -66,6 +66,14 @@ double cls_lf_sampler_flux(const cls_lf_sampler *s);
 void cls_lf_sampler_draw(const cls_lf_sampler *s, uint64_t seed, uint64_t first, size_t n,
                          uint64_t n_total, cls_ray *out);
 
+/* The default image sizes of the pbrt-v4 export (cls export --pbrt-res, --pbrt-near-res):
+ * pbrt looks its images up nearest-pixel, and through its own lookups the goniometric image
+ * is 3.1 % (RMS over gamma <= 60 deg) from the canned source's far field at 256, the near
+ * field's summed projection lights 2.4 % at 256 and under 2 % from 384 on
+ * (tests/test_pbrt_nearfield.c, docs/EXPORT.md). */
+#define CLS_PBRT_RES 256
+#define CLS_PBRT_NEAR_RES 384
+
 /* pbrt-v4 goniometric light: OUT.pbrt (a scene snippet) and OUT-goniometric.exr, a res x res
  * single-channel (Y) image of the intensity in candela in pbrt's equal-area octahedral
  * sphere-to-square mapping (the map's +z is the light's +y; each pixel the mean of 4 x 4

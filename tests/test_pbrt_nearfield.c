@@ -135,7 +135,7 @@ static int read_nearfield(cls_ctx *ctx, const char *scene, const char *dir, pbrt
 
 /* Both exports of the lamp's exact light field, looked up as pbrt-v4 would, against the
  * canned source's own far field (cls_lf_intensity). */
-static void through_pbrt(cls_ctx *ctx, const char *name, double max_near, double max_gonio) {
+static void through_pbrt(cls_ctx *ctx, const char *name, int gonio_res, double max_near, double max_gonio) {
     cls_lamp *lamp;
     cls_lightfield *lf = exact_lf(ctx, name, 12, 48, &lamp);
     char dir[1200], prefix[1300], scene[1400], gscene[1400];
@@ -143,10 +143,10 @@ static void through_pbrt(cls_ctx *ctx, const char *name, double max_near, double
     t_rm_tree(dir);
     mkdir(dir, 0755);
     snprintf(prefix, sizeof prefix, "%s/lamp", dir);
-    CHECK_MSG(cls_export_pbrt_nearfield(ctx, prefix, lf, 256, name) == CLS_OK, "%s", cls_ctx_message(ctx));
+    CHECK_MSG(cls_export_pbrt_nearfield(ctx, prefix, lf, CLS_PBRT_NEAR_RES, name) == CLS_OK, "%s", cls_ctx_message(ctx));
     cls_farfield *ff = NULL;
     CHECK(cls_farfield_from_lightfield(&ff, ctx, lf, 1.0, 0.5) == CLS_OK);
-    CHECK_MSG(cls_export_pbrt_goniometric(ctx, prefix, ff, 512, name) == CLS_OK, "%s", cls_ctx_message(ctx));
+    CHECK_MSG(cls_export_pbrt_goniometric(ctx, prefix, ff, gonio_res, name) == CLS_OK, "%s", cls_ctx_message(ctx));
     snprintf(scene, sizeof scene, "%s-nearfield.pbrt", prefix);
     snprintf(gscene, sizeof gscene, "%s.pbrt", prefix);
     pbrt_light *L = NULL;
@@ -244,8 +244,11 @@ int main(void) {
     cls_pbrt_projectors_free(pr, n);
     cls_lf_free(lf);
     cls_lamp_free(lamp);
-    through_pbrt(ctx, "parabolic", 0.05, 0.03);
-    through_pbrt(ctx, "projector", 0.05, 0.03);
+    /* issue 15's acceptance: the near field within 2 %, the goniometric image within 3.5 % at
+       the default 256^2 (and 3 % at 512^2) */
+    through_pbrt(ctx, "parabolic", CLS_PBRT_RES, 0.02, 0.035);
+    through_pbrt(ctx, "projector", CLS_PBRT_RES, 0.02, 0.035);
+    through_pbrt(ctx, "projector", 512, 0.02, 0.03);
     cls_ctx_free(ctx);
     return t_report("test_pbrt_nearfield");
 }
