@@ -2,7 +2,7 @@
 # cli_view.sh CLS CORPUS TMP: `cls view` (docs/VIEW.md) in Debian's headless Chromium (WebGL2 on
 # SwiftShader). The page's illuminance on a plane, read from its test hook (#test=...), against
 # `cls render --point` of the same file on the same cells: the parabolic and the disk canned
-# sources (relative L2 <= 3 %), their point sources, an IES and a EULUMDAT file (point sources),
+# sources (relative L2 <= 3 % with the paper's basis, 0.2 % with the linear one), their point sources, an IES and a EULUMDAT file (point sources),
 # a TM-25 file's raw rays (binned as cls render bins them); the screenshot of the default view is
 # not blank and shows its scale bar; the page has no network reference; --serve answers on
 # 127.0.0.1 with the page, 404 and 405. Without chromium the test skips, unless
@@ -114,6 +114,14 @@ PY
         fi
     fi
 done
+# the linear uv basis (cls render's quadrilinear one, 2 x 2 points per uv cell as cls render
+# --point takes them): the same numbers up to half floats, at the nearest planes too
+for case in "parabolic 0.12 0.5" "disk 0.1 0.5"; do
+    set -- $case
+    chrome "file://$tmp/$1.html#test=z:$2,size:$3,res:48,basis:linear" "$tmp/$1-lin.json" || { bad "$1 linear: no result"; continue; }
+    compare "$1 z=$2, linear uv basis" "$tmp/$1-lin.json" "$tmp/$1-$2-0.csv" 0.002 || bad "$1: the linear basis is off"
+done
+
 # a page over its budget: the uv grid decimated (flux kept, the page says so), still close far out
 "$cls" view "$tmp/parabolic.cls.exr" -o "$tmp/dec.html" --max-tile-mib 2 --json > "$tmp/dec-view.json" || bad "cls view --max-tile-mib"
 "$py" - "$tmp/dec-view.json" <<'PY' || bad "the decimated page"
