@@ -132,7 +132,7 @@ sys.exit(0 if o["decimation"] >= 2 and abs(o["flux_sent_lm"] / o["flux_lm"] - 1)
 PY
 chrome "file://$tmp/dec.html#test=z:0.3,size:0.9,res:48" "$tmp/dec.json" || bad "decimated: no result"
 grep -q "Reduced for the browser" "$tmp/dec.json" || bad "the decimated page does not say it was reduced"
-compare "parabolic decimated z=0.3" "$tmp/dec.json" "$tmp/parabolic-0.3-0.csv" 0.05 || bad "the decimated page is off"
+compare "parabolic decimated z=0.3" "$tmp/dec.json" "$tmp/parabolic-0.3-0.csv" 0.01 || bad "the decimated page is off"
 
 # the point source the page draws (the canned source's own far field) against cls render of its IES export
 "$cls" export "$tmp/parabolic.cls.exr" --to ies -o "$tmp/parabolic.ies" > /dev/null 2>&1 || bad "export ies"
