@@ -207,19 +207,7 @@ ok = colours > 20 and (view.max(axis=2) > 40).mean() > 0.02 and lum[0] - lum[-1]
 sys.exit(0 if ok else 1)
 PY
 
-# timing (reported, not judged): whole headless runs, since the page's own clock is virtual there.
-# A blank page, then the parabolic page at its default view with 1 + 1 + 1 and 1 + 9 + 1 passes
-# of 256 x 256 cells: frame = the difference / 8; load = the first run - the blank - 3 frames.
-now() { date +%s%N; }
-printf '<!doctype html><pre id="cls-test">{}</pre>' > "$tmp/blank.html"
-t0=$(now); chrome "file://$tmp/blank.html" "$tmp/blank.json" > /dev/null; t1=$(now)
-chrome "file://$tmp/parabolic.html#test=res:256,passes:1" "$tmp/t1.json" > /dev/null; t2=$(now)
-chrome "file://$tmp/parabolic.html#test=res:256,passes:9" "$tmp/t9.json" > /dev/null; t3=$(now)
-"$py" -c "
-b, a, k = ($t1 - $t0) / 1e6, ($t2 - $t1) / 1e6, ($t3 - $t2) / 1e6
-f = (k - a) / 8
-print('headless Chromium (SwiftShader), parabolic page %d bytes: blank page %.0f ms, frame (one pass of 256 x 256 cells, read back) %.0f ms, load %.0f ms'
-      % ($(stat -c %s "$tmp/parabolic.html"), b, f, a - b - 3 * f))"
+# (load and frame times are bench/bench_view.sh's: figures belong in benchmarks, not tests)
 
 # --serve: the page on 127.0.0.1, 404 for anything else, 405 for other methods
 "$cls" view "$tmp/disk.cls.exr" -o "$tmp/served.html" --serve --port 0 --requests 3 --json > "$tmp/serve.out" 2> "$tmp/serve.err" &

@@ -226,16 +226,19 @@ static cls_status decimate(cls_ctx *ctx, const cls_lightfield *lf, int f, cls_li
     return CLS_OK;
 }
 
+/* Whether an st tile (n values) holds any light. */
+static int tile_lit(const float *L, size_t n) {
+    for (size_t i = 0; i < n; i++) if (L[i] > 0) return 1;
+    return 0;
+}
+
 /* The light field's nonzero st tiles per slab; the JSON entry "lf". */
 static cls_status add_lightfield(cls_ctx *ctx, buf *b, json_object *meta, const cls_lightfield *lf0, const cls_view_opts *o,
                                  cls_view_report *rep) {
     size_t tile = (size_t)lf0->ns * lf0->nt;
     uint64_t nonzero = 0;
     for (int k = 0; k < CLS_SLABS; k++)
-        for (size_t u = 0; u < (size_t)lf0->nu * lf0->nv; u++) {
-            const float *L = lf0->L[k] + u * tile;
-            for (size_t i = 0; i < tile; i++) if (L[i] > 0) { nonzero++; break; }
-        }
+        for (size_t u = 0; u < (size_t)lf0->nu * lf0->nv; u++) nonzero += tile_lit(lf0->L[k] + u * tile, tile);
     /* decimation: the smallest power of two that brings the tiles under the budget */
     int f = 1;
     while ((double)nonzero * tile * 2 / ((double)f * f) > (double)o->max_tile_bytes && f < lf0->nu && f < lf0->nv) f *= 2;
@@ -267,10 +270,7 @@ static cls_status add_lightfield(cls_ctx *ctx, buf *b, json_object *meta, const 
     for (int k = 0; k < CLS_SLABS && !st; k++) {
         const cls_slab *sl = &lf->slab[k];
         size_t nuv = (size_t)lf->nu * lf->nv, n = 0;
-        for (size_t u = 0; u < nuv; u++) {
-            const float *L = lf->L[k] + u * tile;
-            for (size_t i = 0; i < tile; i++) if (L[i] > 0) { n++; break; }
-        }
+        for (size_t u = 0; u < nuv; u++) n += tile_lit(lf->L[k] + u * tile, tile);
         size_t ioff = buf_reserve(b, n * 4), doff = buf_reserve(b, n * tile * 2);
         if (ioff == (size_t)-1 || doff == (size_t)-1) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "view: no memory for the page's data"); break; }
         uint32_t *idx = (uint32_t *)(b->p + ioff);
@@ -278,11 +278,9 @@ static cls_status add_lightfield(cls_ctx *ctx, buf *b, json_object *meta, const 
         size_t m = 0;
         for (size_t u = 0; u < nuv; u++) {
             const float *L = lf->L[k] + u * tile;
-            size_t i;
-            for (i = 0; i < tile; i++) if (L[i] > 0) break;
-            if (i == tile) continue;
+            if (!tile_lit(L, tile)) continue;
             idx[m] = (uint32_t)u;
-            for (i = 0; i < tile; i++) h[m * tile + i] = to_half(L[i] > 0 ? L[i] / scale : 0.0);
+            for (size_t i = 0; i < tile; i++) h[m * tile + i] = to_half(L[i] > 0 ? L[i] / scale : 0.0);
             m++;
         }
         sent += n;
@@ -380,7 +378,7 @@ static void put_escaped(FILE *f, const char *s) {
     }
 }
 
-/* The template's parts between its markers, in order. */
+/* The markers view/page.html holds: the title (any number of times), the description, the payload. */
 static const char *const MARKERS[] = {"@CLS_TITLE@", "@CLS_META@", "@CLS_DATA@"};
 
 cls_status cls_view_write(cls_ctx *ctx, const char *path, const cls_view_source *src, const cls_view_opts *opts,
