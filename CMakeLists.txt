@@ -129,6 +129,19 @@ add_library(cls_view STATIC ${VIEW_SRC} ${CMAKE_BINARY_DIR}/view_page.c)
 target_include_directories(cls_view PUBLIC view)
 target_link_libraries(cls_view PUBLIC cls_core PRIVATE PkgConfig::JSONC PkgConfig::OPENEXR ZLIB::ZLIB)
 
+# The cluster module (docs/SCALE.md): the command's MPI adapter, one of two files. Off by
+# default, so that the README's commands need no MPI; -DCLS_MPI=ON builds it on Open MPI.
+option(CLS_MPI "run cls resample and cls render SCENE on several processes under mpirun (Open MPI)" OFF)
+if(CLS_MPI)
+  find_package(MPI REQUIRED COMPONENTS C)
+  add_library(cls_cluster STATIC cluster/cluster_mpi.c)
+  target_link_libraries(cls_cluster PUBLIC cls_core PRIVATE MPI::MPI_C)
+else()
+  add_library(cls_cluster STATIC cluster/cluster_one.c)
+  target_link_libraries(cls_cluster PUBLIC cls_core)
+endif()
+target_include_directories(cls_cluster PUBLIC cluster)
+
 add_library(cls INTERFACE)
 target_link_libraries(cls INTERFACE cls_view cls_verify cls_generators cls_acquire cls_calibrate cls_resample cls_photometry
                       cls_export cls_render cls_core)
@@ -141,7 +154,7 @@ target_link_libraries(cls INTERFACE PkgConfig::OPENEXR PkgConfig::JSONC)
 file(GLOB CLI_SRC CONFIGURE_DEPENDS cli/*.c)
 add_executable(cls_all ${CLI_SRC})
 set_target_properties(cls_all PROPERTIES OUTPUT_NAME cls-all)
-target_link_libraries(cls_all PRIVATE cls PkgConfig::JSONC PkgConfig::CRYPTO)
+target_link_libraries(cls_all PRIVATE cls cls_cluster PkgConfig::JSONC PkgConfig::CRYPTO)
 target_compile_definitions(cls_all PRIVATE CLS_GIT_VERSION="${PROJECT_VERSION}")
 set(CLI_LIGHT_SRC cli/main.c cli/args.c cli/common.c cli/inputs.c cli/cmd_info.c cli/cmd_validate.c cli/cmd_lamps.c)
 add_executable(cls_cli ${CLI_LIGHT_SRC})
@@ -150,6 +163,10 @@ target_link_options(cls_cli PRIVATE -Wl,--as-needed)
 target_link_libraries(cls_cli PRIVATE cls PkgConfig::JSONC)
 target_compile_definitions(cls_cli PRIVATE CLS_GIT_VERSION="${PROJECT_VERSION}" CLS_LIGHT=1)
 add_dependencies(cls_cli cls_all) # every use of cls needs cls-all beside it
+if(CLS_MPI)
+  target_compile_definitions(cls_all PRIVATE CLS_WITH_MPI=1)
+  target_compile_definitions(cls_cli PRIVATE CLS_WITH_MPI=1)
+endif()
 
 # ---------------------------------------------------------------- install (docs/INSTALL.md)
 # libcls.so: every module archive whole, one shared library for other programs. Its third-party

@@ -63,8 +63,12 @@ const char *cls_tm25_additional_text(const cls_tm25_reader *r);
 /* Reads the next rays (at most max) in metres, unit directions; *n = 0 at the end.
  * Rejects NaN/infinite values, negative flux, zero directions with file and ray index. */
 cls_status cls_tm25_read(cls_tm25_reader *r, cls_ray *out, size_t max, size_t *n);
-/* Back to the first ray. */
+/* Back to the first ray (of the range, when one is set). */
 cls_status cls_tm25_rewind(cls_tm25_reader *r);
+/* Reads only rays [first, end) of the file from now on (0-based; end at most the header's
+ * count), starting at `first`: one process's share of a file that several read
+ * (docs/SCALE.md). Rewinds. */
+cls_status cls_tm25_set_range(cls_tm25_reader *r, uint64_t first, uint64_t end);
 /* The reader as a ray stream (cls_geom.h's cls_ray_source) for the resampler and the
  * verification: *rs borrows r, which must outlive it; `name` is for messages. */
 void cls_tm25_ray_source(cls_ray_source *rs, cls_tm25_reader *r, const char *name);

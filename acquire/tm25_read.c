@@ -53,6 +53,7 @@ struct cls_tm25_reader {
     size_t buf_n, buf_pos;       /* rays in the buffer, next one to convert */
     uint64_t loaded;             /* rays read from the file so far */
     uint64_t next;               /* index of the next ray to deliver */
+    uint64_t first, end;         /* the rays read: [first, end) (cls_tm25_set_range) */
     cls_status sticky;           /* a failed read stays failed until rewind */
 };
 
@@ -494,6 +495,8 @@ cls_status cls_tm25_open(cls_tm25_reader **out, cls_ctx *ctx, const char *path) 
     if (cap == 0) cap = 1;
     if ((uint64_t)cap > r->h.rays) cap = (size_t)r->h.rays;
     r->buf_cap = cap;
+    r->first = 0;
+    r->end = r->h.rays;
     if (!(r->buf = malloc(cap * r->rec_bytes)) || !(r->pre = malloc(cap * r->rec_bytes))) {
         s = cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory");
         goto fail;
@@ -532,12 +535,22 @@ const char *cls_tm25_additional_text(const cls_tm25_reader *r) {
 cls_status cls_tm25_rewind(cls_tm25_reader *r) {
     pre_join(r); /* a read ahead of the old position is dropped */
     r->buf_n = r->buf_pos = 0;
-    r->loaded = r->next = 0;
+    r->loaded = r->next = r->first;
     r->sticky = CLS_OK;
-    if (r->h.ray_offset > (uint64_t)INT64_MAX || fseeko(r->f, (off_t)r->h.ray_offset, SEEK_SET) != 0)
-        return r->sticky = cls_error(r->ctx, CLS_ERR_IO, r->path, 0, "cannot seek to the ray block at byte %" PRIu64
-                                     ": %s", r->h.ray_offset, strerror(errno));
+    uint64_t at = r->h.ray_offset + r->first * (uint64_t)r->rec_bytes;
+    if (at > (uint64_t)INT64_MAX || fseeko(r->f, (off_t)at, SEEK_SET) != 0)
+        return r->sticky = cls_error(r->ctx, CLS_ERR_IO, r->path, 0, "cannot seek to ray %" PRIu64 " at byte %" PRIu64
+                                     ": %s", r->first, at, strerror(errno));
     return CLS_OK;
+}
+
+cls_status cls_tm25_set_range(cls_tm25_reader *r, uint64_t first, uint64_t end) {
+    if (!(first <= end && end <= r->h.rays))
+        return cls_error(r->ctx, CLS_ERR_USAGE, r->path, 0, "cls_tm25_set_range: rays [%" PRIu64 ", %" PRIu64
+                         ") are not within the file's %" PRIu64, first, end, r->h.rays);
+    r->first = first;
+    r->end = end;
+    return cls_tm25_rewind(r);
 }
 
 /* ------------------------------------------------------------------ the rays */
@@ -563,7 +576,7 @@ static void *pre_read(void *arg) {
 
 /* Starts reading the block after what is loaded (on a thread; in this one if none starts). */
 static void pre_start(cls_tm25_reader *r) {
-    uint64_t left = r->h.rays - r->loaded;
+    uint64_t left = r->end - r->loaded;
     r->pre_first = r->loaded;
     r->pre_k = left < (uint64_t)r->buf_cap ? (size_t)left : r->buf_cap;
     r->pre_running = pthread_create(&r->pre_thread, NULL, pre_read, r) == 0;
@@ -583,8 +596,8 @@ static cls_status refill(cls_tm25_reader *r) {
         pre_start(r);
     }
     pre_join(r);
-    size_t k = r->pre_first == r->loaded ? (size_t)(r->h.rays - r->loaded < (uint64_t)r->buf_cap
-                                                        ? r->h.rays - r->loaded : r->buf_cap) : 0;
+    size_t k = r->pre_first == r->loaded ? (size_t)(r->end - r->loaded < (uint64_t)r->buf_cap
+                                                        ? r->end - r->loaded : r->buf_cap) : 0;
     size_t got = r->pre_got;
     int err = r->pre_errno;
     if (got != k || k == 0) {
@@ -601,7 +614,7 @@ static cls_status refill(cls_tm25_reader *r) {
     r->buf_n = k;
     r->buf_pos = 0;
     r->loaded += k;
-    if (r->loaded < r->h.rays) pre_start(r); /* the next block, while this one is converted */
+    if (r->loaded < r->end) pre_start(r); /* the next block, while this one is converted */
     return CLS_OK;
 }
 
@@ -692,7 +705,7 @@ cls_status cls_tm25_read(cls_tm25_reader *r, cls_ray *out, size_t max, size_t *n
     if (r->sticky) return r->sticky;
     if (max && !out) return cls_error(r->ctx, CLS_ERR_USAGE, r->path, 0, "cls_tm25_read: NULL output");
     size_t done = 0;
-    while (done < max && r->next < r->h.rays) {
+    while (done < max && r->next < r->end) {
         if (r->buf_pos == r->buf_n) {
             cls_status s = refill(r);
             if (s) return s;
@@ -774,7 +787,7 @@ cls_status cls_tm25_scan(cls_tm25_reader *r, cls_tm25_summary *out) {
     const uint64_t start = r->next;
     double sum_r = 0, sum_l = 0;
     float mn[3] = {FLT_MAX, FLT_MAX, FLT_MAX}, mx[3] = {-FLT_MAX, -FLT_MAX, -FLT_MAX};
-    while (r->next < r->h.rays) {
+    while (r->next < r->end) {
         if (r->buf_pos == r->buf_n) {
             cls_status s = refill(r);
             if (s) return s;
@@ -797,7 +810,7 @@ cls_status cls_tm25_scan(cls_tm25_reader *r, cls_tm25_summary *out) {
         out->bbox.min = cls_v3(mn[0] * 1e-3, mn[1] * 1e-3, mn[2] * 1e-3);
         out->bbox.max = cls_v3(mx[0] * 1e-3, mx[1] * 1e-3, mx[2] * 1e-3);
     }
-    if (start == 0) {
+    if (start == 0 && r->end == r->h.rays) {
         if (disagrees(r->h.header_flux_lm, out->flux_lm))
             cls_warn(r->ctx, r->path, 0, "header total luminous flux (byte 12) is %.6g lm but the rays sum to "
                      "%.6g lm; using the rays", r->h.header_flux_lm, out->flux_lm);

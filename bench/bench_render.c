@@ -98,7 +98,7 @@ int main(int argc, char **argv) {
     printf("scene %s, %d x %d, parabolic canned source from 1e6 rays, st 64 x 64\n", scene, size, size);
     for (int nuv = 8; nuv <= 16; nuv *= 2) {
         lamp_src ls = {lamp, 1000000, 0};
-        cls_ray_source src = {src_read, src_rewind, &ls, CLS_LUMINANCE, "parabolic rays"};
+        cls_ray_source src = {src_read, src_rewind, &ls, CLS_LUMINANCE, "parabolic rays", 0};
         cls_resample_opts ro;
         cls_resample_opts_default(&ro);
         ro.nu = ro.nv = nuv;

@@ -113,7 +113,7 @@ static int resample(const char *path, cls_resample_method m) {
     cls_ctx_create(&ctx);
     cls_tm25_reader *r;
     if (cls_tm25_open(&r, ctx, path)) return die(ctx, "open");
-    cls_ray_source src = {rd, rw, r, CLS_LUMINANCE, path};
+    cls_ray_source src = {rd, rw, r, CLS_LUMINANCE, path, 0};
     cls_resample_opts o;
     cls_resample_opts_default(&o);
     o.method = m;

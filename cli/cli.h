@@ -44,6 +44,12 @@ extern int cli_allow_outside;
  * stdout to /dev/null and keeps the real one as cli_json_stream for the --json lines. */
 extern int cli_quiet;
 extern FILE *cli_json_stream; /* NULL: stdout */
+/* Under mpirun (cls-all built with -DCLS_MPI=ON, docs/SCALE.md): this process's rank and the
+ * number of processes, and the cluster (cls_cluster.h; NULL in the light binary). A process
+ * other than rank 0 writes nothing to stdout and prints no warnings (rank 0 does); its errors
+ * say which process it is. */
+extern int cli_rank, cli_ranks;
+extern struct cls_cluster *cli_cluster;
 /* A context with the command line's settings (limits.allow_outside). 0, or CLS_ERR_NOMEM. */
 int cli_ctx_create(cls_ctx **ctx);
 

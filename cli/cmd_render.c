@@ -1,6 +1,7 @@
 /* cls render SOURCE --plane z=D: illuminance on a receiver plane. */
 #include "cli.h"
 #include "cls_render.h"
+#include "cls_cluster.h"
 
 #ifdef _OPENMP
 #include <omp.h>
@@ -29,7 +30,10 @@ static void render_help(FILE *f) {
                "per uv cell, default 2) or with --gl by the paper's OpenGL projective textures\n"
                "(headless EGL). --light F replaces the scene's @light (a .cls.exr or lamp:NAME).\n"
                "--pixels WxH: the image's size (default: the scene camera's). EXR: linear luminance;\n"
-               "PNG: tone-mapped, or false colour with a scale bar. Progress on stderr (docs/CLI.md).\n");
+               "PNG: tone-mapped, or false colour with a scale bar. Progress on stderr (docs/CLI.md).\n"
+               "Under 'mpirun -np N' (a cls built with -DCLS_MPI=ON, docs/SCALE.md) the CPU renderer\n"
+               "shares a scene's image by bands of rows: rank 0 writes the image, bit for bit the\n"
+               "one process's. Receiver planes and --gl run as one process.\n");
 }
 
 /* The options of both forms, as given (interpreted by the form the first argument picks). */
@@ -81,7 +85,11 @@ static int render_scene(const render_args *r) {
     float *img = NULL;
     int w = 0, h = 0;
     cls_status st = cls_scene_load(&sc, ctx, scene, &(cls_scene_opts){.light_override = light, .open_emitter = cls_lamp_open_emitter});
-    cls_render_opts o = {(int)W, (int)H, (int)sub, 0, cli_progress, gl ? "render --gl" : "render"};
+    cls_render_opts o = {(int)W, (int)H, (int)sub, 0, cli_progress, gl ? "render --gl" : "render",
+                         cls_cluster_reduce(cli_cluster)};
+    if (!st && gl && cli_ranks > 1)
+        st = cls_error(ctx, CLS_ERR_USAGE, scene, 0, "render --gl runs as one process (the GPU's own parallelism); "
+                       "under mpirun the CPU renderer shares the image");
     double t0 = 0;
 #ifdef _OPENMP
     t0 = omp_get_wtime();
@@ -91,7 +99,7 @@ static int render_scene(const render_args *r) {
 #ifdef _OPENMP
     secs = omp_get_wtime() - t0;
 #endif
-    if (!st) st = cls_export_image(ctx, out, w, h, img, fc, "cd/m^2");
+    if (!st && cli_rank == 0) st = cls_export_image(ctx, out, w, h, img, fc, "cd/m^2"); /* rank 0 writes */
     if (st) rc = cli_fail(ctx, st);
     else {
         cli_print_warnings(ctx);
@@ -105,6 +113,7 @@ static int render_scene(const render_args *r) {
             json_object_object_add(j, "height_px", json_object_new_int(h));
             json_object_object_add(j, "luminance_max_cd_per_m2", cli_json_num(mx));
             json_object_object_add(j, "time_s", cli_json_num(secs));
+            json_object_object_add(j, "processes", json_object_new_int(cli_ranks));
             json_object_object_add(j, "output", json_object_new_string(out));
             cli_print_json(j);
         } else
@@ -122,6 +131,9 @@ static int render_plane(const render_args *r) {
     static const int bad[] = {O_GL, O_FC, O_FC_US, O_LIGHT, O_SUB, O_PIXELS};
     int rc = render_misplaced(r, bad, 6, "a receiver plane (they are for a .scene)");
     if (rc) return rc;
+    if (cli_ranks > 1)
+        return cli_usage_error("render", "a receiver plane renders as one process; under mpirun only a SCENE's image is shared "
+                               "(docs/SCALE.md)");
     if (r->npos > 1) return cli_usage_error("render", "one source only ('%s' is extra)", r->pos[1]);
     const char *in = r->npos ? r->pos[0] : NULL, *out = r->v[O_OUT];
     double z = NAN, size = NAN;

@@ -1,5 +1,6 @@
 /* cls resample: rays (a TM-25 file) -> canned light source (.cls.exr). */
 #include "cli.h"
+#include "cls_cluster.h"
 
 #include <libgen.h>
 #include <stdlib.h>
@@ -58,7 +59,13 @@ static void resample_help(FILE *f) {
                "\n"
                "INPUT may also be an IES or EULUMDAT file: its far field then becomes a uniformly\n"
                "emitting luminous opening of the stated dimensions (docs/PHOTOMETRY.md) — an\n"
-               "approximation to compare near-field data with, not a measurement.\n");
+               "approximation to compare near-field data with, not a measurement.\n"
+               "\n"
+               "Several processes (a cls built with -DCLS_MPI=ON, docs/SCALE.md): under\n"
+               "'mpirun -np N cls resample ...' each process reads its share of a TM-25 file's rays\n"
+               "(a contiguous byte range) or of a set's frames, the sums are combined, and rank 0\n"
+               "writes the file; each process says what it read, and --json lists the shares\n"
+               "('processes'). Not for far-field files or --method knn.\n");
 }
 
 static int parse_list(const char *s, double *v, int n, int lengths) {
@@ -152,6 +159,20 @@ cls_status cli_resample_file(cls_ctx *ctx, const char *in, const cls_resample_op
     if (half >= 0 && src.kind != CLS_SRC_TM25) {
         cls_source_close(&src);
         return cls_error(ctx, CLS_ERR_USAGE, in, 0, "--half takes a TM-25 ray file's rays, not a far-field file's");
+    }
+    /* under mpirun (docs/SCALE.md): this process reads its contiguous share of the rays */
+    const cls_reduce *R = o->reduce;
+    if (cls_reduce_spread(R)) {
+        if (src.kind != CLS_SRC_TM25) {
+            cls_source_close(&src);
+            return cls_error(ctx, CLS_ERR_USAGE, in, 0, "a far-field file's rays are drawn, not read: resample it as one "
+                             "process (without mpirun)");
+        }
+        uint64_t first, end;
+        cls_reduce_share(cls_tm25_get_header(src.tm25)->rays, R->rank, R->size, &first, &end);
+        st = cls_tm25_set_range(src.tm25, first, end);
+        if (st) { cls_source_close(&src); return st; }
+        src.whole.first_index = src.rays.first_index = first;
     }
     cls_ray_source rs;
     if (src.kind == CLS_SRC_TM25) {
@@ -277,6 +298,12 @@ static int resample_option(int opt, const char *v, cls_resample_opts *o, resampl
     return 0;
 }
 
+static uint64_t shares_total(const uint64_t *shares) {
+    uint64_t t = 0;
+    for (int i = 0; i < cli_ranks; i++) t += shares[i];
+    return t;
+}
+
 int cmd_resample(int argc, char **argv) {
     cls_resample_opts o;
     cls_resample_opts_default(&o);
@@ -304,6 +331,7 @@ int cmd_resample(int argc, char **argv) {
     if (cli_ctx_create(&ctx)) return 3;
     cls_lightfield *lf = NULL;
     cls_resample_report rep;
+    o.reduce = cls_cluster_reduce(cli_cluster); /* NULL as one process */
     int is_set = cli_is_measurement_set(in);
     if (is_set) { /* the pixel path's own defaults, with what the command line gave */
         cls_resample_opts p;
@@ -313,18 +341,40 @@ int cmd_resample(int argc, char **argv) {
         p.have_box = o.have_box;
         p.box = o.box;
         p.h = o.h;
+        p.reduce = o.reduce;
         o = p;
     }
     if (half >= 0 && is_set) { cls_ctx_free(ctx); return cli_usage_error("resample", "--half is for a TM-25 ray file's rays"); }
     if (calib && !is_set) { cls_ctx_free(ctx); return cli_usage_error("resample", "--calibration is for a measurement set (a directory with manifest.json)"); }
     cls_status st = is_set ? cli_resample_set(ctx, in, calib, &o, &lf, &rep) : cli_resample_file(ctx, in, &o, ff_rays, half, &lf, &rep);
-    if (!st) st = cls_lf_write_exr(ctx, out, lf);
+    /* every process's share, reported by each and gathered for rank 0's report */
+    uint64_t *shares = NULL;
+    if (!st && cli_ranks > 1) {
+        shares = calloc((size_t)cli_ranks, sizeof *shares);
+        if (!shares) st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
+        else st = cls_cluster_gather_u64(cli_cluster, ctx, rep.read_local, shares);
+        if (!st && !cli_quiet)
+            fprintf(stderr, "cls: process %d of %d read %llu of the %llu %s\n", cli_rank, cli_ranks,
+                    (unsigned long long)rep.read_local, (unsigned long long)(is_set ? shares_total(shares) : rep.rays),
+                    is_set ? "frames" : "rays");
+    }
+    if (!st && cli_rank == 0) st = cls_lf_write_exr(ctx, out, lf); /* one file, from rank 0 */
     rc = 0;
     if (st) rc = cli_fail(ctx, st);
     else {
         cli_print_warnings(ctx);
         if (json) {
             json_object *j = cli_resample_report_json(&rep, lf);
+            if (shares) {
+                json_object *pr = json_object_new_array();
+                for (int i = 0; i < cli_ranks; i++) {
+                    json_object *po = json_object_new_object();
+                    json_object_object_add(po, "rank", json_object_new_int(i));
+                    json_object_object_add(po, is_set ? "frames" : "rays", json_object_new_int64((int64_t)shares[i]));
+                    json_object_array_add(pr, po);
+                }
+                json_object_object_add(j, "processes", pr);
+            }
             json_object_object_add(j, "output", json_object_new_string(out));
             cli_print_json(j);
         } else {
@@ -356,6 +406,7 @@ int cmd_resample(int argc, char **argv) {
             }
         }
     }
+    free(shares);
     cls_lf_free(lf);
     cls_ctx_free(ctx);
     return rc;

@@ -15,6 +15,7 @@ const char *cli_command_line = "";
 int cli_allow_outside = 0;
 int cli_quiet = 0;
 FILE *cli_json_stream = NULL;
+int cli_rank = 0, cli_ranks = 1;
 
 int cli_ctx_create(cls_ctx **ctx) {
     cls_status st = cls_ctx_create(ctx);
@@ -42,6 +43,7 @@ int cli_usage_error(const char *cmd, const char *fmt, ...) {
 }
 
 void cli_print_warnings(cls_ctx *ctx) {
+    if (cli_rank > 0) return; /* rank 0 prints the run's warnings */
     for (size_t i = 0; i < cls_ctx_warning_count(ctx); i++)
         fprintf(stderr, "cls: warning: %s\n", cls_ctx_warning(ctx, i));
 }
@@ -55,7 +57,8 @@ int cli_same_file(const char *a, const char *b) {
 int cli_fail(cls_ctx *ctx, cls_status st) {
     cli_print_warnings(ctx);
     const char *m = cls_ctx_message(ctx);
-    fprintf(stderr, "cls: %s\n", m && *m ? m : "failed");
+    if (cli_ranks > 1) fprintf(stderr, "cls: process %d of %d: %s\n", cli_rank, cli_ranks, m && *m ? m : "failed");
+    else fprintf(stderr, "cls: %s\n", m && *m ? m : "failed");
     return cls_status_exit_code(st);
 }
 
@@ -164,7 +167,7 @@ void cli_progress(void *label, double fraction) {
     static const char *cur;
     static double t0, last = -1;
     static int printed, decade;
-    if (cli_quiet) return;
+    if (cli_quiet || cli_rank > 0) return; /* rank 0 shows the run's progress */
     if (tty < 0) tty = isatty(2);
     const char *lab = label ? (const char *)label : "";
     if (!(fraction >= 0)) fraction = 0;

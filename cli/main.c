@@ -19,8 +19,11 @@
 #ifdef CLS_LIGHT
 /* in cls: no entry of its own; main hands the command to cls-all */
 #define HEAVY(fn) NULL
+struct cls_cluster *cli_cluster = NULL;
 #else
 #define HEAVY(fn) fn
+#include "cls_cluster.h"
+struct cls_cluster *cli_cluster = NULL;
 #endif
 
 static const cli_command commands[] = {
@@ -99,6 +102,48 @@ static int hand_over(char **argv) {
 }
 #endif
 
+#ifndef CLS_LIGHT
+/* Under mpirun (docs/SCALE.md): joins the other processes. Only resample and render share
+ * their work; any other command is refused on several processes (each would do the whole job).
+ * Processes other than rank 0 send stdout (text and JSON) to /dev/null. -1 to go on, else the
+ * exit status. */
+static int join_cluster(int *argc, char ***argv, const char *name, int help) {
+    cls_ctx *ctx = NULL;
+    if (cls_ctx_create(&ctx) != CLS_OK) return 3;
+    cls_cluster *cl = NULL;
+    cls_status st = cls_cluster_join(&cl, ctx, argc, argv);
+    if (st) {
+        fprintf(stderr, "cls: %s\n", cls_ctx_message(ctx));
+        cls_ctx_free(ctx);
+        return cls_status_exit_code(st);
+    }
+    cls_ctx_free(ctx);
+    cli_cluster = cl;
+    cli_rank = cls_cluster_rank(cl);
+    cli_ranks = cls_cluster_size(cl);
+    if (cli_ranks > 1 && !help && strcmp(name, "resample") != 0 && strcmp(name, "render") != 0) {
+        if (cli_rank == 0)
+            fprintf(stderr, "cls %s: runs as one process; under mpirun only resample and render share their work "
+                    "(docs/SCALE.md) — run it without mpirun\n", name);
+        cls_cluster_leave(cl, 2);
+        cli_cluster = NULL;
+        return 2;
+    }
+    if (cli_rank > 0) {
+        int null = open("/dev/null", O_WRONLY);
+        if (null < 0 || dup2(null, 1) < 0) {
+            fprintf(stderr, "cls: process %d: cannot set stdout aside (%s)\n", cli_rank, strerror(errno));
+            cls_cluster_leave(cl, 3);
+            cli_cluster = NULL;
+            return 3;
+        }
+        close(null);
+        cli_json_stream = NULL; /* the --json line goes to the /dev/null stdout too */
+    }
+    return -1;
+}
+#endif
+
 /* The command named `name`, or NULL. */
 static const cli_command *find_command(const char *name) {
     for (size_t i = 0; i < sizeof commands / sizeof *commands; i++)
@@ -120,7 +165,14 @@ int main(int argc, char **argv) {
         argc = 3;
     }
     if (!strcmp(argv[1], "--help") || !strcmp(argv[1], "-h") || !strcmp(argv[1], "help")) { usage(stdout); return 0; }
-    if (!strcmp(argv[1], "--version")) { printf("cls %s\n", CLS_VERSION_STRING); return 0; }
+    if (!strcmp(argv[1], "--version")) {
+#ifdef CLS_WITH_MPI
+        printf("cls %s (with MPI: mpirun -np N cls resample | render SCENE, docs/SCALE.md)\n", CLS_VERSION_STRING);
+#else
+        printf("cls %s\n", CLS_VERSION_STRING);
+#endif
+        return 0;
+    }
     char *line = join_args(argc, argv);
     if (line) cli_command_line = line;
     const cli_command *cmd = find_command(argv[1]);
@@ -162,7 +214,29 @@ int main(int argc, char **argv) {
         close(null);
         cli_json_stream = js;
     }
+#ifdef CLS_LIGHT
+    /* under mpirun with several processes (docs/SCALE.md): the light commands run as one */
+    const char *nproc = getenv("OMPI_COMM_WORLD_SIZE") ? getenv("OMPI_COMM_WORLD_SIZE") : getenv("PMI_SIZE");
+    if (nproc && atoi(nproc) > 1 && !help) {
+        const char *rank = getenv("OMPI_COMM_WORLD_RANK") ? getenv("OMPI_COMM_WORLD_RANK") : getenv("PMI_RANK");
+        if (!rank || atoi(rank) == 0)
+            fprintf(stderr, "cls %s: runs as one process; under mpirun only resample and render share their work "
+                    "(docs/SCALE.md) — run it without mpirun\n", cmd->name);
+        free(line);
+        return 2;
+    }
+#else
+    int jrc = join_cluster(&argc, &argv, cmd->name, help);
+    if (jrc >= 0) {
+        free(line);
+        return jrc;
+    }
+#endif
     int rc = cmd->run(argc - 1, argv + 1);
     free(line);
+#ifndef CLS_LIGHT
+    cls_cluster_leave(cli_cluster, rc);
+    cli_cluster = NULL;
+#endif
     return rc;
 }

@@ -9,6 +9,7 @@
  *   cls_farfield.h   far-field intensity tables
  *   cls_camera.h     the camera and goniometer rig
  *   cls_exr.h        OpenEXR float images and the ZIP encoder guard
+ *   cls_reduce.h     combining the sums of one computation spread over processes (MPI)
  *
  * Conventions (docs/ARCHITECTURE.md §9): every fallible function returns cls_status and keeps the
  * message in a cls_ctx; out-parameters come first; whatever a caller receives through
@@ -26,6 +27,7 @@
 #include "cls_farfield.h"
 #include "cls_camera.h"
 #include "cls_exr.h"
+#include "cls_reduce.h"
 
 #include <math.h>
 #include <stdio.h>

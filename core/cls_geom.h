@@ -63,15 +63,20 @@ typedef struct cls_ray_source {
     void *user;
     cls_quantity quantity;
     const char *name; /* for messages */
+    uint64_t first_index; /* the index of its first ray in the whole set: 0, or where this
+                             process's share starts when one set is read by several
+                             (cls_reduce.h); index-based splits (below, and the
+                             resampler's validation) count from it */
 } cls_ray_source;
 
-/* Every other ray of `in`: those whose index (0, 1, 2, ... in the stream's order) has the
- * given parity (0: even, 1: odd) — the halves of a split-half measurement (the validation
+/* Every other ray of `in`: those whose index (in->first_index, +1, +2, ... in the stream's
+ * order) has the given parity (0: even, 1: odd) — the halves of a split-half measurement (the validation
  * builds from the even rays and scores on the odd ones). *out borrows `in`, which must
  * outlive it; cls_ray_source_half_free releases what the call allocated. */
 cls_status cls_ray_source_half(cls_ray_source *out, cls_ctx *ctx, cls_ray_source *in, int parity);
 /* The same for every period-th ray, those whose index is `phase` modulo `period` (half: 2,
- * parity); released with cls_ray_source_half_free too. */
+ * parity); released with cls_ray_source_half_free too. out->first_index is the number of such
+ * rays before in->first_index (its first ray's index among them). */
 cls_status cls_ray_source_every(cls_ray_source *out, cls_ctx *ctx, cls_ray_source *in, uint64_t period, uint64_t phase);
 void cls_ray_source_half_free(cls_ray_source *out);
 

@@ -38,7 +38,7 @@ static cls_status parity_read(void *user, cls_ray *buf, size_t max, size_t *n) {
 
 static cls_status parity_rewind(void *user) {
     parity_src *p = user;
-    p->index = 0;
+    p->index = p->in->first_index;
     return p->in->rewind(p->in->user);
 }
 
@@ -56,7 +56,10 @@ cls_status cls_ray_source_every(cls_ray_source *out, cls_ctx *ctx, cls_ray_sourc
     p->in = in;
     p->period = period;
     p->phase = phase;
-    *out = (cls_ray_source){parity_read, parity_rewind, p, in->quantity, in->name};
+    p->index = in->first_index;
+    /* the rays of index = phase (mod period) below in->first_index */
+    uint64_t before = in->first_index / period + (in->first_index % period > phase ? 1 : 0);
+    *out = (cls_ray_source){parity_read, parity_rewind, p, in->quantity, in->name, before};
     return CLS_OK;
 }
 

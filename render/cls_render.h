@@ -42,6 +42,10 @@ typedef struct cls_render_opts {
      * st images), from the calling thread only; the library never prints */
     void (*progress_fn)(void *user, double fraction);
     void *progress_user;
+    /* CPU: several processes, one image (cls_reduce.h, docs/SCALE.md): each renders its bands
+     * of rows and every process returns the whole image, the same as one process's bit for
+     * bit (each pixel is computed by one process). NULL: one process. Borrowed. */
+    const cls_reduce *reduce;
 } cls_render_opts;
 
 /* A rendered image: w x h luminance (cd/m^2 of the diffuse surfaces), row 0 at the top.

@@ -21,6 +21,7 @@
 /* Shadow rays ignore hits this close (m) to either end: the receiving surface itself, and
  * geometry touching the light's box. */
 #define CLS_SHADOW_EPS 1e-6
+#define RENDER_BAND 8 /* rows a process renders at a time when spread (cls_render_opts.reduce) */
 
 typedef struct face_grid {
     int k, axis, sign, a1, a2;
@@ -143,11 +144,24 @@ cls_status cls_render_cpu(float **out, int *w, int *h, unsigned char *mask, cls_
     void *puser = o ? o->progress_user : NULL;
     int rows_done = 0;
     if (progress) progress(puser, 0.0);
+    /* several processes: bands of RENDER_BAND rows dealt out in turn (the light is rarely even
+     * over the image); the others' rows stay 0 here and the sum puts every row together */
+    const cls_reduce *R = o ? o->reduce : NULL;
+    int spread = cls_reduce_spread(R), nranks = spread ? R->size : 1, rank = spread ? R->rank : 0;
+    int my_rows = 0;
+    for (int y = 0; y < H; y++) my_rows += (y / RENDER_BAND) % nranks == rank;
 #ifdef _OPENMP
     int nth = threads > 0 ? threads : omp_get_max_threads();
 #pragma omp parallel for schedule(dynamic, 1) num_threads(nth)
 #endif
     for (int y = 0; y < H; y++) {
+        if ((y / RENDER_BAND) % nranks != rank) {
+            for (int x = 0; x < W; x++) {
+                img[(size_t)y * W + x] = 0;
+                if (mask) mask[(size_t)y * W + x] = 0;
+            }
+            continue;
+        }
         for (int x = 0; x < W; x++) {
             size_t idx = (size_t)y * W + x;
             cls_vec3 org, dir;
@@ -174,9 +188,13 @@ cls_status cls_render_cpu(float **out, int *w, int *h, unsigned char *mask, cls_
 #ifdef _OPENMP
             if (omp_get_thread_num() == 0)
 #endif
-                if (done < H) progress(puser, (double)done / H);
+                if (done < my_rows) progress(puser, (double)done / my_rows);
         }
     }
+    /* x + 0 + ... + 0 is x: the image is the one process's, bit for bit */
+    cls_status st = cls_reduce_all(R, ctx, CLS_OK, img, npx, CLS_REDUCE_F32, CLS_REDUCE_SUM);
+    if (!st && mask) st = cls_reduce_all(R, ctx, st, mask, npx, CLS_REDUCE_U8, CLS_REDUCE_MAX);
+    if (st) { free(img); return st; }
     if (progress) progress(puser, 1.0);
     (void)threads;
     *out = img;

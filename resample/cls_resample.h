@@ -56,11 +56,19 @@ typedef struct cls_resample_opts {
     cls_resample_validation validation;
     void (*progress_fn)(void *user, double fraction); /* optional; the library never prints */
     void *progress_user;
+    /* Several processes, one result (cls_reduce.h, docs/SCALE.md); NULL: one process. Rays:
+     * each process passes its own share of the set as src (its first_index where the share
+     * starts); every pass's sums are combined, and every process returns the same light field
+     * (to the order of the additions). Pixels: each process reads frames
+     * [n rank / size, n (rank + 1) / size) of src. Not with the knn method. Borrowed. */
+    const cls_reduce *reduce;
 } cls_resample_opts;
 
 #define CLS_RESAMPLE_MAX_CAND 3
 typedef struct cls_resample_report {
     uint64_t rays;
+    uint64_t read_local;       /* rays (pixel path: frames) this process read: all of them with
+                                  one process, its share with opts.reduce */
     double flux_in;            /* sum over input rays */
     double flux_out;           /* flux of the resulting light field */
     double coverage;           /* fraction of flux_in inside the slabs' windows */

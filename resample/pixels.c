@@ -606,8 +606,33 @@ static void px_sigma(cls_lightfield *lf, const cls_rig *rig, cls_box box, const 
 /* Step 4: the empty nodes that the frames' directions cover, regressed from their sampled
  * neighbours (coverage_map, fill_slab); *n_empty: the nodes no frame observed. ps->angles is
  * compacted to the frames seen. */
+/* Which process regresses which slab when several share the work (cls_reduce.h): the slabs
+ * by their work (the nodes to index and to fill), largest first, each to the least loaded
+ * process; the same on every process, as it reads only the combined counts. */
+static void px_owners(const cls_lightfield *lf, int nproc, int owner[CLS_SLABS]) {
+    size_t cells = cls_lf_slab_cells(lf), cost[CLS_SLABS];
+    int order[CLS_SLABS];
+    for (int k = 0; k < CLS_SLABS; k++) {
+        size_t occ = 0;
+        for (size_t i = 0; i < cells; i++) occ += lf->weight[k][i] > 0;
+        cost[k] = occ == 0 || occ == cells ? 0 : cells; /* an index of occ, cells - occ queries */
+        order[k] = k;
+    }
+    for (int i = 1; i < CLS_SLABS; i++)
+        for (int j = i; j > 0 && cost[order[j]] > cost[order[j - 1]]; j--) { int t = order[j]; order[j] = order[j - 1]; order[j - 1] = t; }
+    double load[64] = {0};
+    if (nproc > 64) nproc = 64;
+    for (int i = 0; i < CLS_SLABS; i++) {
+        int best = 0;
+        for (int r = 1; r < nproc; r++)
+            if (load[r] < load[best]) best = r;
+        owner[order[i]] = best;
+        load[best] += (double)cost[order[i]] + 1.0;
+    }
+}
+
 static cls_status px_regress(cls_ctx *ctx, const cls_rig *rig, cls_lightfield *lf, px_pass *ps, size_t nframes, int kk,
-                             float *const var[CLS_SLABS], size_t *n_empty, cls_resample_report *rep) {
+                             float *const var[CLS_SLABS], const cls_reduce *R, size_t *n_empty, cls_resample_report *rep) {
     unsigned char *covered = malloc((size_t)6 * PX_CUBE * PX_CUBE);
     if (!covered) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
     size_t nseen = 0;
@@ -616,13 +641,35 @@ static cls_status px_regress(cls_ctx *ctx, const cls_rig *rig, cls_lightfield *l
     double parallax = 0;
     cls_status st = coverage_map(ctx, rig, lf, ps->angles, nseen, covered, &parallax, &rep->seconds_index, &rep->seconds_query);
     *n_empty = 0;
+    /* several processes: each regresses its slabs, zeroes the others, and the sums put the
+     * slabs together (x + 0 is x: every slab as its one owner computed it) */
+    int owner[CLS_SLABS] = {0}, spread = cls_reduce_spread(R);
+    if (spread) px_owners(lf, R->size, owner);
+    uint64_t counts[2] = {0, 0}; /* filled, empty */
+    size_t cells = cls_lf_slab_cells(lf);
     for (int k = 0; k < CLS_SLABS && !st; k++) {
         size_t filled = 0, empty = 0;
+        if (spread && owner[k] != R->rank) {
+            memset(lf->L[k], 0, cells * sizeof(float));
+            memset(lf->weight[k], 0, cells * sizeof(float));
+            memset(var[k], 0, cells * sizeof(float));
+            continue;
+        }
         st = fill_slab(ctx, lf, k, kk, covered, var[k], &filled, &empty, &rep->seconds_index, &rep->seconds_query);
-        rep->nodes_smoothed += filled;
-        *n_empty += empty;
+        counts[0] += filled;
+        counts[1] += empty;
     }
     free(covered);
+    if (spread) {
+        for (int k = 0; k < CLS_SLABS && !st; k++) {
+            st = cls_reduce_all(R, ctx, st, lf->L[k], cells, CLS_REDUCE_F32, CLS_REDUCE_SUM);
+            if (!st) st = cls_reduce_all(R, ctx, st, lf->weight[k], cells, CLS_REDUCE_F32, CLS_REDUCE_SUM);
+            if (!st) st = cls_reduce_all(R, ctx, st, var[k], cells, CLS_REDUCE_F32, CLS_REDUCE_SUM);
+        }
+        if (!st) st = cls_reduce_all(R, ctx, st, counts, 2, CLS_REDUCE_U64, CLS_REDUCE_SUM);
+    }
+    rep->nodes_smoothed += (size_t)counts[0];
+    *n_empty = (size_t)counts[1];
     return st;
 }
 
@@ -706,11 +753,11 @@ static cls_status px_cube(cls_ctx *ctx, const char *name, cls_box envelope, cls_
     return CLS_OK;
 }
 
-/* Step 1: every frame's pixels to samples, by all threads (each into its own px_thread);
- * returns 1 when a frame failed (the message in ctx), else 0. */
-static int px_frames_pass(cls_ctx *ctx, px_pass *ps, px_thread *ths, int nth, const char *name,
+/* Step 1: the pixels of frames [f0, f1) to samples, by all threads (each into its own
+ * px_thread); returns 1 when a frame failed (the message in ctx), else 0. */
+static int px_frames_pass(cls_ctx *ctx, px_pass *ps, px_thread *ths, int nth, const char *name, size_t f0, size_t f1,
                           void (*progress)(void *, double), void *puser) {
-    size_t nframes = ps->src->n;
+    size_t nframes = f1 - f0;
     int stop = 0;
     size_t done_frames = 0;
 #pragma omp parallel num_threads(nth)
@@ -729,7 +776,7 @@ static int px_frames_pass(cls_ctx *ctx, px_pass *ps, px_thread *ths, int nth, co
             *cls_ctx_limits(tctx) = *cls_ctx_limits(ctx);
         }
 #pragma omp for schedule(dynamic)
-        for (size_t i = 0; i < nframes; i++) {
+        for (size_t i = f0; i < f1; i++) {
             int halt;
 #pragma omp atomic read
             halt = stop;
@@ -869,7 +916,7 @@ static cls_status px_pass_init(cls_ctx *ctx, px_pass *ps, const cls_rig *rig, cl
         ps->qt.Ts[k] = max_tan + (sl->u1 - sl->u0) / sl->h;
         ps->qt.Tt[k] = max_tan + (sl->v1 - sl->v0) / sl->h;
     }
-    ps->angles = malloc(src->n * 2 * sizeof(double));
+    ps->angles = calloc(src->n * 2, sizeof(double)); /* 0 for the frames another process reads */
     ps->seen = calloc(src->n, 1);
     if (!ps->angles || !ps->seen) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
     ps->lens = px_lens_table(rig);
@@ -918,15 +965,25 @@ cls_status cls_resample_pixels(cls_lightfield **out, cls_ctx *ctx, const cls_rig
     ths = calloc((size_t)nth, sizeof *ths);
     if (!ths) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory"); goto done; }
 
-    /* 1. the pass over the frames */
-    int stop = px_frames_pass(ctx, &ps, ths, nth, name, progress, puser);
-    if (stop) { st = cls_ctx_status(ctx) ? cls_ctx_status(ctx) : CLS_ERR_INTERNAL; goto done; }
+    /* 1. the pass over the frames (this process's share of them, with c.reduce) */
+    const cls_reduce *R = c.reduce;
+    uint64_t f0 = 0, f1 = nframes;
+    if (cls_reduce_spread(R)) cls_reduce_share(nframes, R->rank, R->size, &f0, &f1);
+    rep.read_local = f1 - f0;
+    int stop = px_frames_pass(ctx, &ps, ths, nth, name, (size_t)f0, (size_t)f1, progress, puser);
+    if (stop) st = cls_ctx_status(ctx) ? cls_ctx_status(ctx) : CLS_ERR_INTERNAL;
     rep.seconds_pass1 = omp_get_wtime() - t_start;
 
-    /* merge the per-thread histograms and counts */
+    /* merge the per-thread histograms and counts (and the processes') */
     uint64_t n_box = 0;
     size_t nblocks = 0;
-    px_merge(ths, nth, &n_box, &nblocks);
+    if (!st) px_merge(ths, nth, &n_box, &nblocks);
+    st = cls_reduce_all(R, ctx, st, &ths[0].hist[0][0][0], sizeof ths[0].hist / sizeof(double), CLS_REDUCE_F64, CLS_REDUCE_SUM);
+    if (!st) st = cls_reduce_all(R, ctx, st, ths[0].weight, CLS_SLABS, CLS_REDUCE_F64, CLS_REDUCE_SUM);
+    if (!st) st = cls_reduce_all(R, ctx, st, &n_box, 1, CLS_REDUCE_U64, CLS_REDUCE_SUM);
+    if (!st) st = cls_reduce_all(R, ctx, st, ps.angles, 2 * nframes, CLS_REDUCE_F64, CLS_REDUCE_SUM);
+    if (!st) st = cls_reduce_all(R, ctx, st, ps.seen, nframes, CLS_REDUCE_U8, CLS_REDUCE_MAX);
+    if (st) goto done;
     if (n_box == 0) {
         st = cls_error(ctx, CLS_ERR_INPUT, name, 0,
                        "no usable pixel: none of the %zu frames has a finite pixel whose line meets the box", nframes);
@@ -946,6 +1003,14 @@ cls_status cls_resample_pixels(cls_lightfield **out, cls_ctx *ctx, const cls_rig
     uint64_t n_in = 0;
     double w_in = 0;
     st = px_cell_sums(ctx, lf, &ps, ths, nth, nblocks, &n_in, &w_in);
+    for (int k = 0; k < CLS_SLABS && !st; k++) {
+        size_t cells = cls_lf_slab_cells(lf);
+        st = cls_reduce_all(R, ctx, st, lf->L[k], cells, CLS_REDUCE_F32, CLS_REDUCE_SUM);
+        if (!st) st = cls_reduce_all(R, ctx, st, lf->weight[k], cells, CLS_REDUCE_F32, CLS_REDUCE_SUM);
+        if (!st) st = cls_reduce_all(R, ctx, st, lf->sigma[k], cells, CLS_REDUCE_F32, CLS_REDUCE_SUM);
+    }
+    if (!st) st = cls_reduce_all(R, ctx, st, &n_in, 1, CLS_REDUCE_U64, CLS_REDUCE_SUM);
+    if (!st) st = cls_reduce_all(R, ctx, st, &w_in, 1, CLS_REDUCE_F64, CLS_REDUCE_SUM);
     if (st) goto done;
     /* the samples are no longer needed */
     for (int t = 0; t < nth; t++)
@@ -960,7 +1025,7 @@ cls_status cls_resample_pixels(cls_lightfield **out, cls_ctx *ctx, const cls_rig
 
     /* 4. regression of the empty nodes the frames cover */
     size_t n_empty = 0;
-    st = px_regress(ctx, rig, lf, &ps, nframes, kk, (float *const *)var, &n_empty, &rep);
+    st = px_regress(ctx, rig, lf, &ps, nframes, kk, (float *const *)var, R, &n_empty, &rep);
     if (st) goto done;
     if (progress) progress(puser, 0.9);
 

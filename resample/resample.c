@@ -67,7 +67,7 @@ static cls_status stream_rays(cls_ctx *ctx, cls_ray_source *src, cls_ray *buf, b
                   cls_v3_dot(r->d, r->d) > 0))
                 return cls_error(ctx, CLS_ERR_INPUT, src->name, 0,
                                  "ray %llu has a non-finite or negative value or a zero direction",
-                                 (unsigned long long)(seen + i));
+                                 (unsigned long long)(src->first_index + seen + i));
         }
         seen += n;
         st = fn(user, buf, n);
@@ -76,8 +76,33 @@ static cls_status stream_rays(cls_ctx *ctx, cls_ray_source *src, cls_ray *buf, b
     return CLS_OK;
 }
 
+/* ---------------------------------------------------------------- spread over processes */
+/* With a cls_reduce (opts.reduce, cls_reduce.h) every process streams its share of the rays and
+ * each pass's sums are combined right after it, on every process, so that all of them go on
+ * with the same numbers as one process would have (up to the order of the additions;
+ * docs/SCALE.md). The pass's own status goes into the combination: a process whose read
+ * failed stops every process at that point. */
+static cls_status red_box(const cls_reduce *R, cls_ctx *ctx, cls_status st, cls_box *b) {
+    double mn[3] = {b->min.x, b->min.y, b->min.z}, mx[3] = {b->max.x, b->max.y, b->max.z};
+    st = cls_reduce_all(R, ctx, st, mn, 3, CLS_REDUCE_F64, CLS_REDUCE_MIN);
+    if (!st) st = cls_reduce_all(R, ctx, st, mx, 3, CLS_REDUCE_F64, CLS_REDUCE_MAX);
+    if (!st && cls_reduce_spread(R)) {
+        b->min = cls_v3(mn[0], mn[1], mn[2]);
+        b->max = cls_v3(mx[0], mx[1], mx[2]);
+    }
+    return st;
+}
+
+static cls_status red_sum(const cls_reduce *R, cls_ctx *ctx, cls_status st, double *v, size_t n) {
+    return cls_reduce_all(R, ctx, st, v, n, CLS_REDUCE_F64, CLS_REDUCE_SUM);
+}
+
+static cls_status red_count(const cls_reduce *R, cls_ctx *ctx, cls_status st, uint64_t *v) {
+    return cls_reduce_all(R, ctx, st, v, 1, CLS_REDUCE_U64, CLS_REDUCE_SUM);
+}
+
 /* ---------------------------------------------------------------- pass A: extent */
-typedef struct { cls_box b; double flux; uint64_t n; } extent_state;
+typedef struct { cls_box b; double flux; uint64_t n, n_local; } extent_state;
 
 static inline void box_grow(cls_box *b, cls_vec3 p) {
     if (p.x < b->min.x) b->min.x = p.x;
@@ -769,6 +794,8 @@ static cls_status check_opts(cls_ctx *ctx, cls_resample_opts *o, const cls_resam
         bad = "smooth_uv and smooth_st must lie in (0, 16] cells";
     else if (!(o->min_thickness <= 1)) bad = "min_thickness must be at most 1 (negative: chosen by validation)";
     else if (!(o->h <= 0 || isfinite(o->h))) bad = "h must be finite (<= 0: 4 box sizes)";
+    else if (o->method == CLS_RESAMPLE_NODE_KNN && cls_reduce_spread(o->reduce))
+        bad = "the knn method holds every ray in one process; it cannot be spread over several";
     if (bad)
         return cls_error(ctx, CLS_ERR_USAGE, NULL, 0,
                          "cls_resample_rays: %s — start from cls_resample_opts_default and change what you need", bad);
@@ -880,8 +907,12 @@ static cls_status finish_slab(cls_lightfield *lf, rs_work *w, const deposit_stat
  * o->min_thickness x its longest edge on every axis, plus 1 %. */
 static cls_status pass_box(cls_ctx *ctx, cls_ray_source *src, cls_ray *buf, const cls_resample_opts *o, extent_state *ex,
                            cls_box *box) {
-    *ex = (extent_state){{{INFINITY, INFINITY, INFINITY}, {-INFINITY, -INFINITY, -INFINITY}}, 0, 0};
+    *ex = (extent_state){{{INFINITY, INFINITY, INFINITY}, {-INFINITY, -INFINITY, -INFINITY}}, 0, 0, 0};
     cls_status st = stream_rays(ctx, src, buf, extent_fn, ex);
+    ex->n_local = ex->n;
+    st = red_box(o->reduce, ctx, st, &ex->b);
+    if (!st) st = red_sum(o->reduce, ctx, st, &ex->flux, 1);
+    if (!st) st = red_count(o->reduce, ctx, st, &ex->n);
     if (st) return st;
     if (ex->n == 0) return cls_error(ctx, CLS_ERR_INPUT, src->name, 0, "no rays to resample");
     if (!(ex->flux > 0)) return cls_error(ctx, CLS_ERR_INPUT, src->name, 0, "the rays carry no flux — nothing to resample");
@@ -918,6 +949,10 @@ static cls_status pass_windows(cls_ctx *ctx, cls_ray_source *src, cls_ray *buf, 
     st = stream_rays(ctx, src, buf, window_fn, ws);
     ws->geo = NULL;
     cls_lf_free(geo);
+    st = red_sum(o->reduce, ctx, st, &ws->hist[0][0][0], sizeof ws->hist / sizeof(double));
+    if (!st) st = red_sum(o->reduce, ctx, st, ws->face_flux, CLS_SLABS);
+    if (!st) st = red_sum(o->reduce, ctx, st, &ws->missed_box, 1);
+    if (!st) st = red_sum(o->reduce, ctx, st, &ws->focus[0].w, sizeof ws->focus / (sizeof(double)));
     if (st) return st;
     memset(p, 0, sizeof *p);
     p->nu = o->nu; p->nv = o->nv; p->ns = o->ns; p->nt = o->nt;
@@ -1018,6 +1053,34 @@ static cls_status finish_slabs(cls_ctx *ctx, cls_lightfield *lf, rs_work *w, con
     return CLS_OK;
 }
 
+/* The processes' deposits summed on every process (phi, phi2, cnt; need as the union), the
+ * touched lists made again from need (in node order, as finish_slab sorts them anyway), and
+ * the flux booked inside and outside. */
+static cls_status reduce_deposit(cls_ctx *ctx, const cls_reduce *R, cls_status st, const cls_lightfield *lf, rs_work *w,
+                                 deposit_state *dep) {
+    double booked[3] = {dep->inside, dep->missed_window, dep->missed_box};
+    st = red_sum(R, ctx, st, booked, 3);
+    if (st || !cls_reduce_spread(R)) return st;
+    dep->inside = booked[0];
+    dep->missed_window = booked[1];
+    dep->missed_box = booked[2];
+    size_t cells = cls_lf_slab_cells(lf);
+    for (int k = 0; k < CLS_SLABS && !st; k++) {
+        if (!dep->phi[k]) continue;
+        st = red_sum(R, ctx, st, dep->phi[k], cells);
+        if (!st && dep->phi2[k]) st = red_sum(R, ctx, st, dep->phi2[k], cells);
+        if (!st) st = cls_reduce_all(R, ctx, st, dep->cnt[k], cells, CLS_REDUCE_F32, CLS_REDUCE_SUM);
+        if (!st) st = cls_reduce_all(R, ctx, st, w->need[k], cells, CLS_REDUCE_U8, CLS_REDUCE_MAX);
+        if (st) break;
+        w->ntouched[k] = 0;
+        int ok = 1;
+        for (size_t i = 0; i < cells && ok; i++)
+            if (w->need[k][i]) ok = work_list(w, k, i);
+        if (!ok) st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the list of nodes holding flux");
+    }
+    return st;
+}
+
 /* Pass C of the default and kernel estimates: each ray's flux deposited on the nodes (the hat,
  * the nearest node, or the focus-aware kernel), then the slabs finished. A scoring build
  * keeps no phi2 and its light field has no arrays: its radiance stays in w. */
@@ -1070,7 +1133,8 @@ static cls_status build_deposit(cls_ctx *ctx, cls_ray_source *src, cls_ray *buf,
     st = stream_rays(ctx, src, buf,
                      o->method == CLS_RESAMPLE_KDE ? deposit_kde_fn
                      : o->deposit == CLS_DEPOSIT_NEAREST ? deposit_nearest_fn : deposit_fn, &dep);
-    if (dep.oom) { st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the list of nodes holding flux"); goto done; }
+    if (dep.oom) st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the list of nodes holding flux");
+    st = reduce_deposit(ctx, o->reduce, st, lf, w, &dep);
     if (st) goto done;
     rep->seconds_bin = omp_get_wtime() - t_bin0;
     if (o->progress_fn) o->progress_fn(o->progress_user, 0.7);
@@ -1117,6 +1181,7 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
     st = pass_box(ctx, src, buf, &o, &ex, &box);
     if (st) goto done;
     rep.rays = ex.n;
+    rep.read_local = ex.n_local;
     rep.flux_in = ex.flux;
     rep.seconds_pass1 = omp_get_wtime() - t_start;
     if (o.progress_fn) o.progress_fn(o.progress_user, 0.2);
@@ -1392,6 +1457,10 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
     /* the planes, then the held-out rays binned on them */
     dir_state ds = {{{INFINITY, INFINITY, INFINITY}, {-INFINITY, -INFINITY, -INFINITY}}, {0}, 0};
     st = stream_rays(ctx, src, buf, dir_fn, &ds);
+    uint64_t n_local = ds.n; /* this process's share (all rays with one process) */
+    st = red_box(o.reduce, ctx, st, &ds.b);
+    if (!st) st = red_sum(o.reduce, ctx, st, ds.dir, 6);
+    if (!st) st = red_count(o.reduce, ctx, st, &ds.n);
     if (st) goto done;
     if (ds.n < 2) { st = resample_once(out, ctx, src, &o, rep_out, 0, NULL); goto done; }
     cls_box ext = ds.b;
@@ -1409,12 +1478,20 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
      * 2 RS_VAL_MAX_SHARE rays is streamed (holding it gained nothing at 10^7 rays from the
      * page cache, 6.56-6.69 s against 6.58-6.65 s, and costs 280 MB). Either way the same
      * rays in the same order, so the same numbers. */
-    mem.cap = (size_t)((ds.n + period - 1) / period); /* indices 0, period, 2 period, ... */
-    mem.r = period > 2 ? malloc(mem.cap * sizeof(cls_ray)) : NULL; /* NULL: stream instead */
-    held_state hs = {v, 0, period, 0, &mem};
+    /* this share's indices 0 modulo the period: first_index .. first_index + n_local - 1 */
+    uint64_t i0 = src->first_index, i1 = src->first_index + n_local;
+    mem.cap = (size_t)((i1 + period - 1) / period - (i0 + period - 1) / period);
+    mem.r = period > 2 && mem.cap > 0 ? malloc(mem.cap * sizeof(cls_ray)) : NULL; /* NULL: stream instead */
+    held_state hs = {v, src->first_index, period, 0, &mem};
     st = stream_rays(ctx, src, buf, held_fn, &hs);
+    for (int p = 0; p < v->n && !st; p++) {
+        st = red_sum(o.reduce, ctx, st, v->p[p].held, RS_VAL_CELLS);
+        if (!st) st = red_sum(o.reduce, ctx, st, v->p[p].held2, RS_VAL_CELLS);
+        if (!st) st = red_count(o.reduce, ctx, st, &v->p[p].held_n);
+    }
+    if (!st) st = red_count(o.reduce, ctx, st, &hs.n);
     if (st) goto done;
-    cls_ray_source mem_src = {mem_read, mem_rewind, &mem, src->quantity, src->name};
+    cls_ray_source mem_src = {mem_read, mem_rewind, &mem, src->quantity, src->name, 0};
     cls_ray_source *build = mem.r && mem.n == mem.cap ? &mem_src : &half;
 
     int ncand = 0, best = 0;
@@ -1433,6 +1510,7 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
     }
     cls_resample_report rep;
     st = resample_once(out, ctx, src, &o, &rep, 0, &work);
+    rep.read_local = n_local;
     if (st) { if (rep_out) *rep_out = rep; goto done; }
     st = record_validation(*out, ctx, src, &rep, cand, ncand, best, v, ds.n, period, o.nu, o.nv);
     if (st) { cls_lf_free(*out); *out = NULL; goto done; }

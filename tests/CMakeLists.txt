@@ -36,3 +36,12 @@ endforeach()
 add_test(NAME install_consumer COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer.sh ${CMAKE_BINARY_DIR}
          ${CMAKE_CURRENT_BINARY_DIR}/tmp/install_consumer ${CLS_SANITIZE})
 set_tests_properties(install_consumer PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+# The MPI build (-DCLS_MPI=ON, docs/SCALE.md): N processes against one, with mpirun.
+add_executable(lf_diff lf_diff.c)
+target_link_libraries(lf_diff PRIVATE cls)
+if(CLS_MPI)
+  find_program(MPIEXEC_PROG NAMES mpirun mpiexec REQUIRED)
+  add_test(NAME mpi_run COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/mpi_run.sh ${MPIEXEC_PROG} $<TARGET_FILE:cls_cli>
+           $<TARGET_FILE:lf_diff> ${CLS_DEFAULT_CORPUS} ${CMAKE_CURRENT_BINARY_DIR}/tmp/mpi_run)
+  set_tests_properties(mpi_run PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 1500)
+endif()

@@ -3,7 +3,7 @@
 # calibrate/, resample/, photometry/, export/ and render/ include only core's headers and
 # their own, never each other; generators/ adds acquire (the files it writes); verify/ adds
 # acquire, photometry and generators (the sources it reads); view/ (the browser viewer) includes
-# only core, taking what the command opened; core includes no module.
+# only core, taking what the command opened; cluster/ (the MPI adapter) only core; core includes no module.
 # (Run by ctest like the other tests/cli_*.sh; the arguments are not needed here.)
 set -u
 root="$(cd "$(dirname "$0")/.." && pwd)"
@@ -15,7 +15,7 @@ allowed() { # module -> the other modules' public headers it may include
         *) echo "" ;;
     esac
 }
-for mod in acquire calibrate resample photometry export render generators verify view; do
+for mod in acquire calibrate resample photometry export render generators verify view cluster; do
     own="cls_${mod}.h"
     ok=" $(allowed "$mod") "
     for f in "$root/$mod"/*.c "$root/$mod"/*.cpp "$root/$mod"/*.h; do

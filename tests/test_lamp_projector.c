@@ -338,7 +338,7 @@ static void test_projection(cls_ctx *ctx, const cls_lamp *l, uint64_t nrays) {
 
     /* the canned light source */
     stream s = {l, nrays, 0};
-    cls_ray_source src = {st_read, st_rewind, &s, CLS_LUMINANCE, "lamp:projector"};
+    cls_ray_source src = {st_read, st_rewind, &s, CLS_LUMINANCE, "lamp:projector", 0};
     cls_resample_opts o;
     cls_resample_opts_default(&o);
     cls_resample_report rep;

@@ -166,7 +166,7 @@ static void test_floor_wall(cls_ctx *ctx, const char *tmp) {
     /* the canned source: 10^6 rays of the lamp, resampled with the default options */
     double t0 = omp_get_wtime();
     lamp_rays lr = {lamp, 1000000, 0, 0, 20240611};
-    cls_ray_source src = {lamp_rays_read, lamp_rays_rewind, &lr, cls_lamp_quantity(lamp), "parabolic rays"};
+    cls_ray_source src = {lamp_rays_read, lamp_rays_rewind, &lr, cls_lamp_quantity(lamp), "parabolic rays", 0};
     cls_resample_opts ro;
     cls_resample_opts_default(&ro);
     cls_lightfield *lf = NULL;
@@ -281,7 +281,7 @@ static void test_energy(cls_ctx *ctx, const char *tmp, const char *lamp_name) {
     /* the canned source of the same lamp, from 2e5 rays (the comparison is with its own
      * cls_lf_illuminance, so noise does not matter) */
     lamp_rays lr = {(cls_lamp *)s->lights[0].em.self, 200000, 0, 0, 20240611};
-    cls_ray_source src = {lamp_rays_read, lamp_rays_rewind, &lr, CLS_LUMINANCE, "rays"};
+    cls_ray_source src = {lamp_rays_read, lamp_rays_rewind, &lr, CLS_LUMINANCE, "rays", 0};
     cls_resample_opts ro;
     cls_resample_opts_default(&ro);
     cls_lightfield *lf = NULL;

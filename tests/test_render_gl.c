@@ -36,7 +36,7 @@ static cls_lightfield *make_parabolic(cls_ctx *ctx, uint64_t nrays, int nuv) {
     cls_lamp *lamp;
     if (cls_lamp_create(&lamp, ctx, "parabolic")) return NULL;
     lamp_src ls = {lamp, nrays, 0};
-    cls_ray_source src = {src_read, src_rewind, &ls, CLS_LUMINANCE, "parabolic rays"};
+    cls_ray_source src = {src_read, src_rewind, &ls, CLS_LUMINANCE, "parabolic rays", 0};
     cls_resample_opts o;
     cls_resample_opts_default(&o);
     if (nuv > 0) { o.nu = o.nv = nuv; o.ns = o.nt = 64; } /* the grid is given whole */

@@ -32,7 +32,7 @@ int main(void) {
     CHECK(cls_lamp_create(&lamp, ctx, "disk") == CLS_OK);
     if (!lamp) return t_report("test_resample_kde");
     lamp_rays lr = {lamp, nrays, 0, 0, 77};
-    cls_ray_source src = {lamp_rays_read, lamp_rays_rewind, &lr, cls_lamp_quantity(lamp), "disk rays"};
+    cls_ray_source src = {lamp_rays_read, lamp_rays_rewind, &lr, cls_lamp_quantity(lamp), "disk rays", 0};
 
     cls_resample_opts o;
     cls_resample_opts_default(&o);

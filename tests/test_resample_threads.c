@@ -14,7 +14,7 @@
 static cls_lightfield *build(cls_ctx *ctx, const cls_lamp *lamp, size_t nrays, int threads, cls_resample_report *rep) {
     omp_set_num_threads(threads);
     lamp_rays lr = {lamp, nrays, 0, 0, 4242};
-    cls_ray_source src = {lamp_rays_read, lamp_rays_rewind, &lr, cls_lamp_quantity(lamp), "parabolic rays"};
+    cls_ray_source src = {lamp_rays_read, lamp_rays_rewind, &lr, cls_lamp_quantity(lamp), "parabolic rays", 0};
     cls_resample_opts o;
     cls_resample_opts_default(&o);
     cls_lightfield *lf = NULL;

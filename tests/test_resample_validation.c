@@ -94,7 +94,7 @@ int main(void) {
     static half_src hs;
     hs.r = r;
     hs.parity = 0;
-    cls_ray_source src = {half_read, half_rewind, &hs, CLS_LUMINANCE, "green, even rays"};
+    cls_ray_source src = {half_read, half_rewind, &hs, CLS_LUMINANCE, "green, even rays", 0};
 
     /* the defaults, and the cube that was the default before validation chose the box */
     cls_lightfield *lf[2] = {NULL, NULL};
@@ -119,7 +119,7 @@ int main(void) {
     static half_src all;
     all.r = r;
     all.parity = -1;
-    cls_ray_source whole = {half_read, half_rewind, &all, CLS_LUMINANCE, "green"};
+    cls_ray_source whole = {half_read, half_rewind, &all, CLS_LUMINANCE, "green", 0};
     cls_lightfield *full = NULL;
     cls_resample_report frep;
     cls_resample_opts fo;

@@ -132,7 +132,7 @@ static cls_status ten_rewind(void *u) { ((ten_rays *)u)->next = 0; return CLS_OK
 
 static void test_every(cls_ctx *ctx) {
     ten_rays t = {0};
-    cls_ray_source in = {ten_read, ten_rewind, &t, CLS_LUMINANCE, "ten"};
+    cls_ray_source in = {ten_read, ten_rewind, &t, CLS_LUMINANCE, "ten", 0};
     const uint64_t cases[4][2] = {{3, 1}, {2, 0}, {4, 3}, {1, 0}};
     for (int c = 0; c < 4; c++) {
         cls_ray_source sh;
