@@ -180,15 +180,25 @@ cls_vec3 cls_rig_camera_in_lamp(const double *p, double a_deg, double b_deg) {
     return cls_v3_scale(mat_tvec(R, cls_v3(t[0], t[1], t[2])), -1.0);
 }
 
-int cls_rig_pixel_line(const double *p, double a_deg, double b_deg, double px, double py,
-                       cls_vec3 *origin, cls_vec3 *w) {
+void cls_rig_pose_at(cls_rig_pose *pose, const double *p, double a_deg, double b_deg) {
+    double t[3];
+    cls_rig_lamp_to_camera(p, a_deg, b_deg, pose->R, t);
+    pose->origin = cls_v3_scale(mat_tvec(pose->R, cls_v3(t[0], t[1], t[2])), -1.0);
+}
+
+int cls_rig_pose_line(const cls_rig_pose *pose, const double *p, double px, double py, cls_vec3 *origin, cls_vec3 *w) {
     cls_vec3 d;
     if (!cls_cam_unproject(p, px, py, &d)) return 0;
-    double R[9], t[3];
-    cls_rig_lamp_to_camera(p, a_deg, b_deg, R, t);
-    *origin = cls_v3_scale(mat_tvec(R, cls_v3(t[0], t[1], t[2])), -1.0);
-    *w = cls_v3_scale(mat_tvec(R, d), -1.0);
+    *origin = pose->origin;
+    *w = cls_v3_scale(mat_tvec(pose->R, d), -1.0);
     return 1;
+}
+
+int cls_rig_pixel_line(const double *p, double a_deg, double b_deg, double px, double py,
+                       cls_vec3 *origin, cls_vec3 *w) {
+    cls_rig_pose pose;
+    cls_rig_pose_at(&pose, p, a_deg, b_deg);
+    return cls_rig_pose_line(&pose, p, px, py, origin, w);
 }
 
 void cls_gonio_angles_for_direction(cls_vec3 v, double *a_deg, double *b_deg) {

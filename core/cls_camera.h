@@ -83,6 +83,12 @@ int cls_rig_project(const double *p, double a_deg, double b_deg, cls_vec3 xl, do
  * light the pixel records). 0 when undistortion fails. */
 int cls_rig_pixel_line(const double *p, double a_deg, double b_deg, double px, double py,
                        cls_vec3 *origin, cls_vec3 *w);
+/* cls_rig_pixel_line in two steps, for the many pixels of one goniometer position: the pose
+ * once (the rig's rotation, the camera centre in the lamp frame), then each pixel's line —
+ * the same numbers, without the rotations' trigonometry per pixel. */
+typedef struct cls_rig_pose { double R[9]; cls_vec3 origin; } cls_rig_pose;
+void cls_rig_pose_at(cls_rig_pose *pose, const double *p, double a_deg, double b_deg);
+int cls_rig_pose_line(const cls_rig_pose *pose, const double *p, double px, double py, cls_vec3 *origin, cls_vec3 *w);
 /* Camera centre in the lamp frame (for coverage and distance). */
 cls_vec3 cls_rig_camera_in_lamp(const double *p, double a_deg, double b_deg);
 /* Goniometer angles (degrees, A in [-90, 90], B in (-180, 180]) that put the nominal camera

@@ -381,6 +381,8 @@ static void render_lamp_frame(const cls_lamp *lamp, const sensor *s, lamp_frame 
     int cull = box_rect(s->p, f->A, f->B, box, rect);
     static const double off[2] = {-0.25, 0.25};
     double vlmax = 0.0;
+    cls_rig_pose pose; /* the frame's pose once: cls_rig_pixel_line's numbers */
+    cls_rig_pose_at(&pose, s->p, f->A, f->B);
     for (int j = 0; j < f->roi[3]; j++) {
         int y = f->roi[1] + j;
         for (int i = 0; i < f->roi[2]; i++) {
@@ -395,7 +397,7 @@ static void render_lamp_frame(const cls_lamp *lamp, const sensor *s, lamp_frame 
             for (int a = 0; a < 2; a++)
                 for (int b = 0; b < 2; b++) {
                     cls_vec3 o, w;
-                    if (!cls_rig_pixel_line(s->p, f->A, f->B, x + off[b], y + off[a], &o, &w)) continue;
+                    if (!cls_rig_pose_line(&pose, s->p, x + off[b], y + off[a], &o, &w)) continue;
                     sum += cls_lamp_radiance(lamp, o, w);
                     n++;
                 }
@@ -413,9 +415,9 @@ static const double tgt_t[3] = {-0.5 * (SC_TGT_COLS - 1) * SC_TGT_SQ, -0.5 * (SC
 
 /* Board coordinates where the pixel line meets the plate plane; 0 when it does not (in
  * front of the camera). */
-static int board_point(const double *p, double A, double B, double px, double py, double *bx, double *by) {
+static int board_point(const cls_rig_pose *pose, const double *p, double px, double py, double *bx, double *by) {
     cls_vec3 o, w;
-    if (!cls_rig_pixel_line(p, A, B, px, py, &o, &w)) return 0;
+    if (!cls_rig_pose_line(pose, p, px, py, &o, &w)) return 0;
     if (!(o.z > 0.0) || !(w.z > 0.0)) return 0;
     double sp = o.z / w.z; /* X = o - sp w, along the line toward the lamp */
     *bx = o.x - sp * w.x - tgt_t[0];
@@ -460,9 +462,9 @@ static double region_luminance(int id) {
     int ix = id / 5, iy = id % 5;
     return (ix >= 1 && ix <= 3 && iy >= 1 && iy <= 3) ? SC_TGT_WHITE : SC_TGT_BG;
 }
-static int region_at(const double *p, double A, double B, double px, double py) {
+static int region_at(const cls_rig_pose *pose, const double *p, double px, double py) {
     double bx, by;
-    return board_point(p, A, B, px, py, &bx, &by) ? region_of(bx, by) : -1;
+    return board_point(pose, p, px, py, &bx, &by) ? region_of(bx, by) : -1;
 }
 
 #define TB 8 /* block of pixels tested as a whole */
@@ -484,11 +486,13 @@ static uint64_t jitter_hash(uint64_t pixel, uint64_t sub, double A, double B) {
  * (W/TB+1)*(H/TB+1) ints. */
 static void render_target(const sensor *s, double A, double B, int *corner, float *L) {
     const int nbx = (SC_W + TB - 1) / TB, nby = (SC_H + TB - 1) / TB;
+    cls_rig_pose pose; /* the pose once: cls_rig_pixel_line's numbers */
+    cls_rig_pose_at(&pose, s->p, A, B);
 #pragma omp parallel for schedule(static)
     for (int by = 0; by <= nby; by++)
         for (int bx = 0; bx <= nbx; bx++) {
             int x = bx * TB < SC_W ? bx * TB : SC_W, y = by * TB < SC_H ? by * TB : SC_H;
-            corner[by * (nbx + 1) + bx] = region_at(s->p, A, B, x - 0.5, y - 0.5);
+            corner[by * (nbx + 1) + bx] = region_at(&pose, s->p, x - 0.5, y - 0.5);
         }
 #pragma omp parallel for schedule(dynamic, 1)
     for (int by = 0; by < nby; by++) {
@@ -506,7 +510,7 @@ static void render_target(const sensor *s, double A, double B, int *corner, floa
             }
             int w = x1 - x0 + 1;
             for (int y = y0; y <= y1; y++)
-                for (int x = x0; x <= x1; x++) pc[(y - y0) * w + (x - x0)] = region_at(s->p, A, B, x - 0.5, y - 0.5);
+                for (int x = x0; x <= x1; x++) pc[(y - y0) * w + (x - x0)] = region_at(&pose, s->p, x - 0.5, y - 0.5);
             for (int y = y0; y < y1; y++)
                 for (int x = x0; x < x1; x++) {
                     const int *c = &pc[(y - y0) * w + (x - x0)];
@@ -523,7 +527,7 @@ static void render_target(const sensor *s, double A, double B, int *corner, floa
                                 uint64_t hsh = jitter_hash((uint64_t)y * SC_W + (uint64_t)x, (uint64_t)(sy * 4 + sx), A, B);
                                 double jx = (double)(hsh & 0xffffffffu) / 4294967296.0;
                                 double jy = (double)(hsh >> 32) / 4294967296.0;
-                                sum += region_luminance(region_at(s->p, A, B, x - 0.5 + 0.25 * (sx + jx), y - 0.5 + 0.25 * (sy + jy)));
+                                sum += region_luminance(region_at(&pose, s->p, x - 0.5 + 0.25 * (sx + jx), y - 0.5 + 0.25 * (sy + jy)));
                             }
                         v = sum / 16.0;
                     }
