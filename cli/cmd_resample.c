@@ -354,9 +354,10 @@ int cmd_resample(int argc, char **argv) {
         if (!shares) st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
         else st = cls_cluster_gather_u64(cli_cluster, ctx, rep.read_local, shares);
         if (!st && !cli_quiet)
-            fprintf(stderr, "cls: process %d of %d read %llu of the %llu %s\n", cli_rank, cli_ranks,
-                    (unsigned long long)rep.read_local, (unsigned long long)(is_set ? shares_total(shares) : rep.rays),
-                    is_set ? "frames" : "rays");
+            fprintf(stderr, "cls: process %d of %d read %llu of the %llu %s (%.2f s of %.2f s in combining the sums)\n",
+                    cli_rank, cli_ranks, (unsigned long long)rep.read_local,
+                    (unsigned long long)(is_set ? shares_total(shares) : rep.rays), is_set ? "frames" : "rays",
+                    cls_cluster_seconds(cli_cluster), rep.seconds_total);
     }
     if (!st && cli_rank == 0) st = cls_lf_write_exr(ctx, out, lf); /* one file, from rank 0 */
     rc = 0;

@@ -32,6 +32,8 @@ int cls_cluster_rank(const cls_cluster *c); /* 0 .. size - 1; 0 for NULL */
 int cls_cluster_size(const cls_cluster *c); /* 1 for NULL */
 /* The combination the library's spread computations take; NULL with one process. Owned by c. */
 const cls_reduce *cls_cluster_reduce(const cls_cluster *c);
+/* Seconds this process spent in the combinations so far (waiting for the others included). */
+double cls_cluster_seconds(const cls_cluster *c);
 /* Every process's v, in rank order, into out[0 .. size) on every process. */
 cls_status cls_cluster_gather_u64(const cls_cluster *c, cls_ctx *ctx, uint64_t v, uint64_t *out);
 /* Ends the process's part: exit status 0 leaves cleanly (MPI_Finalize); any other aborts the

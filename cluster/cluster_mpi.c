@@ -12,6 +12,7 @@
 
 struct cls_cluster {
     int rank, size, joined; /* joined: MPI_Init was called (a launcher started us) */
+    double seconds;         /* spent in the combinations (MPI_Wtime) */
     MPI_Comm leave_comm;    /* a duplicate of MPI_COMM_WORLD for cls_cluster_leave's barrier,
                                which so never meets another process's pending collective */
     cls_reduce red;
@@ -28,7 +29,8 @@ static cls_status mpi_error(cls_ctx *ctx, const char *what, int rc) {
 }
 
 static cls_status mpi_all(void *user, cls_ctx *ctx, void *v, size_t n, cls_reduce_type type, cls_reduce_op op) {
-    (void)user;
+    cls_cluster *c = user;
+    double t0 = MPI_Wtime();
     MPI_Datatype dt;
     size_t esz;
     switch (type) {
@@ -45,8 +47,11 @@ static cls_status mpi_all(void *user, cls_ctx *ctx, void *v, size_t n, cls_reduc
         int rc = MPI_Allreduce(MPI_IN_PLACE, (char *)v + off * esz, (int)m, dt, mop, MPI_COMM_WORLD);
         if (rc != MPI_SUCCESS) return mpi_error(ctx, "MPI_Allreduce", rc);
     }
+    c->seconds += MPI_Wtime() - t0;
     return CLS_OK;
 }
+
+double cls_cluster_seconds(const cls_cluster *c) { return c ? c->seconds : 0.0; }
 
 cls_status cls_cluster_join(cls_cluster **out, cls_ctx *ctx, int *argc, char ***argv) {
     *out = calloc(1, sizeof **out);

@@ -25,6 +25,7 @@ cls_status cls_cluster_join(cls_cluster **out, cls_ctx *ctx, int *argc, char ***
 int cls_cluster_rank(const cls_cluster *c) { (void)c; return 0; }
 int cls_cluster_size(const cls_cluster *c) { (void)c; return 1; }
 const cls_reduce *cls_cluster_reduce(const cls_cluster *c) { (void)c; return NULL; }
+double cls_cluster_seconds(const cls_cluster *c) { (void)c; return 0.0; }
 
 cls_status cls_cluster_gather_u64(const cls_cluster *c, cls_ctx *ctx, uint64_t v, uint64_t *out) {
     (void)c;

@@ -1496,6 +1496,14 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
 
     int ncand = 0, best = 0;
     st = choose_candidate(ctx, build, v, 2 * hs.n, &o, auto_box, auto_grid, cand, &work, &ncand, &best);
+    /* Several processes: rank 0's choice for all. They scored the same grids, but the
+     * predictions' sums follow each one's threads, so a tie could fall either way, and the
+     * processes must go on with one build. */
+    if (cls_reduce_spread(o.reduce)) {
+        int pick = o.reduce->rank == 0 ? best : 0;
+        st = cls_reduce_all(o.reduce, ctx, st, &pick, 1, CLS_REDUCE_I32, CLS_REDUCE_SUM);
+        if (!st) best = pick;
+    }
     if (st) goto done;
     double t_val = omp_get_wtime() - t0;
 
