@@ -110,10 +110,13 @@ void rs_val_add_ray(rs_val *v, const cls_ray *r);
  * L = (float)(phi[k][i] / G[k][i]) (0 where G is 0), as the build stores it: phi the spread
  * deposit, G the node etendues, both needed only at the listed nodes (G[k] NULL: the slab
  * holds no flux). list[k]: slab k's nlist[k] nodes in a fixed order, every node with L > 0
- * among them (the build's touched nodes): only those are visited. */
-int rs_val_predict(rs_val *v, const cls_lightfield *lf, const double *const phi[CLS_SLABS], const float *const G[CLS_SLABS],
-                   const size_t *const list[CLS_SLABS], const size_t nlist[CLS_SLABS], uint64_t lines,
-                   double *pred, double *pred2);
+ * among them (the build's touched nodes): only those are visited. R (NULL: one process): the
+ * processes share the nodes and add their counts, the same numbers as one process's.
+ * CLS_ERR_NOMEM (in ctx) when out of memory. */
+cls_status rs_val_predict(cls_ctx *ctx, const cls_reduce *R, rs_val *v, const cls_lightfield *lf,
+                          const double *const phi[CLS_SLABS], const float *const G[CLS_SLABS],
+                          const size_t *const list[CLS_SLABS], const size_t nlist[CLS_SLABS], uint64_t lines,
+                          double *pred, double *pred2);
 /* Per-plane error and noise (NaN where a plane has too few held-out rays); returns the RMS
  * error over the scored planes (NaN when none). */
 double rs_val_score(rs_val *v, const double *pred, const double *pred2, double *err, double *noise);

@@ -1317,9 +1317,9 @@ static cls_status score_candidate(cls_ctx *ctx, cls_ray_source *half, rs_val *v,
     uint64_t lines = held * 10;
     if (lines < 1000000) lines = 1000000;
     if (lines > 8000000) lines = 8000000;
-    int ok = rs_val_predict(v, lf, (const double *const *)w->phi, G, list, nlist, lines, c->pred, c->pred + nv);
+    st = rs_val_predict(ctx, o->reduce, v, lf, (const double *const *)w->phi, G, list, nlist, lines, c->pred, c->pred + nv);
     cls_lf_free(lf);
-    if (!ok) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the validation");
+    if (st) return st;
     c->score = rs_val_score(v, c->pred, c->pred + nv, c->err, c->noise);
     c->coverage = rc.coverage;
     c->gain = c->gain_sd = NAN;

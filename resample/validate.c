@@ -92,12 +92,13 @@ static inline float node_L(const double *phi, const float *G, size_t i) {
     return G[i] > 0 ? (float)(phi[i] / G[i]) : 0.0f;
 }
 
-int rs_val_predict(rs_val *v, const cls_lightfield *lf, const double *const phi[CLS_SLABS], const float *const Gk[CLS_SLABS],
-                   const size_t *const list[CLS_SLABS], const size_t nlist[CLS_SLABS], uint64_t lines,
-                   double *pred, double *pred2) {
+cls_status rs_val_predict(cls_ctx *ctx, const cls_reduce *R, rs_val *v, const cls_lightfield *lf,
+                          const double *const phi[CLS_SLABS], const float *const Gk[CLS_SLABS],
+                          const size_t *const list[CLS_SLABS], const size_t nlist[CLS_SLABS], uint64_t lines,
+                          double *pred, double *pred2) {
     memset(pred, 0, (size_t)v->n * RS_VAL_CELLS * sizeof(double));
     memset(pred2, 0, (size_t)v->n * RS_VAL_CELLS * sizeof(double));
-    if (v->n == 0) return 1;
+    if (v->n == 0) return CLS_OK;
     double total = 0;
     for (int k = 0; k < CLS_SLABS; k++) {
         if (!Gk[k]) continue;
@@ -108,14 +109,20 @@ int rs_val_predict(rs_val *v, const cls_lightfield *lf, const double *const phi[
             if (L > 0) total += (double)L * G[i];
         }
     }
-    if (!(total > 0) || lines == 0) return 1;
+    if (!(total > 0) || lines == 0) return CLS_OK;
+    /* several processes: each draws the lines of its blocks of 256 listed nodes (every node's
+     * lines come from its own random stream), and the counts, whole numbers, add up exactly */
+    int spread = cls_reduce_spread(R), part = spread ? R->rank : 0, nparts = spread ? R->size : 1;
     /* lines of equal flux, as many per node as its flux share (rounded at random, so the
      * expected flux of every node is kept) */
     double per_line = total / (double)lines;
     int nthreads = omp_get_max_threads();
     size_t nv = (size_t)v->n * RS_VAL_CELLS;
     double *acc = calloc((size_t)nthreads * nv, sizeof(double));
-    if (!acc) return 0;
+    if (!acc) {
+        cls_status st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the validation");
+        return cls_reduce_all(R, ctx, st, NULL, 0, CLS_REDUCE_F64, CLS_REDUCE_SUM);
+    }
 #pragma omp parallel
     {
         double *mine = acc + (size_t)omp_get_thread_num() * nv;
@@ -129,6 +136,7 @@ int rs_val_predict(rs_val *v, const cls_lightfield *lf, const double *const phi[
             const size_t *lk = list[k];
 #pragma omp for schedule(dynamic, 256)
             for (size_t j = 0; j < nlist[k]; j++) {
+                if ((int)((j / 256) % (size_t)nparts) != part) continue;
                 size_t idx = lk[j];
                 float L = node_L(ph, G, idx);
                 if (!(L > 0)) continue;
@@ -157,12 +165,14 @@ int rs_val_predict(rs_val *v, const cls_lightfield *lf, const double *const phi[
     }
     for (int t = 0; t < nthreads; t++)
         for (size_t i = 0; i < nv; i++) pred[i] += acc[(size_t)t * nv + i];
+    free(acc);
+    cls_status st = cls_reduce_all(R, ctx, CLS_OK, pred, nv, CLS_REDUCE_F64, CLS_REDUCE_SUM);
+    if (st) return st;
     for (size_t i = 0; i < nv; i++) {
         pred2[i] = pred[i] * per_line * per_line; /* equal weights: sum of squares */
         pred[i] *= per_line;
     }
-    free(acc);
-    return 1;
+    return CLS_OK;
 }
 
 double rs_val_score(rs_val *v, const double *pred, const double *pred2, double *err, double *noise) {
