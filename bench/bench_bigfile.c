@@ -104,7 +104,7 @@ int main(int argc, char **argv) {
     json_object *val = NULL;
     if (o) json_object_object_get_ex(o, "validation", &val);
     printf("  cls resample: %.1f s wall (its own total %.1f s, validation %.1f s), peak RSS %.0f MiB, %.1f M rays/s\n",
-           secs, bench_jnum(o, "seconds"), bench_jnum(val, "seconds"), rss, (double)n / 1e6 / secs);
+           secs, bench_jnum(o, "time_s"), bench_jnum(val, "time_s"), rss, (double)n / 1e6 / secs);
     json_object_put(o);
     return 0;
 }

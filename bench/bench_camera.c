@@ -45,13 +45,13 @@ int main(int argc, char **argv) {
     if (bench_run(a2, out, &s, &m) != 0) { fprintf(stderr, "calibrate failed\n"); return 1; }
     j = json_object_from_file(out);
     printf("calibrate: %.2f s wall (corner detection %.2f s, Ceres solve %.3f s), peak %.0f MiB; %.0f views, "
-           "%.0f corners, rms %.4f px\n", s, bench_jnum(j, "seconds_detect"), bench_jnum(j, "seconds_solve"), m, bench_jnum(j, "views_used"),
+           "%.0f corners, rms %.4f px\n", s, bench_jnum(j, "time_detect_s"), bench_jnum(j, "time_solve_s"), m, bench_jnum(j, "views_used"),
            bench_jnum(j, "points"), bench_jnum(j, "reprojection_rms_px"));
     json_object_put(j);
     char *a3[] = {"cls", "resample", set, "-o", exr, "--json", NULL};
     if (bench_run(a3, out, &s, &m) != 0) { fprintf(stderr, "resample failed\n"); return 1; }
     j = json_object_from_file(out);
-    double n = bench_jnum(j, "rays"), rs = bench_jnum(j, "seconds"), rf = bench_jnum(j, "seconds_frames");
+    double n = bench_jnum(j, "rays"), rs = bench_jnum(j, "time_s"), rf = bench_jnum(j, "time_frames_s");
     printf("resample:  %.2f s wall, peak %.0f MiB; %.3g radiance samples (calibrated pixels in the windows):\n"
            "           %.3g pixels/s over the whole command, %.3g pixels/s in the resampler (%.2f s), of which the\n"
            "           frame pass (reading the PNGs, HDR merge, pixel lines) takes %.2f s (%.3g pixels/s)\n",
