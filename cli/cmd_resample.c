@@ -5,6 +5,7 @@
 #include <libgen.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 
 static void resample_help(FILE *f) {
     fprintf(f, "usage: cls resample INPUT -o F.cls.exr [--res NU,NV,NS,NT] [--box X0,Y0,Z0,X1,Y1,Z1]\n"
@@ -162,14 +163,14 @@ cls_status cli_resample_file(cls_ctx *ctx, const char *in, const cls_resample_op
     }
     /* under mpirun (docs/SCALE.md): this process reads its contiguous share of the rays */
     const cls_reduce *R = o->reduce;
+    uint64_t all = src.kind == CLS_SRC_TM25 ? cls_tm25_get_header(src.tm25)->rays : 0, first = 0, end = all;
     if (cls_reduce_spread(R)) {
         if (src.kind != CLS_SRC_TM25) {
             cls_source_close(&src);
             return cls_error(ctx, CLS_ERR_USAGE, in, 0, "a far-field file's rays are drawn, not read: resample it as one "
                              "process (without mpirun)");
         }
-        uint64_t first, end;
-        cls_reduce_share(cls_tm25_get_header(src.tm25)->rays, R->rank, R->size, &first, &end);
+        cls_reduce_share(all, R->rank, R->size, &first, &end);
         st = cls_tm25_set_range(src.tm25, first, end);
         if (st) { cls_source_close(&src); return st; }
         src.whole.first_index = src.rays.first_index = first;
@@ -182,6 +183,11 @@ cls_status cli_resample_file(cls_ctx *ctx, const char *in, const cls_resample_op
         st = cls_ff_ray_source(&rs, ctx, src.ff, ff_rays, 1);
     if (st) { cls_source_close(&src); return st; }
     cls_resample_opts oo = *o;
+    if (src.kind == CLS_SRC_TM25) { /* what one pass reads: the whole file, or this process's range */
+        struct stat sb;
+        if (stat(in, &sb) == 0 && sb.st_size > 0 && all > 0)
+            oo.source_bytes = (uint64_t)((double)sb.st_size * (double)(end - first) / (double)all);
+    }
     oo.progress_fn = cli_progress;
     oo.progress_user = (void *)"resample";
     /* A far-field file's opening keeps the cube: the validation planes (within about 63 deg,

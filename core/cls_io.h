@@ -111,6 +111,11 @@ int cls_json_value_end(const char *buf, size_t len, size_t pos, size_t *end);
  * sparsely but in clusters: one fault per 2 MiB instead of per 4 KiB page. Pages already
  * touched are unaffected; the hint never fails. */
 void cls_mem_hint_huge(void *p, size_t bytes);
+/* The memory this process may fill, in bytes: the machine's physical memory, or the
+ * cgroup's limit (memory.max, cgroup v2) where that is lower; 0 if neither can be read.
+ * The page cache counts against both, so a file larger than half of it is read from the
+ * disk again on every pass. */
+uint64_t cls_mem_physical(void);
 
 #ifdef __cplusplus
 }

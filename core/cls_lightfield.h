@@ -82,6 +82,10 @@ typedef struct cls_lf_params {
     int geometry_only;               /* no arrays at all: slabs, box and h (L[k] etc. NULL).
                                         A caller that points L[k] at arrays it owns sets
                                         them back to NULL before cls_lf_free. */
+    int small_pages;                 /* no huge-page hint for the arrays (cls_mem_hint_huge):
+                                        a large light field written at few of its nodes then
+                                        holds only the pages it writes, at the cost of more
+                                        page faults */
 } cls_lf_params;
 
 /* Allocates a zeroed light field (checks the grid against the context's limits). */

@@ -69,9 +69,11 @@ cls_status cls_lf_create(cls_lightfield **out, cls_ctx *ctx, const cls_lf_params
             lf->weight[k] = calloc(cells, sizeof(float));
             lf->sigma[k] = calloc(cells, sizeof(float));
         }
-        cls_mem_hint_huge(lf->L[k], cells * sizeof(float));
-        cls_mem_hint_huge(lf->weight[k], cells * sizeof(float));
-        cls_mem_hint_huge(lf->sigma[k], cells * sizeof(float));
+        if (!p->small_pages) {
+            cls_mem_hint_huge(lf->L[k], cells * sizeof(float));
+            cls_mem_hint_huge(lf->weight[k], cells * sizeof(float));
+            cls_mem_hint_huge(lf->sigma[k], cells * sizeof(float));
+        }
         if (!lf->L[k] || (p->with_stats && (!lf->weight[k] || !lf->sigma[k]))) {
             cls_lf_free(lf);
             return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0,

@@ -62,6 +62,13 @@ typedef struct cls_resample_opts {
      * (to the order of the additions). Pixels: each process reads frames
      * [n rank / size, n (rank + 1) / size) of src. Not with the knn method. Borrowed. */
     const cls_reduce *reduce;
+    /* Bytes one pass over src reads from its file (the file's size, or this process's byte
+     * range of it); 0: unknown. Beyond 2 x 10^7 rays the validation builds its candidates
+     * from a share of 10^7 rays: it is held in memory (560 MB) when the file is larger than
+     * half of cls_mem_physical() (or its size is unknown), since then every pass would read
+     * the disk; a smaller file stays in the page cache and its share is streamed from it
+     * (docs/RESAMPLING.md, "Large files"). The same numbers either way. */
+    uint64_t source_bytes;
 } cls_resample_opts;
 
 #define CLS_RESAMPLE_MAX_CAND 3

@@ -89,6 +89,11 @@ double rs_focus_depth(const rs_focus_moments *m, double dmax);
 #define RS_VAL_MAX CLS_LF_MAX_CHECKS        /* planes: 3 per direction, 6 directions */
 #define RS_VAL_MIN_RAYS 1000                /* held-out rays a plane needs to be scored */
 #define RS_VAL_MAX_SHARE 10000000           /* rays in each share of the split, at most */
+#define RS_HUGE_MAX_RAYS 20000000           /* rays up to which the deposit grids and the light
+                                               field get huge pages: their page faults are then
+                                               a large part of the run (0.1-0.3 s a build);
+                                               beyond, the resident memory matters more
+                                               (docs/RESAMPLING.md, "Large files") */
 
 typedef struct rs_val_plane {
     int face, axis, sign;     /* the direction (a face index), its axis and sign */

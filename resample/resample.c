@@ -167,6 +167,7 @@ typedef struct {
     size_t *touched[CLS_SLABS]; /* the nodes with need set (all others are zero everywhere) */
     size_t ntouched[CLS_SLABS], touched_cap[CLS_SLABS];
     int used[CLS_SLABS];        /* the last build deposited on slab k */
+    int small_pages;            /* no huge-page hint (more than RS_HUGE_MAX_RAYS rays) */
 } rs_work;
 
 static void work_free_slab(rs_work *w, int k) {
@@ -184,9 +185,9 @@ static void work_free(rs_work *w) {
     for (int k = 0; k < CLS_SLABS; k++) work_free_slab(w, k);
 }
 
-static void *work_alloc(size_t n, size_t size) {
+static void *work_alloc(const rs_work *w, size_t n, size_t size) {
     void *p = calloc(n, size);
-    cls_mem_hint_huge(p, n * size);
+    if (!w->small_pages) cls_mem_hint_huge(p, n * size);
     return p;
 }
 
@@ -197,10 +198,10 @@ static int work_slab(rs_work *w, int k, size_t cells, int scoring) {
     if (w->cap[k] < cells) {
         work_free_slab(w, k);
         if (cells < w->reserve) cells = w->reserve;
-        w->phi[k] = work_alloc(cells, sizeof(double));
-        w->cnt[k] = work_alloc(cells, sizeof(float));
-        w->G[k] = work_alloc(cells, sizeof(float));
-        w->need[k] = work_alloc(cells, 1);
+        w->phi[k] = work_alloc(w, cells, sizeof(double));
+        w->cnt[k] = work_alloc(w, cells, sizeof(float));
+        w->G[k] = work_alloc(w, cells, sizeof(float));
+        w->need[k] = work_alloc(w, cells, 1);
         if (!w->phi[k] || !w->cnt[k] || !w->G[k] || !w->need[k]) {
             work_free_slab(w, k);
             return 0;
@@ -215,7 +216,7 @@ static int work_slab(rs_work *w, int k, size_t cells, int scoring) {
             w->need[k][i] = 0;
         }
     }
-    if (!scoring && !w->phi2[k] && !(w->phi2[k] = work_alloc(w->cap[k], sizeof(double)))) return 0;
+    if (!scoring && !w->phi2[k] && !(w->phi2[k] = work_alloc(w, w->cap[k], sizeof(double)))) return 0;
     w->ntouched[k] = 0;
     return 1;
 }
@@ -1184,6 +1185,7 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
     rep.read_local = ex.n_local;
     rep.flux_in = ex.flux;
     rep.seconds_pass1 = omp_get_wtime() - t_start;
+    if (!work) local.small_pages = ex.n > RS_HUGE_MAX_RAYS; /* the validation sets its own */
     if (o.progress_fn) o.progress_fn(o.progress_user, 0.2);
 
     /* B: st windows */
@@ -1193,6 +1195,7 @@ static cls_status resample_once(cls_lightfield **out, cls_ctx *ctx, cls_ray_sour
     st = pass_windows(ctx, src, buf, &o, box, ex.flux, ws, &p);
     if (st) goto done;
     p.with_stats = !scoring;
+    p.small_pages = w->small_pages;
     /* a scoring build's light field has no arrays: its radiance is phi / G in the work
      * (fresh arrays would be faulted in again by every build) */
     p.geometry_only = scoring && o.method != CLS_RESAMPLE_NODE_KNN;
@@ -1473,15 +1476,20 @@ cls_status cls_resample_rays(cls_lightfield **out, cls_ctx *ctx, cls_ray_source 
     uint64_t period = 2;
     if (ds.n > 2 * (uint64_t)RS_VAL_MAX_SHARE) period = 2 * ((ds.n + 2 * (uint64_t)RS_VAL_MAX_SHARE - 1) / (2 * (uint64_t)RS_VAL_MAX_SHARE));
     if ((st = cls_ray_source_every(&half, ctx, src, period, 0)) != CLS_OK) goto done;
-    /* A large file (period > 2) is read again on every pass, from the disk once it exceeds
-     * the page cache, so its build share is held (10^7 rays, 560 MB); a file of up to
-     * 2 RS_VAL_MAX_SHARE rays is streamed (holding it gained nothing at 10^7 rays from the
-     * page cache, 6.56-6.69 s against 6.58-6.65 s, and costs 280 MB). Either way the same
-     * rays in the same order, so the same numbers. */
+    work.small_pages = ds.n > RS_HUGE_MAX_RAYS;
+    /* A large file (period > 2) that the page cache cannot keep (more than half the memory,
+     * or of unknown size) is read from the disk on every pass, so its build share is held
+     * (10^7 rays, 560 MB); otherwise the share is streamed: from the page cache a pass costs
+     * little (10^8 rays without huge pages: 36.2 s streamed, 315 MiB, against 31.2 s held,
+     * 805 MiB), and a file of up to 2 RS_VAL_MAX_SHARE rays gained nothing (10^7 rays:
+     * 6.56-6.69 s against 6.58-6.65 s). Either way the same rays in the same order, so the
+     * same numbers ("Large files", docs/RESAMPLING.md). */
+    uint64_t phys = cls_mem_physical();
+    int hold = period > 2 && (o.source_bytes == 0 || phys == 0 || o.source_bytes > phys / 2);
     /* this share's indices 0 modulo the period: first_index .. first_index + n_local - 1 */
     uint64_t i0 = src->first_index, i1 = src->first_index + n_local;
     mem.cap = (size_t)((i1 + period - 1) / period - (i0 + period - 1) / period);
-    mem.r = period > 2 && mem.cap > 0 ? malloc(mem.cap * sizeof(cls_ray)) : NULL; /* NULL: stream instead */
+    mem.r = hold && mem.cap > 0 ? malloc(mem.cap * sizeof(cls_ray)) : NULL; /* NULL: stream instead */
     held_state hs = {v, src->first_index, period, 0, &mem};
     st = stream_rays(ctx, src, buf, held_fn, &hs);
     for (int p = 0; p < v->n && !st; p++) {
