@@ -189,9 +189,13 @@ void cls_rig_pose_at(cls_rig_pose *pose, const double *p, double a_deg, double b
 int cls_rig_pose_line(const cls_rig_pose *pose, const double *p, double px, double py, cls_vec3 *origin, cls_vec3 *w) {
     cls_vec3 d;
     if (!cls_cam_unproject(p, px, py, &d)) return 0;
+    cls_rig_pose_dir(pose, d, origin, w);
+    return 1;
+}
+
+void cls_rig_pose_dir(const cls_rig_pose *pose, cls_vec3 d, cls_vec3 *origin, cls_vec3 *w) {
     *origin = pose->origin;
     *w = cls_v3_scale(mat_tvec(pose->R, d), -1.0);
-    return 1;
 }
 
 int cls_rig_pixel_line(const double *p, double a_deg, double b_deg, double px, double py,

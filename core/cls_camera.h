@@ -89,6 +89,9 @@ int cls_rig_pixel_line(const double *p, double a_deg, double b_deg, double px, d
 typedef struct cls_rig_pose { double R[9]; cls_vec3 origin; } cls_rig_pose;
 void cls_rig_pose_at(cls_rig_pose *pose, const double *p, double a_deg, double b_deg);
 int cls_rig_pose_line(const cls_rig_pose *pose, const double *p, double px, double py, cls_vec3 *origin, cls_vec3 *w);
+/* cls_rig_pose_line's second half, for a caller that keeps each pixel's camera-frame
+ * direction d (cls_cam_unproject's, which depends on the lens only): the same numbers. */
+void cls_rig_pose_dir(const cls_rig_pose *pose, cls_vec3 d, cls_vec3 *origin, cls_vec3 *w);
 /* Camera centre in the lamp frame (for coverage and distance). */
 cls_vec3 cls_rig_camera_in_lamp(const double *p, double a_deg, double b_deg);
 /* Goniometer angles (degrees, A in [-90, 90], B in (-180, 180]) that put the nominal camera

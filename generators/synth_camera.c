@@ -121,6 +121,9 @@ typedef struct sensor {
     double p[CLS_RIG_COUNT]; /* true rig */
     float *dsnu;             /* fixed offset pattern (DN), W*H */
     float *vig;              /* vignetting at pixel centres, W*H */
+    cls_vec3 *sub;           /* camera-frame directions of each pixel's 2 x 2 sub-pixel
+                                samples (cls_cam_unproject, the lens only), 4*W*H; x NaN
+                                where undistortion fails */
     double ref_true;         /* true luminance of the standard */
 } sensor;
 
@@ -379,7 +382,6 @@ static void render_lamp_frame(const cls_lamp *lamp, const sensor *s, lamp_frame 
     cls_box box = cls_lamp_box(lamp);
     double rect[4];
     int cull = box_rect(s->p, f->A, f->B, box, rect);
-    static const double off[2] = {-0.25, 0.25};
     double vlmax = 0.0;
     cls_rig_pose pose; /* the frame's pose once: cls_rig_pixel_line's numbers */
     cls_rig_pose_at(&pose, s->p, f->A, f->B);
@@ -394,13 +396,14 @@ static void render_lamp_frame(const cls_lamp *lamp, const sensor *s, lamp_frame 
             }
             double sum = 0.0;
             int n = 0;
-            for (int a = 0; a < 2; a++)
-                for (int b = 0; b < 2; b++) {
-                    cls_vec3 o, w;
-                    if (!cls_rig_pose_line(&pose, s->p, x + off[b], y + off[a], &o, &w)) continue;
-                    sum += cls_lamp_radiance(lamp, o, w);
-                    n++;
-                }
+            const cls_vec3 *d = &s->sub[4 * ((size_t)y * SC_W + x)];
+            for (int q = 0; q < 4; q++) { /* sub-pixel (x + off[q % 2], y + off[q / 2]) */
+                if (isnan(d[q].x)) continue;
+                cls_vec3 o, w;
+                cls_rig_pose_dir(&pose, d[q], &o, &w);
+                sum += cls_lamp_radiance(lamp, o, w);
+                n++;
+            }
             double L = n ? sum / n : 0.0;
             *out = (float)L;
             double vl = L * s->vig[(size_t)y * SC_W + x];
@@ -666,6 +669,12 @@ static void make_sensor_maps(job *J) {
             size_t idx = (size_t)y * SC_W + x;
             J->s.dsnu[idx] = (float)(SC_DSNU_DN * gauss(&g));
             J->s.vig[idx] = (float)cls_cam_vignetting(J->s.p, x, y);
+            static const double off[2] = {-0.25, 0.25};
+            for (int q = 0; q < 4; q++) {
+                cls_vec3 d;
+                if (!cls_cam_unproject(J->s.p, x + off[q % 2], y + off[q / 2], &d)) d = cls_v3(NAN, 0, 0);
+                J->s.sub[4 * idx + q] = d;
+            }
         }
     }
 }
@@ -1069,7 +1078,8 @@ static cls_status run(job *J) {
 
     J->s.dsnu = malloc((size_t)SC_W * SC_H * sizeof(float));
     J->s.vig = malloc((size_t)SC_W * SC_H * sizeof(float));
-    if (!J->s.dsnu || !J->s.vig) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the sensor maps");
+    J->s.sub = malloc((size_t)4 * SC_W * SC_H * sizeof(cls_vec3));
+    if (!J->s.dsnu || !J->s.vig || !J->s.sub) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the sensor maps");
     draw_truth(J);
     make_sensor_maps(J);
 
@@ -1201,6 +1211,7 @@ cls_status cls_synth_camera(cls_ctx *ctx, const char *dir, const cls_lamp *lamp,
     }
     free(J.s.dsnu);
     free(J.s.vig);
+    free(J.s.sub);
     free(J.tmp);
     free(J.final_dir);
     return st;
