@@ -20,9 +20,6 @@ extern "C" {
 
 typedef struct cls_cluster cls_cluster;
 
-/* 1 when built with MPI (-DCLS_MPI=ON), else 0. */
-int cls_cluster_built(void);
-
 /* Joins the processes an MPI launcher started (MPI_Init_thread, when the environment says that
  * a launcher started this one: OMPI_COMM_WORLD_SIZE, PMI_SIZE or PMIX_RANK), or stands alone
  * as the one process. *out is the caller's, released by cls_cluster_leave. Without MPI, and

@@ -18,8 +18,6 @@ struct cls_cluster {
     cls_reduce red;
 };
 
-int cls_cluster_built(void) { return 1; }
-
 static cls_status mpi_error(cls_ctx *ctx, const char *what, int rc) {
     char msg[MPI_MAX_ERROR_STRING];
     int len = 0;

@@ -5,8 +5,6 @@
 
 struct cls_cluster { int unused; };
 
-int cls_cluster_built(void) { return 0; }
-
 cls_status cls_cluster_join(cls_cluster **out, cls_ctx *ctx, int *argc, char ***argv) {
     (void)argc;
     (void)argv;
