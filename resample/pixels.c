@@ -35,6 +35,7 @@
 #define PX_DEF_MAXTAN 8.0
 #define PX_BLOCK 65536           /* samples per storage block (1 MiB) */
 #define PX_QCHUNK ((size_t)1 << 18) /* kNN queries per FLANN call */
+#define PX_MAX_K 1024            /* the largest --k */
 #define PX_UV_SCALE 100.0        /* k-d tree distance of one uv cell, in st cells: neighbours
                                     come from the node's own uv cell (see fill_slab) */
 #define PX_CUBE 64               /* coverage cube map: PX_CUBE^2 cells per cube face */
@@ -353,32 +354,41 @@ static inline cls_vec3 node_dir(const cls_lightfield *lf, int k, const int q[4])
 
 /* ---------------------------------------------------------------- regression of empty nodes */
 
-/* Fills the covered nodes of slab k that hold no sample from their k nearest sampled nodes
- * (inverse-distance weights; the metric counts one uv cell as PX_UV_SCALE st cells, so the
- * neighbours are those of the node's own uv cell unless it has fewer than k). `var` holds
- * the statistical variance of each node's value (sampled nodes on entry; filled nodes on
- * exit: the neighbours' variances propagated through the weights plus their weighted
- * spread about the estimate). Nodes left without a value get var = NaN. */
-static cls_status fill_slab(cls_ctx *ctx, cls_lightfield *lf, int k, int kk, const unsigned char *covered,
-                            float *var, size_t *n_filled, size_t *n_empty, double *t_index, double *t_query) {
+/* The regression's estimate at empty node dst from its knn neighbours (occupied node
+ * indices nb, squared distances d2, nearest first): inverse-distance weights (distances
+ * below half a cell count as half a cell), the neighbours' variances propagated through
+ * the weights plus their weighted spread about the estimate. */
+static void regress_node(float *L, float *var, size_t dst, int knn, const size_t *nb, const float *d2) {
+    double sw = 0, swl = 0, sw2v = 0;
+    for (int m = 0; m < knn; m++) {
+        double w = 1.0 / sqrt(d2[m] > 0.25f ? d2[m] : 0.25f);
+        sw += w;
+        swl += w * L[nb[m]];
+        sw2v += w * w * var[nb[m]];
+    }
+    if (!(sw > 0)) return;
+    double Lh = swl / sw, spread = 0;
+    for (int m = 0; m < knn; m++) {
+        double w = 1.0 / sqrt(d2[m] > 0.25f ? d2[m] : 0.25f), e = L[nb[m]] - Lh;
+        spread += w * e * e;
+    }
+    L[dst] = (float)Lh;
+    var[dst] = (float)(sw2v / (sw * sw) + spread / sw);
+}
+
+/* The queries the lattice search leaves (their uv cell holds fewer than knn sampled nodes,
+ * or the knn-th lies farther than a uv cell): FLANN over all the slab's sampled nodes in the
+ * regression's metric (one uv cell = PX_UV_SCALE st cells). */
+static cls_status fill_rest_flann(cls_ctx *ctx, cls_lightfield *lf, int k, int knn, float *var, const size_t *rest,
+                                  size_t nrest, double *t_index, double *t_query) {
     size_t cells = cls_lf_slab_cells(lf);
     float *L = lf->L[k], *W = lf->weight[k];
-    size_t nocc = 0, nq = 0;
-    for (size_t i = 0; i < cells; i++) {
-        if (W[i] > 0) nocc++;
-        else var[i] = NAN;
-    }
-    *n_filled = 0;
-    *n_empty = 0;
-    if (nocc == cells) return CLS_OK;
-    if (nocc == 0) { *n_empty = cells; return CLS_OK; }
+    size_t nocc = 0;
+    for (size_t i = 0; i < cells; i++) nocc += W[i] > 0;
     if (nocc > (size_t)INT32_MAX) return cls_error(ctx, CLS_ERR_LIMIT, NULL, 0, "too many sampled nodes for the index");
-    int knn = kk;
-    if ((size_t)knn > nocc) knn = (int)nocc;
+    size_t chunk = nrest < PX_QCHUNK ? nrest : PX_QCHUNK;
     float *pts = malloc(nocc * 4 * sizeof(float));
     size_t *occ = malloc(nocc * sizeof(size_t));
-    size_t chunk = PX_QCHUNK;
-    size_t *qidx = malloc(chunk * sizeof(size_t));
     float *qpts = malloc(chunk * 4 * sizeof(float));
     int *nn = malloc(chunk * (size_t)knn * sizeof(int));
     float *dist = malloc(chunk * (size_t)knn * sizeof(float));
@@ -390,7 +400,7 @@ static cls_status fill_slab(cls_ctx *ctx, cls_lightfield *lf, int k, int kk, con
     fp.log_level = FLANN_LOG_NONE;
     fp.random_seed = 0; /* searches run from several threads: no global reseeding */
     fp.cores = 1;
-    if (!pts || !occ || !qidx || !qpts || !nn || !dist) {
+    if (!pts || !occ || !qpts || !nn || !dist) {
         st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the regression of empty nodes");
         goto done;
     }
@@ -410,25 +420,17 @@ static cls_status fill_slab(cls_ctx *ctx, cls_lightfield *lf, int k, int kk, con
     index = flann_build_index_float(pts, (int)nocc, 4, &speedup, &fp);
     *t_index += omp_get_wtime() - t0;
     if (!index) { st = cls_error(ctx, CLS_ERR_INTERNAL, NULL, 0, "FLANN index build failed"); goto done; }
-    size_t i = 0;
-    while (i < cells) {
-        /* the next chunk of covered empty nodes */
-        nq = 0;
-        for (; i < cells && nq < chunk; i++) {
-            if (W[i] > 0) continue;
+    for (size_t c0 = 0; c0 < nrest; c0 += chunk) {
+        size_t nq = nrest - c0 < chunk ? nrest - c0 : chunk;
+        for (size_t j = 0; j < nq; j++) {
             int q[4];
-            rs_unindex(lf, i, q);
-            if (!covered[cube_cell(node_dir(lf, k, q))]) { (*n_empty)++; continue; }
-            qidx[nq] = i;
-            qpts[4 * nq] = (float)(PX_UV_SCALE * q[0]);
-            qpts[4 * nq + 1] = (float)(PX_UV_SCALE * q[1]);
-            qpts[4 * nq + 2] = (float)q[2];
-            qpts[4 * nq + 3] = (float)q[3];
-            nq++;
+            rs_unindex(lf, rest[c0 + j], q);
+            qpts[4 * j] = (float)(PX_UV_SCALE * q[0]);
+            qpts[4 * j + 1] = (float)(PX_UV_SCALE * q[1]);
+            qpts[4 * j + 2] = (float)q[2];
+            qpts[4 * j + 3] = (float)q[3];
         }
-        if (nq == 0) break;
         double t1 = omp_get_wtime();
-        /* the index is read-only during searches: each thread searches its share */
         int rc = 0;
 #pragma omp parallel reduction(min : rc)
         {
@@ -442,34 +444,168 @@ static cls_status fill_slab(cls_ctx *ctx, cls_lightfield *lf, int k, int kk, con
         if (rc < 0) { st = cls_error(ctx, CLS_ERR_INTERNAL, NULL, 0, "FLANN kNN search failed"); goto done; }
 #pragma omp parallel for schedule(static)
         for (size_t j = 0; j < nq; j++) {
-            double sw = 0, swl = 0, sw2v = 0;
-            const int *nj = nn + j * (size_t)knn;
-            const float *dj = dist + j * (size_t)knn;
-            for (int m = 0; m < knn; m++) {
-                if (nj[m] < 0) continue;
-                size_t o = occ[nj[m]];
-                double w = 1.0 / sqrt(dj[m] > 0.25f ? dj[m] : 0.25f);
-                sw += w;
-                swl += w * L[o];
-                sw2v += w * w * var[o];
-            }
-            size_t dst = qidx[j];
-            if (!(sw > 0)) continue;
-            double Lh = swl / sw, spread = 0;
-            for (int m = 0; m < knn; m++) {
-                if (nj[m] < 0) continue;
-                size_t o = occ[nj[m]];
-                double w = 1.0 / sqrt(dj[m] > 0.25f ? dj[m] : 0.25f), e = L[o] - Lh;
-                spread += w * e * e;
-            }
-            L[dst] = (float)Lh;
-            var[dst] = (float)(sw2v / (sw * sw) + spread / sw);
+            size_t nb[PX_MAX_K];
+            float d2[PX_MAX_K];
+            int m = 0;
+            for (int r = 0; r < knn; r++)
+                if (nn[j * (size_t)knn + r] >= 0) {
+                    nb[m] = occ[nn[j * (size_t)knn + r]];
+                    d2[m++] = dist[j * (size_t)knn + r];
+                }
+            regress_node(L, var, rest[c0 + j], m, nb, d2);
         }
-        *n_filled += nq;
     }
 done:
     if (index) flann_free_index(index, &fp);
-    free(pts); free(occ); free(qidx); free(qpts); free(nn); free(dist);
+    free(pts); free(occ); free(qpts); free(nn); free(dist);
+    return st;
+}
+
+/* One uv cell's lattice search: its sampled st nodes sorted into buckets of PX_BUCKET x
+ * PX_BUCKET st cells, searched ring by ring of buckets around the query's. */
+typedef struct {
+    int *start;  /* nbs * nbt + 1 */
+    int *node;   /* st offsets (it * ns + is) of the sampled nodes, bucket by bucket */
+    int *fill;
+    size_t nb[PX_MAX_K];
+    float d2[PX_MAX_K];
+} lattice;
+
+#define PX_BUCKET 8
+
+/* The knn sampled nodes of the uv cell nearest to st node (qs, qt), nearest first (ties:
+ * the first found, buckets ring by ring, each in raster order); 1 when they are certain to
+ * be the regression's neighbours — knn found, the farthest nearer than a uv cell (any node
+ * of another uv cell is at least PX_UV_SCALE away) — else 0. */
+static int lattice_knn(lattice *lt, int ns, int nbs, int nbt, size_t base, int qs, int qt, int knn) {
+    int found = 0, bs = qs / PX_BUCKET, bt = qt / PX_BUCKET;
+    int rmax = nbs > nbt ? nbs : nbt;
+    for (int r = 0; r <= rmax; r++) {
+        if (r > 0 && found == knn) {
+            float lb = (float)((r - 1) * PX_BUCKET + 1);
+            if (lb * lb > lt->d2[knn - 1]) break;
+        }
+        for (int cy = bt - r; cy <= bt + r; cy++) {
+            if (cy < 0 || cy >= nbt) continue;
+            int edge = cy == bt - r || cy == bt + r;
+            for (int cx = bs - r; cx <= bs + r; cx += edge ? 1 : 2 * r) {
+                if (cx >= 0 && cx < nbs) {
+                    int b = cy * nbs + cx;
+                    for (int m = lt->start[b]; m < lt->start[b + 1]; m++) {
+                        int off = lt->node[m], ds = off % ns - qs, dt = off / ns - qt;
+                        float d2 = (float)(ds * ds + dt * dt);
+                        if (found == knn && !(d2 < lt->d2[knn - 1])) continue;
+                        int pos = found < knn ? found++ : knn - 1;
+                        while (pos > 0 && lt->d2[pos - 1] > d2) {
+                            lt->d2[pos] = lt->d2[pos - 1];
+                            lt->nb[pos] = lt->nb[pos - 1];
+                            pos--;
+                        }
+                        lt->d2[pos] = d2;
+                        lt->nb[pos] = base + (size_t)off;
+                    }
+                }
+                if (r == 0) break;
+            }
+        }
+    }
+    return found == knn && lt->d2[knn - 1] < (float)(PX_UV_SCALE * PX_UV_SCALE);
+}
+
+/* Fills the covered nodes of slab k that hold no sample from their k nearest sampled nodes
+ * (inverse-distance weights, regress_node; the metric counts one uv cell as PX_UV_SCALE st
+ * cells, so the neighbours are those of the node's own uv cell unless it has fewer than k).
+ * Exact nearest neighbours on the lattice: each uv cell's st image searched by buckets
+ * (lattice_knn); the few queries it cannot settle go to FLANN over the whole slab
+ * (fill_rest_flann). `var` holds the statistical variance of each node's value (sampled
+ * nodes on entry; filled nodes on exit). Nodes left without a value get var = NaN. */
+static cls_status fill_slab(cls_ctx *ctx, cls_lightfield *lf, int k, int kk, const unsigned char *covered,
+                            float *var, size_t *n_filled, size_t *n_empty, double *t_index, double *t_query) {
+    size_t cells = cls_lf_slab_cells(lf);
+    float *L = lf->L[k], *W = lf->weight[k];
+    size_t nocc = 0;
+    for (size_t i = 0; i < cells; i++) {
+        if (W[i] > 0) nocc++;
+        else var[i] = NAN;
+    }
+    *n_filled = 0;
+    *n_empty = 0;
+    if (nocc == cells) return CLS_OK;
+    if (nocc == 0) { *n_empty = cells; return CLS_OK; }
+    int knn = kk;
+    if ((size_t)knn > nocc) knn = (int)nocc;
+    const int ns = lf->ns, nt = lf->nt, nuv = lf->nu * lf->nv;
+    const int nbs = (ns + PX_BUCKET - 1) / PX_BUCKET, nbt = (nt + PX_BUCKET - 1) / PX_BUCKET;
+    const size_t st_cells = (size_t)ns * (size_t)nt;
+    /* per uv cell: the queries it could not settle are marked in `left` (1 byte a node) */
+    unsigned char *left = calloc(cells, 1);
+    if (!left) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the regression of empty nodes");
+    int fail = 0;
+    size_t filled = 0, empty = 0, nleft = 0;
+    double t0 = omp_get_wtime();
+#pragma omp parallel reduction(+ : filled, empty, nleft) reduction(| : fail)
+    {
+        lattice lt;
+        lt.start = malloc(((size_t)nbs * nbt + 1) * sizeof(int));
+        lt.fill = malloc(((size_t)nbs * nbt + 1) * sizeof(int));
+        lt.node = malloc(st_cells * sizeof(int));
+        if (!lt.start || !lt.fill || !lt.node) fail = 1;
+#pragma omp for schedule(dynamic, 4)
+        for (int c = 0; c < nuv; c++) {
+            if (fail) continue;
+            size_t base = (size_t)c * st_cells;
+            int iu = c % lf->nu, iv = c / lf->nu;
+            /* the sampled nodes, counted into buckets, then listed bucket by bucket */
+            memset(lt.start, 0, ((size_t)nbs * nbt + 1) * sizeof(int));
+            int nsamp = 0;
+            for (int it = 0; it < nt; it++)
+                for (int is = 0; is < ns; is++)
+                    if (W[base + (size_t)it * ns + is] > 0) {
+                        lt.start[(it / PX_BUCKET) * nbs + is / PX_BUCKET + 1]++;
+                        nsamp++;
+                    }
+            for (int b = 0; b < nbs * nbt; b++) lt.start[b + 1] += lt.start[b];
+            memcpy(lt.fill, lt.start, ((size_t)nbs * nbt + 1) * sizeof(int));
+            for (int it = 0; it < nt; it++)
+                for (int is = 0; is < ns; is++)
+                    if (W[base + (size_t)it * ns + is] > 0)
+                        lt.node[lt.fill[(it / PX_BUCKET) * nbs + is / PX_BUCKET]++] = it * ns + is;
+            for (int it = 0; it < nt; it++)
+                for (int is = 0; is < ns; is++) {
+                    size_t i = base + (size_t)it * ns + is;
+                    if (W[i] > 0) continue;
+                    int q[4] = {iu, iv, is, it};
+                    if (!covered[cube_cell(node_dir(lf, k, q))]) { empty++; continue; }
+                    filled++;
+                    if (nsamp >= knn && lattice_knn(&lt, ns, nbs, nbt, base, is, it, knn))
+                        regress_node(L, var, i, knn, lt.nb, lt.d2);
+                    else {
+                        left[i] = 1;
+                        nleft++;
+                    }
+                }
+        }
+        free(lt.start);
+        free(lt.fill);
+        free(lt.node);
+    }
+    *t_query += omp_get_wtime() - t0;
+    cls_status st = CLS_OK;
+    if (fail) st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the regression of empty nodes");
+    if (!st && nleft) {
+        size_t *rest = malloc(nleft * sizeof(size_t));
+        if (!rest) st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the regression of empty nodes");
+        else {
+            size_t a = 0;
+            for (size_t i = 0; i < cells; i++)
+                if (left[i]) rest[a++] = i;
+            st = fill_rest_flann(ctx, lf, k, knn, var, rest, nleft, t_index, t_query);
+            free(rest);
+        }
+    }
+    free(left);
+    *n_filled = filled;
+    *n_empty = empty;
     return st;
 }
 
