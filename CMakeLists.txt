@@ -36,6 +36,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(OPENEXR REQUIRED IMPORTED_TARGET OpenEXR)
 # XXH3-64 checksums of a canned source's node values (core/lf_exr.c, clsChecksum)
 pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
+pkg_check_modules(DEFLATE REQUIRED IMPORTED_TARGET libdeflate)
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 pkg_check_modules(JSONC REQUIRED IMPORTED_TARGET json-c)
 pkg_check_modules(CRYPTO REQUIRED IMPORTED_TARGET libcrypto)
@@ -83,7 +84,7 @@ add_library(cls_core STATIC ${CORE_SRC})
 target_include_directories(cls_core PUBLIC core)
 # OpenEXR's header is part of no public header, but OpenMP's pragmas and libm are used
 # everywhere above core, so those two travel with it
-target_link_libraries(cls_core PUBLIC OpenMP::OpenMP_C ${M_LIB} PRIVATE PkgConfig::OPENEXR PkgConfig::XXHASH)
+target_link_libraries(cls_core PUBLIC OpenMP::OpenMP_C ${M_LIB} PRIVATE PkgConfig::OPENEXR PkgConfig::XXHASH PkgConfig::DEFLATE)
 
 add_library(cls_acquire STATIC ${ACQUIRE_SRC})
 target_include_directories(cls_acquire PUBLIC acquire)

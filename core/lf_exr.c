@@ -6,6 +6,7 @@
  * lets the writer own a uniquely named temporary file that is renamed only when complete. */
 #include "cls_core.h"
 
+#include <libdeflate.h>
 #include <openexr.h>
 #include <xxhash.h>
 
@@ -350,14 +351,60 @@ typedef struct {
     uint8_t **data;      /* the batch's chunk bytes, by tile */
     uint64_t *size;
     int slot;            /* the tile being encoded, within the batch */
+    struct libdeflate_compressor *zc; /* this thread's deflater (tile_deflate); NULL: OpenEXR's */
+    uint8_t *scratch, *zbuf;          /* tile_deflate's buffers, zcap bytes each */
+    size_t zcap, zbytes;              /* their size; the chunk's bytes in zbuf */
 } tile_capture;
+
+/* The ZIP compression of a chunk, done here with libdeflate instead of OpenEXR's zlib
+ * compress2: the same format (OpenEXR's ZIP: the bytes split into the even and the odd
+ * ones, each byte replaced by its difference from the one before plus 128, then one zlib
+ * stream), any OpenEXR reader decodes it, and at the same level (6) the files are as small
+ * and written 2.5 times faster (docs/FORMAT.md, "Compression"). A chunk that does not
+ * deflate to fewer bytes than its raw size is stored raw, as the format says (so OpenEXR
+ * 3.1.5's equal-size mistake, the guard above, cannot happen here). */
+#define CLS_EXR_DEFLATE_LEVEL 6
+static exr_result_t tile_deflate(exr_encode_pipeline_t *enc) {
+    tile_capture *c = enc->encoding_user_data;
+    size_t n = (size_t)enc->packed_bytes;
+    const uint8_t *src = enc->packed_buffer;
+    if (!src) return EXR_ERR_INVALID_ARGUMENT;
+    if (c->zcap < n) {
+        uint8_t *a = realloc(c->scratch, n), *b = a ? realloc(c->zbuf, n) : NULL;
+        if (a) c->scratch = a;
+        if (b) c->zbuf = b;
+        if (!a || !b) return EXR_ERR_OUT_OF_MEMORY;
+        c->zcap = n;
+    }
+    uint8_t *t1 = c->scratch, *t2 = c->scratch + (n + 1) / 2;
+    for (size_t i = 0; i < n; i += 2) {
+        *t1++ = src[i];
+        if (i + 1 < n) *t2++ = src[i + 1];
+    }
+    int p = c->scratch[0];
+    for (size_t i = 1; i < n; i++) {
+        int d = (int)c->scratch[i] - p + (128 + 256);
+        p = c->scratch[i];
+        c->scratch[i] = (uint8_t)d;
+    }
+    size_t m = n > 1 ? libdeflate_zlib_compress(c->zc, c->scratch, n, c->zbuf, n - 1) : 0;
+    if (m == 0) { /* not smaller: raw */
+        memcpy(c->zbuf, src, n);
+        m = n;
+        c->guard.stored_raw++;
+    }
+    c->zbytes = m;
+    enc->compressed_bytes = m;
+    return EXR_ERR_SUCCESS;
+}
 
 static exr_result_t capture_chunk(exr_encode_pipeline_t *enc) {
     tile_capture *c = enc->encoding_user_data;
     uint64_t n = enc->compressed_bytes;
+    const uint8_t *from = enc->compress_fn == tile_deflate ? c->zbuf : enc->compressed_buffer;
     uint8_t *d = malloc(n ? (size_t)n : 1);
     if (!d) return EXR_ERR_OUT_OF_MEMORY;
-    if (n) memcpy(d, enc->compressed_buffer, (size_t)n);
+    if (n) memcpy(d, from, (size_t)n);
     c->data[c->slot] = d;
     c->size[c->slot] = n;
     return EXR_ERR_SUCCESS;
@@ -395,7 +442,8 @@ static exr_result_t write_part_tiles(exr_context_t ex, int k, const cls_lightfie
 #pragma omp parallel if (!stop)
     {
         exr_encode_pipeline_t enc = EXR_ENCODE_PIPELINE_INITIALIZER;
-        tile_capture cap = {{0}, data, size, 0};
+        tile_capture cap = {{0}, data, size, 0, NULL, NULL, NULL, 0, 0};
+        cap.zc = libdeflate_alloc_compressor(CLS_EXR_DEFLATE_LEVEL); /* NULL: OpenEXR's compressor */
         int first = 1, stopped = 0;
         for (int t0 = 0; t0 < ntiles && !stopped; t0 += TILE_BATCH) {
             int n = ntiles - t0 < TILE_BATCH ? ntiles - t0 : TILE_BATCH;
@@ -411,6 +459,7 @@ static exr_result_t write_part_tiles(exr_context_t ex, int k, const cls_lightfie
                 if (r == EXR_ERR_SUCCESS && first) {
                     r = exr_encoding_choose_default_routines(ex, k, &enc);
                     cls_exr_guard_compress(&enc, &cap.guard);
+                    if (enc.compress_fn && cap.zc) enc.compress_fn = tile_deflate; /* the parts are ZIP */
                     enc.encoding_user_data = &cap;
                     enc.yield_until_ready_fn = NULL; /* chunks are written in order below */
                     enc.write_fn = capture_chunk;
@@ -452,6 +501,9 @@ static exr_result_t write_part_tiles(exr_context_t ex, int k, const cls_lightfie
                 if (rv == EXR_ERR_SUCCESS) rv = d;
             }
         }
+        if (cap.zc) libdeflate_free_compressor(cap.zc);
+        free(cap.scratch);
+        free(cap.zbuf);
     }
     for (int j = 0; j < TILE_BATCH; j++) free(data[j]);
     free(ci);
