@@ -168,7 +168,12 @@ cls_status cls_png_write(cls_ctx *ctx, const char *path, int fd, uint16_t *px, i
     png_init_io(j->png, j->f);
     png_set_IHDR(j->png, j->info, (png_uint_32)w, (png_uint_32)h, 16, PNG_COLOR_TYPE_GRAY, PNG_INTERLACE_NONE,
                  PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
-    png_set_compression_level(j->png, 1); /* noisy raw data: speed over size */
+    /* noisy raw data: speed over size. No row filter: libpng's default tries all five on
+     * every row and keeps the best, which on sensor noise gains nothing (the demo's lamp
+     * frames: 179 MB unfiltered, 180 MB with the search) and was a quarter of the camera
+     * simulator's time (docs/MEASUREMENT_SET.md, "Cost") */
+    png_set_compression_level(j->png, 1);
+    png_set_filter(j->png, PNG_FILTER_TYPE_BASE, PNG_FILTER_NONE);
     png_write_info(j->png, j->info);
     for (int y = 0; y < h; y++) {
         const uint16_t *s = px + (size_t)y * (size_t)w;
