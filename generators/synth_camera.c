@@ -99,11 +99,32 @@ static double gauss(grng *g) { /* Box-Muller, both values used */
     return m * cos(2.0 * CLS_PI * u2);
 }
 
+/* The sensor's noise, drawn for every pixel of every image: Marsaglia's polar method, both
+ * values used — the same normal distribution as gauss() without its sine and cosine (which
+ * were 9 % of the simulation's CPU). The rig's true parameters and the fixed pattern keep
+ * gauss(). */
+static double gauss_noise(grng *g) {
+    if (g->has) {
+        g->has = 0;
+        return g->spare;
+    }
+    double u, v, q;
+    do {
+        u = 2.0 * cls_rng_uniform(&g->r) - 1.0;
+        v = 2.0 * cls_rng_uniform(&g->r) - 1.0;
+        q = u * u + v * v;
+    } while (!(q > 0.0 && q < 1.0));
+    double m = sqrt(-2.0 * log(q) / q);
+    g->spare = v * m;
+    g->has = 1;
+    return u * m;
+}
+
 /* Poisson: exact (Knuth) for a mean up to 30, the normal approximation above. */
 static double poisson(grng *g, double lam) {
     if (!(lam > 0.0)) return 0.0;
     if (lam > 30.0) {
-        double e = lam + sqrt(lam) * gauss(g);
+        double e = lam + sqrt(lam) * gauss_noise(g);
         return e > 0.0 ? e : 0.0;
     }
     double lim = exp(-lam), p = 1.0;
@@ -130,7 +151,7 @@ typedef struct sensor {
 /* One raw value: expected signal `sig` (DN, dark subtracted) at sensor pixel `idx`. */
 static float adc(grng *g, const sensor *s, size_t idx, double sig, double t, double gain) {
     double e = poisson(g, sig * SC_KE / gain);
-    double raw = e * gain / SC_KE + SC_BLACK_DN + s->dsnu[idx] + SC_DARK_DN_S * t + SC_READ_DN * gauss(g);
+    double raw = e * gain / SC_KE + SC_BLACK_DN + s->dsnu[idx] + SC_DARK_DN_S * t + SC_READ_DN * gauss_noise(g);
     raw = floor(raw + 0.5);
     if (raw < 0.0) raw = 0.0;
     if (raw > SC_SAT) raw = SC_SAT;

@@ -465,10 +465,12 @@ done:
  * PX_BUCKET st cells, searched ring by ring of buckets around the query's. */
 typedef struct {
     int *start;  /* nbs * nbt + 1 */
-    int *node;   /* st offsets (it * ns + is) of the sampled nodes, bucket by bucket */
     int *fill;
+    int *node;   /* st offsets (it * ns + is) of the sampled nodes, bucket by bucket */
+    int *ns_, *nt_; /* their is and it */
     size_t nb[PX_MAX_K];
-    float d2[PX_MAX_K];
+    int id2[PX_MAX_K];  /* squared distances in st cells, nearest first */
+    float d2[PX_MAX_K]; /* the same as floats, for regress_node */
 } lattice;
 
 #define PX_BUCKET 8
@@ -477,13 +479,13 @@ typedef struct {
  * the first found, buckets ring by ring, each in raster order); 1 when they are certain to
  * be the regression's neighbours — knn found, the farthest nearer than a uv cell (any node
  * of another uv cell is at least PX_UV_SCALE away) — else 0. */
-static int lattice_knn(lattice *lt, int ns, int nbs, int nbt, size_t base, int qs, int qt, int knn) {
+static int lattice_knn(lattice *lt, int nbs, int nbt, size_t base, int qs, int qt, int knn) {
     int found = 0, bs = qs / PX_BUCKET, bt = qt / PX_BUCKET;
     int rmax = nbs > nbt ? nbs : nbt;
     for (int r = 0; r <= rmax; r++) {
         if (r > 0 && found == knn) {
-            float lb = (float)((r - 1) * PX_BUCKET + 1);
-            if (lb * lb > lt->d2[knn - 1]) break;
+            int lb = (r - 1) * PX_BUCKET + 1;
+            if (lb * lb > lt->id2[knn - 1]) break;
         }
         for (int cy = bt - r; cy <= bt + r; cy++) {
             if (cy < 0 || cy >= nbt) continue;
@@ -492,24 +494,25 @@ static int lattice_knn(lattice *lt, int ns, int nbs, int nbt, size_t base, int q
                 if (cx >= 0 && cx < nbs) {
                     int b = cy * nbs + cx;
                     for (int m = lt->start[b]; m < lt->start[b + 1]; m++) {
-                        int off = lt->node[m], ds = off % ns - qs, dt = off / ns - qt;
-                        float d2 = (float)(ds * ds + dt * dt);
-                        if (found == knn && !(d2 < lt->d2[knn - 1])) continue;
+                        int ds = lt->ns_[m] - qs, dt = lt->nt_[m] - qt, d2 = ds * ds + dt * dt;
+                        if (found == knn && d2 >= lt->id2[knn - 1]) continue;
                         int pos = found < knn ? found++ : knn - 1;
-                        while (pos > 0 && lt->d2[pos - 1] > d2) {
-                            lt->d2[pos] = lt->d2[pos - 1];
+                        while (pos > 0 && lt->id2[pos - 1] > d2) {
+                            lt->id2[pos] = lt->id2[pos - 1];
                             lt->nb[pos] = lt->nb[pos - 1];
                             pos--;
                         }
-                        lt->d2[pos] = d2;
-                        lt->nb[pos] = base + (size_t)off;
+                        lt->id2[pos] = d2;
+                        lt->nb[pos] = base + (size_t)lt->node[m];
                     }
                 }
                 if (r == 0) break;
             }
         }
     }
-    return found == knn && lt->d2[knn - 1] < (float)(PX_UV_SCALE * PX_UV_SCALE);
+    if (!(found == knn && lt->id2[knn - 1] < (int)(PX_UV_SCALE * PX_UV_SCALE))) return 0;
+    for (int m = 0; m < knn; m++) lt->d2[m] = (float)lt->id2[m];
+    return 1;
 }
 
 /* Fills the covered nodes of slab k that hold no sample from their k nearest sampled nodes
@@ -549,7 +552,9 @@ static cls_status fill_slab(cls_ctx *ctx, cls_lightfield *lf, int k, int kk, con
         lt.start = malloc(((size_t)nbs * nbt + 1) * sizeof(int));
         lt.fill = malloc(((size_t)nbs * nbt + 1) * sizeof(int));
         lt.node = malloc(st_cells * sizeof(int));
-        if (!lt.start || !lt.fill || !lt.node) fail = 1;
+        lt.ns_ = malloc(st_cells * sizeof(int));
+        lt.nt_ = malloc(st_cells * sizeof(int));
+        if (!lt.start || !lt.fill || !lt.node || !lt.ns_ || !lt.nt_) fail = 1;
 #pragma omp for schedule(dynamic, 4)
         for (int c = 0; c < nuv; c++) {
             if (fail) continue;
@@ -568,8 +573,12 @@ static cls_status fill_slab(cls_ctx *ctx, cls_lightfield *lf, int k, int kk, con
             memcpy(lt.fill, lt.start, ((size_t)nbs * nbt + 1) * sizeof(int));
             for (int it = 0; it < nt; it++)
                 for (int is = 0; is < ns; is++)
-                    if (W[base + (size_t)it * ns + is] > 0)
-                        lt.node[lt.fill[(it / PX_BUCKET) * nbs + is / PX_BUCKET]++] = it * ns + is;
+                    if (W[base + (size_t)it * ns + is] > 0) {
+                        int m = lt.fill[(it / PX_BUCKET) * nbs + is / PX_BUCKET]++;
+                        lt.node[m] = it * ns + is;
+                        lt.ns_[m] = is;
+                        lt.nt_[m] = it;
+                    }
             for (int it = 0; it < nt; it++)
                 for (int is = 0; is < ns; is++) {
                     size_t i = base + (size_t)it * ns + is;
@@ -577,7 +586,7 @@ static cls_status fill_slab(cls_ctx *ctx, cls_lightfield *lf, int k, int kk, con
                     int q[4] = {iu, iv, is, it};
                     if (!covered[cube_cell(node_dir(lf, k, q))]) { empty++; continue; }
                     filled++;
-                    if (nsamp >= knn && lattice_knn(&lt, ns, nbs, nbt, base, is, it, knn))
+                    if (nsamp >= knn && lattice_knn(&lt, nbs, nbt, base, is, it, knn))
                         regress_node(L, var, i, knn, lt.nb, lt.d2);
                     else {
                         left[i] = 1;
@@ -588,6 +597,8 @@ static cls_status fill_slab(cls_ctx *ctx, cls_lightfield *lf, int k, int kk, con
         free(lt.start);
         free(lt.fill);
         free(lt.node);
+        free(lt.ns_);
+        free(lt.nt_);
     }
     *t_query += omp_get_wtime() - t0;
     cls_status st = CLS_OK;
