@@ -5,8 +5,10 @@
  * a command handed from cls to cls-all. Runs alternate, so a drift of the machine's speed
  * touches every case alike; each figure is the median and the minimum of N runs.
  * With a corpus folder: `cls info --json` of all its .ies and .ldt files, one process each and
- * all in one call, in files per second.
- * usage: bench_startup [N (default 50)] [CORPUS_DIR (default ../shared/corpus, if present)] */
+ * all in one call, in files per second. Then `cls info` of a file of RAYS rays (default 10^7,
+ * 280 MB in /tmp; 0 leaves it out) against `cat` of the same file from the page cache, 15
+ * runs each, alternating.
+ * usage: bench_startup [N (default 50)] [CORPUS_DIR (default ../shared/corpus, if present)] [RAYS] */
 #include <dirent.h>
 #include <errno.h>
 #include <fcntl.h>
@@ -167,6 +169,34 @@ int main(int argc, char **argv) {
         free(a);
         for (size_t i = 0; i < nf; i++) free(list[i]);
         free(list);
+    }
+    /* a large ray file: cls info reads every ray; cat is the page cache's own speed */
+    long long nbig = argc > 3 ? atoll(argv[3]) : 10000000LL;
+    char big[4200];
+    snprintf(big, sizeof big, "%s/big.tm25ray", dir);
+    if (nbig > 0) {
+        char nstr[32];
+        snprintf(nstr, sizeof nstr, "%lld", nbig);
+        char *mk_big[] = {cls, "synth", "rays", "parabolic", "-n", nstr, "-o", big, NULL};
+        char *c_cat[] = {"cat", big, NULL};
+        char *c_info[] = {cls, "info", big, NULL};
+        enum { NB = 15 };
+        double tc[NB], ti[NB];
+        int ok = run(mk_big, &t) == 0 && run(c_cat, &t) == 0; /* the second: into the page cache */
+        for (int i = 0; i < NB && ok; i++) ok = run(c_cat, &tc[i]) == 0 && run(c_info, &ti[i]) == 0;
+        if (!ok) {
+            printf("ray file of %lld rays: could not be made or read — skipped\n", nbig);
+        } else {
+            qsort(tc, NB, sizeof(double), cmp_double);
+            qsort(ti, NB, sizeof(double), cmp_double);
+            struct stat sb;
+            double mb = stat(big, &sb) == 0 ? (double)sb.st_size / 1e6 : 0;
+            printf("ray file of %lld rays (%.0f MB), page cache, %d runs each, alternating:\n", nbig, mb, NB);
+            printf("  cat:      median %.3f s, min %.3f s\n", tc[NB / 2], tc[0]);
+            printf("  cls info: median %.3f s, min %.3f s — %.2fx cat (medians)\n", ti[NB / 2], ti[0],
+                   ti[NB / 2] / tc[NB / 2]);
+        }
+        unlink(big);
     }
     for (int c = 0; c < NC; c++) free(cs[c].t);
     unlink(ies);
