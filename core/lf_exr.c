@@ -352,15 +352,16 @@ typedef struct {
     uint64_t *size;
     int slot;            /* the tile being encoded, within the batch */
     struct libdeflate_compressor *zc; /* this thread's deflater (tile_deflate); NULL: OpenEXR's */
-    uint8_t *scratch, *zbuf;          /* tile_deflate's buffers, zcap bytes each */
-    size_t zcap, zbytes;              /* their size; the chunk's bytes in zbuf */
+    uint8_t *scratch, *zbuf;          /* tile_deflate's buffers, zcap bytes each; the chunk's
+                                         enc->compressed_bytes bytes are in zbuf */
+    size_t zcap;
 } tile_capture;
 
 /* The ZIP compression of a chunk, done here with libdeflate instead of OpenEXR's zlib
  * compress2: the same format (OpenEXR's ZIP: the bytes split into the even and the odd
  * ones, each byte replaced by its difference from the one before plus 128, then one zlib
  * stream), any OpenEXR reader decodes it, and at the same level (6) the files are as small
- * and written 2.5 times faster (docs/FORMAT.md, "Compression"). A chunk that does not
+ * and written 2.5 times faster (docs/FORMAT.md §1). A chunk that does not
  * deflate to fewer bytes than its raw size is stored raw, as the format says (so OpenEXR
  * 3.1.5's equal-size mistake, the guard above, cannot happen here). */
 #define CLS_EXR_DEFLATE_LEVEL 6
@@ -393,7 +394,6 @@ static exr_result_t tile_deflate(exr_encode_pipeline_t *enc) {
         m = n;
         c->guard.stored_raw++;
     }
-    c->zbytes = m;
     enc->compressed_bytes = m;
     return EXR_ERR_SUCCESS;
 }
@@ -442,7 +442,7 @@ static exr_result_t write_part_tiles(exr_context_t ex, int k, const cls_lightfie
 #pragma omp parallel if (!stop)
     {
         exr_encode_pipeline_t enc = EXR_ENCODE_PIPELINE_INITIALIZER;
-        tile_capture cap = {{0}, data, size, 0, NULL, NULL, NULL, 0, 0};
+        tile_capture cap = {{0}, data, size, 0, NULL, NULL, NULL, 0};
         cap.zc = libdeflate_alloc_compressor(CLS_EXR_DEFLATE_LEVEL); /* NULL: OpenEXR's compressor */
         int first = 1, stopped = 0;
         for (int t0 = 0; t0 < ntiles && !stopped; t0 += TILE_BATCH) {
