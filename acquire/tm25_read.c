@@ -2,8 +2,8 @@
  *
  * The header region is parsed and checked in full on open; the rays are then streamed
  * through two reusable buffers, never the whole file: while the caller converts one, a
- * thread reads the next (pread at the block's offset), so reading overlaps the work. The ray
- * block is located from the end of the file, because real files carry bytes the header sizes
+ * thread reads the next (pread at the block's offset), so reading overlaps the work; the
+ * scan instead reads and sums whole blocks on several threads. The ray block is located from the end of the file, because real files carry bytes the header sizes
  * do not account for. */
 /* 64-bit file offsets for fseeko on 32-bit hosts too. */
 #define _FILE_OFFSET_BITS 64
@@ -12,6 +12,7 @@
 
 #include <errno.h>
 #include <pthread.h>
+#include <stdatomic.h>
 #include <float.h>
 #include <inttypes.h>
 #include <stdio.h>
@@ -56,6 +57,19 @@ struct cls_tm25_reader {
     uint64_t first, end;         /* the rays read: [first, end) (cls_tm25_set_range) */
     cls_status sticky;           /* a failed read stays failed until rewind */
 };
+
+/* A read buffer; from 2 MiB on aligned to and backed by huge pages where the kernel allows
+ * (cls_mem_hint_huge): filling a fresh 4 MiB buffer otherwise takes 1024 page faults, a
+ * tenth of a page-cache scan's time. Freed with free(). */
+static unsigned char *buf_alloc(size_t bytes) {
+    const size_t huge = (size_t)2 << 20;
+    if (bytes < huge) return malloc(bytes ? bytes : 1);
+    size_t whole = (bytes + huge - 1) / huge * huge;
+    void *p = NULL;
+    if (posix_memalign(&p, huge, whole) != 0) return NULL;
+    cls_mem_hint_huge(p, whole);
+    return p;
+}
 
 /* ------------------------------------------------------------------ UTF-32 text */
 
@@ -497,7 +511,7 @@ cls_status cls_tm25_open(cls_tm25_reader **out, cls_ctx *ctx, const char *path) 
     r->buf_cap = cap;
     r->first = 0;
     r->end = r->h.rays;
-    if (!(r->buf = malloc(cap * r->rec_bytes)) || !(r->pre = malloc(cap * r->rec_bytes))) {
+    if (!(r->buf = buf_alloc(cap * r->rec_bytes)) || !(r->pre = buf_alloc(cap * r->rec_bytes))) {
         s = cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory");
         goto fail;
     }
@@ -557,20 +571,26 @@ cls_status cls_tm25_set_range(cls_tm25_reader *r, uint64_t first, uint64_t end) 
 
 /* The read ahead: whole records of [pre_first, pre_first + pre_k) into pre, with pread, so
  * that the stream's FILE position is never touched from two threads. */
-static void *pre_read(void *arg) {
-    cls_tm25_reader *r = arg;
+/* Reads records [first, first + k) into dst; returns the whole records read, *err the read
+ * error (0 when none; fewer records and no error: the file ended early). */
+static size_t read_records(const cls_tm25_reader *r, unsigned char *dst, uint64_t first, size_t k, int *err) {
     int fd = fileno(r->f);
-    size_t want = r->pre_k * r->rec_bytes, done = 0;
-    uint64_t off = r->h.ray_offset + r->pre_first * (uint64_t)r->rec_bytes;
-    r->pre_errno = 0;
+    size_t want = k * r->rec_bytes, done = 0;
+    uint64_t off = r->h.ray_offset + first * (uint64_t)r->rec_bytes;
+    *err = 0;
     while (done < want) {
-        ssize_t n = pread(fd, r->pre + done, want - done, (off_t)(off + done));
+        ssize_t n = pread(fd, dst + done, want - done, (off_t)(off + done));
         if (n < 0 && errno == EINTR) continue;
-        if (n < 0) { r->pre_errno = errno ? errno : EIO; break; }
+        if (n < 0) { *err = errno ? errno : EIO; break; }
         if (n == 0) break; /* the file ended early */
         done += (size_t)n;
     }
-    r->pre_got = done / r->rec_bytes;
+    return done / r->rec_bytes;
+}
+
+static void *pre_read(void *arg) {
+    cls_tm25_reader *r = arg;
+    r->pre_got = read_records(r, r->pre, r->pre_first, r->pre_k, &r->pre_errno);
     return NULL;
 }
 
@@ -589,6 +609,16 @@ static void pre_join(cls_tm25_reader *r) {
     r->pre_k = 0;
 }
 
+/* A read that stopped at ray `at`: its error, or the file's early end. */
+static cls_status short_read(cls_tm25_reader *r, uint64_t at, int err) {
+    if (err)
+        return r->sticky = cls_error(r->ctx, CLS_ERR_IO, r->path, 0, "read error in ray %" PRIu64 ": %s", at,
+                                     strerror(err));
+    return r->sticky = cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0,
+                                 "truncated: the file ended at ray %" PRIu64 " of %" PRIu64
+                                 " — did it change while being read?", at, r->h.rays);
+}
+
 /* Makes the next block of records the buffer, and starts reading the one after it. */
 static cls_status refill(cls_tm25_reader *r) {
     if (r->pre_k == 0 || r->pre_first != r->loaded) {
@@ -600,14 +630,7 @@ static cls_status refill(cls_tm25_reader *r) {
                                                         ? r->end - r->loaded : r->buf_cap) : 0;
     size_t got = r->pre_got;
     int err = r->pre_errno;
-    if (got != k || k == 0) {
-        if (err)
-            return r->sticky = cls_error(r->ctx, CLS_ERR_IO, r->path, 0, "read error in ray %" PRIu64 ": %s",
-                                         r->loaded + got, strerror(err));
-        return r->sticky = cls_error(r->ctx, CLS_ERR_INPUT, r->path, 0,
-                                     "truncated: the file ended at ray %" PRIu64 " of %" PRIu64
-                                     " — did it change while being read?", r->loaded + got, r->h.rays);
-    }
+    if (got != k || k == 0) return short_read(r, r->loaded + got, err);
     unsigned char *t = r->buf;
     r->buf = r->pre;
     r->pre = t;
@@ -777,6 +800,141 @@ static int disagrees(double header, double sum) {
     return !isnan(header) && !isnan(sum) && fabs(header - sum) > 0.005 * fmax(fabs(header), fabs(sum));
 }
 
+/* The scan's blocks go to several threads, each with its own buffer: pread's copy out of the
+ * page cache costs as much as the scan, so one thread reading ahead of another still leaves
+ * one core doing both halves in turn. A block's sums are kept apart and added in block order,
+ * so the totals are the ones a single thread gets, bit for bit. */
+#define TM25_SCAN_THREADS 4
+
+typedef struct scan_job {
+    cls_tm25_reader *r;
+    uint64_t base;               /* first ray of block 0 */
+    size_t nblocks, cap;
+    int has_r, has_l;
+    size_t ro, lo;
+    atomic_size_t next_block;
+    atomic_size_t first_fail;    /* the lowest failed block (nblocks: none) */
+    double *part;                /* per block: radiant, luminous sums */
+    size_t *fail_got;            /* per block: records read when the read came up short */
+    int *fail_err;               /* per block: 0, or the read error */
+    unsigned char *fail_kind;    /* per block: 0 fine, 1 short read, 2 invalid record */
+} scan_job;
+
+typedef struct scan_worker {
+    scan_job *j;
+    unsigned char *buf;
+    float mn[3], mx[3];
+    pthread_t th;
+    int running;
+} scan_worker;
+
+static void scan_failed(scan_job *j, size_t b) {
+    size_t cur = atomic_load(&j->first_fail);
+    while (b < cur && !atomic_compare_exchange_weak(&j->first_fail, &cur, b)) {
+    }
+}
+
+static void *scan_work(void *arg) {
+    scan_worker *w = arg;
+    scan_job *j = w->j;
+    const cls_tm25_reader *r = j->r;
+    for (;;) {
+        size_t b = atomic_fetch_add(&j->next_block, 1);
+        if (b >= j->nblocks || b > atomic_load(&j->first_fail)) break;
+        uint64_t first = j->base + (uint64_t)b * j->cap;
+        size_t k = r->end - first < (uint64_t)j->cap ? (size_t)(r->end - first) : j->cap;
+        int err;
+        size_t got = read_records(r, w->buf, first, k, &err);
+        if (got != k) {
+            j->fail_kind[b] = 1;
+            j->fail_got[b] = got;
+            j->fail_err[b] = err;
+            scan_failed(j, b);
+            continue;
+        }
+        double sr = 0, sl = 0;
+        int bad = r->rec_bytes == 28 && j->has_l && !j->has_r && j->lo == 24
+                      ? scan_block(w->buf, k, 28, 0, 24, 0, 1, &sr, &sl, w->mn, w->mx)
+                      : scan_block(w->buf, k, r->rec_bytes, j->ro, j->lo, j->has_r, j->has_l, &sr, &sl, w->mn, w->mx);
+        j->part[2 * b] = sr;
+        j->part[2 * b + 1] = sl;
+        if (bad) {
+            j->fail_kind[b] = 2;
+            scan_failed(j, b);
+        }
+    }
+    return NULL;
+}
+
+static int scan_threads(void) {
+    long n = sysconf(_SC_NPROCESSORS_ONLN);
+    return n < 1 ? 1 : n > TM25_SCAN_THREADS ? TM25_SCAN_THREADS : (int)n;
+}
+
+/* Scans rays [r->loaded, r->end) into the sums and extents; r's buffers are the first two
+ * threads' (what they held is spent). */
+static cls_status scan_blocks(cls_tm25_reader *r, int has_r, int has_l, size_t ro, size_t lo, double *sum_r,
+                              double *sum_l, float mn[3], float mx[3]) {
+    scan_job j = {.r = r, .base = r->loaded, .cap = r->buf_cap, .has_r = has_r, .has_l = has_l, .ro = ro, .lo = lo};
+    uint64_t left = r->end - r->loaded;
+    j.nblocks = (size_t)((left + j.cap - 1) / j.cap);
+    atomic_init(&j.next_block, 0);
+    atomic_init(&j.first_fail, j.nblocks);
+    int nt = scan_threads();
+    if ((size_t)nt > j.nblocks) nt = (int)j.nblocks;
+    scan_worker w[TM25_SCAN_THREADS] = {{0}};
+    cls_status st = CLS_OK;
+    j.part = calloc(2 * j.nblocks, sizeof *j.part);
+    j.fail_got = calloc(j.nblocks, sizeof *j.fail_got);
+    j.fail_err = calloc(j.nblocks, sizeof *j.fail_err);
+    j.fail_kind = calloc(j.nblocks, 1);
+    if (!j.part || !j.fail_got || !j.fail_err || !j.fail_kind) {
+        st = r->sticky = cls_error(r->ctx, CLS_ERR_NOMEM, r->path, 0, "out of memory");
+        goto done;
+    }
+    for (int t = 0; t < nt; t++) {
+        w[t].j = &j;
+        for (int c = 0; c < 3; c++) w[t].mn[c] = mn[c], w[t].mx[c] = mx[c];
+        w[t].buf = t == 0 ? r->buf : t == 1 ? r->pre : buf_alloc(j.cap * r->rec_bytes);
+        if (!w[t].buf) { nt = t; break; } /* fewer threads */
+    }
+    for (int t = 1; t < nt; t++) w[t].running = pthread_create(&w[t].th, NULL, scan_work, &w[t]) == 0;
+    scan_work(&w[0]); /* takes blocks until none is left, so a thread that did not start costs only time */
+    for (int t = 1; t < nt; t++)
+        if (w[t].running) pthread_join(w[t].th, NULL);
+    size_t ff = atomic_load(&j.first_fail);
+    if (ff < j.nblocks) {
+        uint64_t first = j.base + (uint64_t)ff * j.cap;
+        if (j.fail_kind[ff] == 1) {
+            st = short_read(r, first + j.fail_got[ff], j.fail_err[ff]);
+        } else {
+            size_t k = r->end - first < (uint64_t)j.cap ? (size_t)(r->end - first) : j.cap;
+            int err;
+            size_t got = read_records(r, r->buf, first, k, &err);
+            st = got != k ? short_read(r, first + got, err) : report_bad(r, r->buf, k, first);
+        }
+        goto done;
+    }
+    for (size_t b = 0; b < j.nblocks; b++) {
+        *sum_r += j.part[2 * b];
+        *sum_l += j.part[2 * b + 1];
+    }
+    for (int t = 0; t < nt; t++)
+        for (int c = 0; c < 3; c++) {
+            if (w[t].mn[c] < mn[c]) mn[c] = w[t].mn[c];
+            if (w[t].mx[c] > mx[c]) mx[c] = w[t].mx[c];
+        }
+    r->loaded = r->next = r->end;
+    r->buf_n = r->buf_pos = 0;
+done:
+    for (int t = 2; t < TM25_SCAN_THREADS; t++) free(w[t].buf);
+    free(j.part);
+    free(j.fail_got);
+    free(j.fail_err);
+    free(j.fail_kind);
+    return st;
+}
+
 cls_status cls_tm25_scan(cls_tm25_reader *r, cls_tm25_summary *out) {
     if (!out) return cls_error(r->ctx, CLS_ERR_USAGE, r->path, 0, "cls_tm25_scan: NULL summary");
     memset(out, 0, sizeof *out);
@@ -787,21 +945,18 @@ cls_status cls_tm25_scan(cls_tm25_reader *r, cls_tm25_summary *out) {
     const uint64_t start = r->next;
     double sum_r = 0, sum_l = 0;
     float mn[3] = {FLT_MAX, FLT_MAX, FLT_MAX}, mx[3] = {-FLT_MAX, -FLT_MAX, -FLT_MAX};
-    while (r->next < r->end) {
-        if (r->buf_pos == r->buf_n) {
-            cls_status s = refill(r);
-            if (s) return s;
-        }
+    if (r->buf_pos < r->buf_n) { /* what the buffer still holds */
         size_t k = r->buf_n - r->buf_pos;
         const unsigned char *src = r->buf + r->buf_pos * r->rec_bytes;
-        int bad;
-        if (r->rec_bytes == 28 && has_l && !has_r && lo == 24)
-            bad = scan_block(src, k, 28, 0, 24, 0, 1, &sum_r, &sum_l, mn, mx);
-        else
-            bad = scan_block(src, k, r->rec_bytes, ro, lo, has_r, has_l, &sum_r, &sum_l, mn, mx);
-        if (bad) return report_bad(r, src, k, r->next);
+        if (scan_block(src, k, r->rec_bytes, ro, lo, has_r, has_l, &sum_r, &sum_l, mn, mx))
+            return report_bad(r, src, k, r->next);
         r->buf_pos += k;
         r->next += k;
+    }
+    pre_join(r); /* its block is read again by the scan */
+    if (r->loaded < r->end) {
+        cls_status s = scan_blocks(r, has_r, has_l, ro, lo, &sum_r, &sum_l, mn, mx);
+        if (s) return s;
     }
     out->rays = r->next - start;
     out->flux_W = has_r ? sum_r : NAN;

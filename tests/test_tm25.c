@@ -558,8 +558,10 @@ static void test_corpus(cls_ctx *ctx, const char *dir) {
 
 /* Streams longer than the reader's buffers (two of 4 MiB, one read ahead on a thread while
  * the other is converted): every ray in order across the buffer edges, in chunks that do
- * not divide them; a rewind in the middle (the read ahead dropped); the scan's sums; and a
- * file cut short after opening, reported at the ray where it ends. */
+ * not divide them; a rewind in the middle (the read ahead dropped); the scan's sums (its
+ * blocks on several threads), from the start and from inside a buffer; invalid rays in two
+ * blocks, the first reported; and a file cut short after opening, reported at the ray where
+ * it ends by the reads and by the scan. */
 static void test_stream_blocks(cls_ctx *ctx) {
     enum { N = 400003, CUT = 200000 };
     char path[4200];
@@ -607,15 +609,43 @@ static void test_stream_blocks(cls_ctx *ctx) {
         printf("pass %d: %zu rays read in chunks of 3001, %zu not as written\n", pass, got, bad);
         CHECK(got == stop && bad == 0);
     }
+    /* the scan from inside a buffer: what it still holds, then the blocks after it */
+    CHECK(cls_tm25_rewind(r) == CLS_OK);
+    size_t n0 = 0;
+    CHECK(cls_tm25_read(r, rays, 1000, &n0) == CLS_OK && n0 == 1000);
+    double head = 0;
+    for (size_t i = 0; i < 1000; i++) head += (double)(i % 1000 + 1);
+    CHECK(cls_tm25_scan(r, &sm) == CLS_OK && sm.rays == N - 1000 && sm.flux_lm == want_flux - head);
+    CHECK(fabs(sm.bbox.min.x * 1e3 - 1000) < 1e-6);
+    size_t n1 = 1;
+    CHECK(cls_tm25_read(r, rays, 10, &n1) == CLS_OK && n1 == 0); /* the scan reached the end */
+    const cls_tm25_header *h = cls_tm25_get_header(r);
+    /* invalid rays in two blocks (the scan's threads take blocks in any order): the first named */
+    FILE *pf = fopen(path, "r+b");
+    CHECK(pf != NULL);
+    static const unsigned char qnan[4] = {0x00, 0x00, 0xc0, 0x7f};
+    const long bad_at[2] = {350000, 200000};
+    for (int b = 0; pf && b < 2; b++) {
+        CHECK(fseeko(pf, (off_t)(h->ray_offset + (uint64_t)bad_at[b] * 28 + 4), SEEK_SET) == 0);
+        CHECK(fwrite(qnan, 1, 4, pf) == 4);
+    }
+    if (pf) fclose(pf);
+    CHECK(cls_tm25_rewind(r) == CLS_OK);
+    CHECK(cls_tm25_scan(r, &sm) == CLS_ERR_INPUT);
+    printf("NaN y at rays 200000 and 350000: %s\n", cls_ctx_message(ctx));
+    CHECK(strstr(cls_ctx_message(ctx), "ray 200000 (0-based") && strstr(cls_ctx_message(ctx), "column y is NaN"));
     /* cut the file after it was opened: the rays stop where the file does */
     CHECK(cls_tm25_rewind(r) == CLS_OK);
-    const cls_tm25_header *h = cls_tm25_get_header(r);
     CHECK(truncate(path, (off_t)(h->ray_offset + (uint64_t)CUT * 28)) == 0);
     size_t got = 0, n = 0;
     cls_status st;
     while ((st = cls_tm25_read(r, rays, 4096, &n)) == CLS_OK && n) got += n;
     printf("cut at ray %d after opening: %zu rays read, then: %s\n", CUT, got, cls_ctx_message(ctx));
     CHECK(st == CLS_ERR_INPUT && got <= CUT);
+    CHECK(strstr(cls_ctx_message(ctx), "truncated: the file ended at ray 200000 of 400003") != NULL);
+    CHECK(cls_tm25_rewind(r) == CLS_OK); /* the scan: the block the file ends in is reported */
+    CHECK(cls_tm25_scan(r, &sm) == CLS_ERR_INPUT);
+    printf("the scan of the cut file: %s\n", cls_ctx_message(ctx));
     CHECK(strstr(cls_ctx_message(ctx), "truncated: the file ended at ray 200000 of 400003") != NULL);
     cls_tm25_close(r);
     unlink(path);
