@@ -89,6 +89,7 @@ target_link_libraries(cls_core PUBLIC OpenMP::OpenMP_C ${M_LIB} PRIVATE PkgConfi
 add_library(cls_acquire STATIC ${ACQUIRE_SRC})
 target_include_directories(cls_acquire PUBLIC acquire)
 target_link_libraries(cls_acquire PUBLIC cls_core PRIVATE PkgConfig::OPENEXR PkgConfig::JSONC PkgConfig::PNG PkgConfig::TIFF
+                      PkgConfig::DEFLATE
                       Threads::Threads)
 
 add_library(cls_calibrate STATIC ${CALIBRATE_SRC})

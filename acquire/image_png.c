@@ -1,9 +1,18 @@
 /* image_png.c — raw images in PNG through libpng (for image_raw.c). One grey channel of 1 to
  * 16 bits, read as the stored counts: no gamma, sBIT, tRNS or palette transform. libpng's
  * errors end in a longjmp to the call that set it up, its warnings are dropped; nothing is
- * printed and nothing is global, so images are read from several threads at once. */
+ * printed and nothing is global, so images are read from several threads at once.
+ *
+ * The common case — 8 or 16 bits of grey, not interlaced, every chunk's CRC right, no
+ * critical chunk but IHDR, IDAT and IEND, one zlib stream that fills the image exactly — is
+ * decoded by png_fast instead: the file read at once, the stream inflated by libdeflate, the
+ * five row filters undone here. libpng inflates through zlib, and on the demo's frames
+ * (150 x 151 pixels, 16 bits) that made reading a PNG 4.6 times slower. Anything else, every
+ * damaged file included, goes to libpng, so what is accepted and what each error says stay
+ * libpng's (docs/MEASUREMENT_SET.md, "Cost"). */
 #include "internal_image.h"
 
+#include <libdeflate.h>
 #include <png.h>
 
 #include <errno.h>
@@ -11,6 +20,8 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <stdint.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 typedef struct png_err {
@@ -54,7 +65,164 @@ static void job_end(png_job *j) {
     free(j->data);
 }
 
+/* ---------------------------------------------------------------- the fast path */
+
+#define PNG_FAST_MAX_FILE ((size_t)1 << 30) /* larger files stream through libpng */
+
+static inline uint32_t rd32(const unsigned char *p) {
+    return (uint32_t)p[0] << 24 | (uint32_t)p[1] << 16 | (uint32_t)p[2] << 8 | p[3];
+}
+
+static int read_all(int fd, unsigned char *buf, size_t n) {
+    size_t done = 0;
+    while (done < n) {
+        ssize_t r = pread(fd, buf + done, n - done, (off_t)done);
+        if (r < 0 && errno == EINTR) continue;
+        if (r <= 0) return 0;
+        done += (size_t)r;
+    }
+    return 1;
+}
+
+/* Undoes the row filters of h rows of rb bytes (each after its filter byte) in place, bpp
+ * bytes a pixel; 0 on a filter type other than 0-4. */
+static int unfilter(unsigned char *raw, size_t rb, size_t h, size_t bpp) {
+    const unsigned char *prev = NULL;
+    for (size_t y = 0; y < h; y++) {
+        unsigned char *row = raw + y * (rb + 1), f = row[0], *x = row + 1;
+        switch (f) {
+        case 0: break;
+        case 1:
+            for (size_t i = bpp; i < rb; i++) x[i] = (unsigned char)(x[i] + x[i - bpp]);
+            break;
+        case 2:
+            if (prev)
+                for (size_t i = 0; i < rb; i++) x[i] = (unsigned char)(x[i] + prev[i]);
+            break;
+        case 3:
+            for (size_t i = 0; i < rb; i++) {
+                unsigned a = i >= bpp ? x[i - bpp] : 0, b = prev ? prev[i] : 0;
+                x[i] = (unsigned char)(x[i] + ((a + b) >> 1));
+            }
+            break;
+        case 4:
+            for (size_t i = 0; i < rb; i++) {
+                int a = i >= bpp ? x[i - bpp] : 0, b = prev ? prev[i] : 0, c = i >= bpp && prev ? prev[i - bpp] : 0;
+                int pp = a + b - c, pa = abs(pp - a), pb = abs(pp - b), pc = abs(pp - c);
+                x[i] = (unsigned char)(x[i] + (pa <= pb && pa <= pc ? a : pb <= pc ? b : c));
+            }
+            break;
+        default: return 0;
+        }
+        prev = x;
+    }
+    return 1;
+}
+
+/* The common case (see the top of the file). Returns 1 when it decoded the image into *out,
+ * 0 when libpng is to read it instead (nothing reported); -1 when out of memory (reported). */
+static int png_fast(cls_image *out, cls_ctx *ctx, const char *path, int fd) {
+    struct stat sb;
+    if (fstat(fd, &sb) != 0 || sb.st_size < 8 + 25 + 12 || (uint64_t)sb.st_size > PNG_FAST_MAX_FILE) return 0;
+    size_t n = (size_t)sb.st_size;
+    unsigned char *file = malloc(n), *zcat = NULL, *raw = NULL;
+    float *data = NULL;
+    struct libdeflate_decompressor *dc = NULL;
+    int rc = 0;
+    if (!file) { rc = -1; goto done; }
+    if (!read_all(fd, file, n)) goto done;
+    /* the chunks: bounds, CRCs, the header, where the image data lies */
+    uint32_t w = 0, h = 0;
+    size_t bpp = 0, zbytes = 0, nidat = 0;
+    const unsigned char *z1 = NULL; /* the IDAT data when there is one IDAT */
+    int idat_state = 0;             /* 0 none yet, 1 in the IDAT run, 2 after it */
+    size_t off = 8;
+    for (int k = 0;; k++) {
+        if (n - off < 12) goto done;
+        uint32_t len = rd32(file + off);
+        const unsigned char *type = file + off + 4, *d = file + off + 8;
+        if (len > n - off - 12) goto done;
+        if ((uint32_t)libdeflate_crc32(0, type, (size_t)len + 4) != rd32(d + len)) goto done;
+        int is_idat = memcmp(type, "IDAT", 4) == 0;
+        if (k == 0) {
+            if (memcmp(type, "IHDR", 4) != 0 || len != 13) goto done;
+            w = rd32(d);
+            h = rd32(d + 4);
+            /* grey, 8 or 16 bits, deflate, adaptive filters, not interlaced */
+            if (!(d[9] == 0 && (d[8] == 8 || d[8] == 16) && d[10] == 0 && d[11] == 0 && d[12] == 0)) goto done;
+            if (w == 0 || h == 0 || w > 0x7fffffffu || h > 0x7fffffffu) goto done;
+            bpp = d[8] / 8;
+        } else if (is_idat) {
+            if (idat_state == 2) goto done; /* IDATs must be consecutive */
+            idat_state = 1;
+            zbytes += len;
+            z1 = d;
+            nidat++;
+        } else {
+            if (idat_state == 1) idat_state = 2;
+            if (memcmp(type, "IEND", 4) == 0) break;
+            if (!(type[0] & 0x20)) goto done; /* a critical chunk libpng would judge */
+        }
+        off += 12 + (size_t)len;
+    }
+    if (nidat == 0) goto done;
+    size_t rb = (size_t)w * bpp, npix = (size_t)w * (size_t)h;
+    if (rb + 1 > SIZE_MAX / h) goto done;
+    size_t need = (rb + 1) * (size_t)h;
+    const unsigned char *z = z1;
+    if (nidat > 1) {
+        if (!(zcat = malloc(zbytes))) { rc = -1; goto done; }
+        size_t at = 0;
+        for (size_t o = 8;;) {
+            uint32_t len = rd32(file + o);
+            if (memcmp(file + o + 4, "IDAT", 4) == 0) {
+                memcpy(zcat + at, file + o + 8, len);
+                at += len;
+            } else if (memcmp(file + o + 4, "IEND", 4) == 0) break;
+            o += 12 + (size_t)len;
+        }
+        z = zcat;
+    }
+    raw = malloc(need);
+    data = malloc(npix * sizeof(float));
+    dc = libdeflate_alloc_decompressor();
+    if (!raw || !data || !dc) { rc = -1; goto done; }
+    size_t in_used = 0, got = 0;
+    if (libdeflate_zlib_decompress_ex(dc, z, zbytes, raw, need, &in_used, &got) != LIBDEFLATE_SUCCESS || got != need ||
+        in_used != zbytes)
+        goto done;
+    if (!unfilter(raw, rb, h, bpp)) goto done;
+    for (size_t y = 0; y < h; y++) {
+        const unsigned char *r = raw + y * (rb + 1) + 1;
+        float *o = data + y * (size_t)w;
+        if (bpp == 2)
+            for (size_t x = 0; x < w; x++) o[x] = (float)((unsigned)r[2 * x] << 8 | r[2 * x + 1]);
+        else
+            for (size_t x = 0; x < w; x++) o[x] = (float)r[x];
+    }
+    out->w = (int)w;
+    out->h = (int)h;
+    out->data = data;
+    data = NULL;
+    rc = 1;
+done:
+    if (rc < 0) cls_error(ctx, CLS_ERR_NOMEM, path, 0, "out of memory for a PNG image of %lld bytes", (long long)sb.st_size);
+    libdeflate_free_decompressor(dc);
+    free(file);
+    free(zcat);
+    free(raw);
+    free(data);
+    return rc;
+}
+
+/* ---------------------------------------------------------------- through libpng */
+
 cls_status cls_png_read(cls_image *out, cls_ctx *ctx, const char *path, int fd) {
+    int fast = png_fast(out, ctx, path, fd);
+    if (fast != 0) {
+        close(fd);
+        return fast > 0 ? CLS_OK : CLS_ERR_NOMEM;
+    }
     png_err err = {{0}};
     png_job job = {0}, *j = &job;
     j->f = fdopen(fd, "rb");

@@ -33,6 +33,11 @@ static unsigned pattern(int x, int y, int bits) {
 
 /* A PNG written with libpng: grey of `bits` (1..16), optionally interlaced, with a gAMA and an
  * sBIT chunk that a viewer would apply and a raw reader must not; or another colour type. */
+/* Row filter for write_png (-1: libpng's choice, row by row) and the most bytes an IDAT
+ * chunk holds (0: libpng's default). */
+static int g_png_filter = -1;
+static size_t g_png_idat = 0;
+
 static int write_png(const char *path, int w, int h, int bits, int colour, int interlace) {
     FILE *f = fopen(path, "wb");
     if (!f) return 0;
@@ -48,6 +53,8 @@ static int write_png(const char *path, int w, int h, int bits, int colour, int i
                  interlace ? PNG_INTERLACE_ADAM7 : PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
                  PNG_FILTER_TYPE_DEFAULT);
     png_set_gAMA(p, info, 1.0 / 2.2);
+    if (g_png_filter >= 0) png_set_filter(p, PNG_FILTER_TYPE_BASE, g_png_filter);
+    if (g_png_idat) png_set_compression_buffer_size(p, g_png_idat);
     if (colour == PNG_COLOR_TYPE_GRAY) {
         png_color_8 sig = {0};
         sig.gray = (png_byte)(bits > 12 ? 12 : bits);
@@ -191,6 +198,28 @@ int main(void) {
             printf("%-16s %ld pixels differ\n", name, bad);
             CHECK(bad == 0);
         }
+    /* ---- every row filter alone, 8 and 16 bits, in one IDAT and in many of 97 bytes: the
+     * files image_png.c decodes itself (libdeflate) rather than through libpng */
+    {
+        static const struct { int flag; const char *name; } flt[] = {
+            {PNG_FILTER_NONE, "none"}, {PNG_FILTER_SUB, "sub"}, {PNG_FILTER_UP, "up"},
+            {PNG_FILTER_AVG, "avg"}, {PNG_FILTER_PAETH, "paeth"}, {PNG_ALL_FILTERS, "all"}};
+        for (int b = 8; b <= 16; b += 8)
+            for (int fi = 0; fi < 6; fi++)
+                for (int split = 0; split < 2; split++) {
+                    char name[64];
+                    snprintf(name, sizeof name, "grey%d_%s%s.png", b, flt[fi].name, split ? "_idat97" : "");
+                    g_png_filter = flt[fi].flag;
+                    g_png_idat = split ? 97 : 0;
+                    CHECK(write_png(pth(name), W, H, b, PNG_COLOR_TYPE_GRAY, 0));
+                    long bad = read_and_compare(name, W, H, b, 0);
+                    if (bad) printf("%-24s %ld pixels differ\n", name, bad);
+                    CHECK(bad == 0);
+                }
+        g_png_filter = -1;
+        g_png_idat = 0;
+        printf("grey 8 and 16 bits, each row filter alone and libpng's mix, one IDAT and 97-byte IDATs: read as written\n");
+    }
     CHECK(write_png(pth("rgb.png"), W, H, 8, PNG_COLOR_TYPE_RGB, 0));
     CHECK(write_png(pth("greyalpha.png"), W, H, 16, PNG_COLOR_TYPE_GRAY_ALPHA, 0));
     CHECK(write_png(pth("palette.png"), W, H, 8, PNG_COLOR_TYPE_PALETTE, 0));
