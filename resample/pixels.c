@@ -23,6 +23,7 @@
 #include "internal_resample.h"
 
 #include <flann/flann.h>
+#include <limits.h>
 #include <omp.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -358,22 +359,30 @@ static inline cls_vec3 node_dir(const cls_lightfield *lf, int k, const int q[4])
  * indices nb, squared distances d2, nearest first): inverse-distance weights (distances
  * below half a cell count as half a cell), the neighbours' variances propagated through
  * the weights plus their weighted spread about the estimate. */
-static void regress_node(float *L, float *var, size_t dst, int knn, const size_t *nb, const float *d2) {
+static inline double idw_weight(float d2) { return 1.0 / sqrt(d2 > 0.25f ? d2 : 0.25f); }
+
+/* The same from the neighbours' weights w (idw_weight of their squared distances). */
+static void regress_node_w(float *L, float *var, size_t dst, int knn, const size_t *nb, const double *w) {
     double sw = 0, swl = 0, sw2v = 0;
     for (int m = 0; m < knn; m++) {
-        double w = 1.0 / sqrt(d2[m] > 0.25f ? d2[m] : 0.25f);
-        sw += w;
-        swl += w * L[nb[m]];
-        sw2v += w * w * var[nb[m]];
+        sw += w[m];
+        swl += w[m] * L[nb[m]];
+        sw2v += w[m] * w[m] * var[nb[m]];
     }
     if (!(sw > 0)) return;
     double Lh = swl / sw, spread = 0;
     for (int m = 0; m < knn; m++) {
-        double w = 1.0 / sqrt(d2[m] > 0.25f ? d2[m] : 0.25f), e = L[nb[m]] - Lh;
-        spread += w * e * e;
+        double e = L[nb[m]] - Lh;
+        spread += w[m] * e * e;
     }
     L[dst] = (float)Lh;
     var[dst] = (float)(sw2v / (sw * sw) + spread / sw);
+}
+
+static void regress_node(float *L, float *var, size_t dst, int knn, const size_t *nb, const float *d2) {
+    double w[PX_MAX_K];
+    for (int m = 0; m < knn; m++) w[m] = idw_weight(d2[m]);
+    regress_node_w(L, var, dst, knn, nb, w);
 }
 
 /* The queries the lattice search leaves (their uv cell holds fewer than knn sampled nodes,
@@ -470,7 +479,8 @@ typedef struct {
     int *ns_, *nt_; /* their is and it */
     size_t nb[PX_MAX_K];
     int id2[PX_MAX_K];  /* squared distances in st cells, nearest first */
-    float d2[PX_MAX_K]; /* the same as floats, for regress_node */
+    double w[PX_MAX_K]; /* their weights, for regress_node_w */
+    const double *idw;  /* idw_weight of every whole squared distance below PX_UV_SCALE^2 */
 } lattice;
 
 #define PX_BUCKET 8
@@ -478,14 +488,17 @@ typedef struct {
 /* The knn sampled nodes of the uv cell nearest to st node (qs, qt), nearest first (ties:
  * the first found, buckets ring by ring, each in raster order); 1 when they are certain to
  * be the regression's neighbours — knn found, the farthest nearer than a uv cell (any node
- * of another uv cell is at least PX_UV_SCALE away) — else 0. */
-static int lattice_knn(lattice *lt, int nbs, int nbt, size_t base, int qs, int qt, int knn) {
+ * of another uv cell is at least PX_UV_SCALE away) — else 0. lim: a squared distance the
+ * knn-th neighbour is known not to exceed (INT_MAX: none); nodes beyond it are not looked
+ * at, which changes nothing found: they could not be among the knn. */
+static int lattice_knn(lattice *lt, int nbs, int nbt, size_t base, int qs, int qt, int knn, int lim) {
     int found = 0, bs = qs / PX_BUCKET, bt = qt / PX_BUCKET;
     int rmax = nbs > nbt ? nbs : nbt;
+    int thr = lim; /* the largest squared distance still taken */
     for (int r = 0; r <= rmax; r++) {
-        if (r > 0 && found == knn) {
+        if (r > 0) {
             int lb = (r - 1) * PX_BUCKET + 1;
-            if (lb * lb > lt->id2[knn - 1]) break;
+            if ((long long)lb * lb > (found == knn ? lt->id2[knn - 1] : lim)) break;
         }
         for (int cy = bt - r; cy <= bt + r; cy++) {
             if (cy < 0 || cy >= nbt) continue;
@@ -495,7 +508,7 @@ static int lattice_knn(lattice *lt, int nbs, int nbt, size_t base, int qs, int q
                     int b = cy * nbs + cx;
                     for (int m = lt->start[b]; m < lt->start[b + 1]; m++) {
                         int ds = lt->ns_[m] - qs, dt = lt->nt_[m] - qt, d2 = ds * ds + dt * dt;
-                        if (found == knn && d2 >= lt->id2[knn - 1]) continue;
+                        if (d2 > thr) continue;
                         int pos = found < knn ? found++ : knn - 1;
                         while (pos > 0 && lt->id2[pos - 1] > d2) {
                             lt->id2[pos] = lt->id2[pos - 1];
@@ -504,15 +517,26 @@ static int lattice_knn(lattice *lt, int nbs, int nbt, size_t base, int qs, int q
                         }
                         lt->id2[pos] = d2;
                         lt->nb[pos] = base + (size_t)lt->node[m];
+                        if (found == knn) thr = lt->id2[knn - 1] - 1;
                     }
                 }
                 if (r == 0) break;
             }
         }
     }
+    if (found < knn && lim != INT_MAX) return lattice_knn(lt, nbs, nbt, base, qs, qt, knn, INT_MAX);
     if (!(found == knn && lt->id2[knn - 1] < (int)(PX_UV_SCALE * PX_UV_SCALE))) return 0;
-    for (int m = 0; m < knn; m++) lt->d2[m] = (float)lt->id2[m];
+    for (int m = 0; m < knn; m++) lt->w[m] = lt->idw[lt->id2[m]];
     return 1;
+}
+
+/* A bound for lattice_knn at (qs, qt) from a query settled at (ps, pt) whose knn-th
+ * neighbour lay at squared distance k2: by the triangle inequality the same knn nodes lie
+ * within sqrt(k2) + |q - p|; rounded up. */
+static inline int lattice_lim(int k2, int ps, int pt, int qs, int qt) {
+    double d = sqrt((double)k2) + sqrt((double)(qs - ps) * (qs - ps) + (double)(qt - pt) * (qt - pt));
+    double b = d * d * (1 + 1e-12) + 1;
+    return b < (double)INT_MAX ? (int)b : INT_MAX;
 }
 
 /* Fills the covered nodes of slab k that hold no sample from their k nearest sampled nodes
@@ -543,12 +567,22 @@ static cls_status fill_slab(cls_ctx *ctx, cls_lightfield *lf, int k, int kk, con
     /* per uv cell: the queries it could not settle are marked in `left` (1 byte a node) */
     unsigned char *left = calloc(cells, 1);
     if (!left) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the regression of empty nodes");
+    /* the lattice's squared distances are whole numbers below PX_UV_SCALE^2: their weights
+     * once, as regress_node computes them */
+    enum { NIDW = (int)(PX_UV_SCALE * PX_UV_SCALE) };
+    double *idw = malloc(NIDW * sizeof(double));
+    if (!idw) {
+        free(left);
+        return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the regression of empty nodes");
+    }
+    for (int d = 0; d < NIDW; d++) idw[d] = idw_weight((float)d);
     int fail = 0;
     size_t filled = 0, empty = 0, nleft = 0;
     double t0 = omp_get_wtime();
 #pragma omp parallel reduction(+ : filled, empty, nleft) reduction(| : fail)
     {
         lattice lt;
+        lt.idw = idw;
         lt.start = malloc(((size_t)nbs * nbt + 1) * sizeof(int));
         lt.fill = malloc(((size_t)nbs * nbt + 1) * sizeof(int));
         lt.node = malloc(st_cells * sizeof(int));
@@ -579,6 +613,7 @@ static cls_status fill_slab(cls_ctx *ctx, cls_lightfield *lf, int k, int kk, con
                         lt.ns_[m] = is;
                         lt.nt_[m] = it;
                     }
+            int have_prev = 0, prev_k2 = 0, prev_s = 0, prev_t = 0; /* the last query settled */
             for (int it = 0; it < nt; it++)
                 for (int is = 0; is < ns; is++) {
                     size_t i = base + (size_t)it * ns + is;
@@ -586,9 +621,14 @@ static cls_status fill_slab(cls_ctx *ctx, cls_lightfield *lf, int k, int kk, con
                     int q[4] = {iu, iv, is, it};
                     if (!covered[cube_cell(node_dir(lf, k, q))]) { empty++; continue; }
                     filled++;
-                    if (nsamp >= knn && lattice_knn(&lt, nbs, nbt, base, is, it, knn))
-                        regress_node(L, var, i, knn, lt.nb, lt.d2);
-                    else {
+                    int lim = have_prev ? lattice_lim(prev_k2, prev_s, prev_t, is, it) : INT_MAX;
+                    if (nsamp >= knn && lattice_knn(&lt, nbs, nbt, base, is, it, knn, lim)) {
+                        regress_node_w(L, var, i, knn, lt.nb, lt.w);
+                        have_prev = 1;
+                        prev_k2 = lt.id2[knn - 1];
+                        prev_s = is;
+                        prev_t = it;
+                    } else {
                         left[i] = 1;
                         nleft++;
                     }
@@ -601,6 +641,7 @@ static cls_status fill_slab(cls_ctx *ctx, cls_lightfield *lf, int k, int kk, con
         free(lt.nt_);
     }
     *t_query += omp_get_wtime() - t0;
+    free(idw);
     cls_status st = CLS_OK;
     if (fail) st = cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the regression of empty nodes");
     if (!st && nleft) {
