@@ -160,14 +160,13 @@ cls_status cls_lf_etendue_table(cls_etendue **out, cls_ctx *ctx, const cls_light
 void cls_etendue_free(cls_etendue *t);
 /* The etendues of the nodes of slab k whose need[i] is nonzero into out[i] (the same numbers
  * as cls_lf_etendue_table's; other entries untouched, nothing cached): for callers that need
- * a small part of a large grid (the resampler: the nodes that hold flux). With `coarse` set,
- * one quadrature point per hat piece (7x faster; nodes within 1.3 % of the fine table, 0.03 %
- * RMS on the default grid) — for light fields that are only scored, never stored (the
- * resampler's validation candidates, whose prediction uses L G, the deposited flux, where G
- * cancels). Falls back to the direct sum when out of memory. Thread-safe. */
-void cls_lf_etendue_nodes(const cls_lightfield *lf, int k, int coarse, const unsigned char *need, float *out);
-/* One slab's table with `m` parts per hat piece (cls_lf_etendue_table uses 2), for checking
- * the quadrature; the caller frees it. NULL when out of memory. */
+ * a small part of a large grid (the resampler: the nodes that hold flux). Falls back to the
+ * direct sum when out of memory. Thread-safe. */
+void cls_lf_etendue_nodes(const cls_lightfield *lf, int k, const unsigned char *need, float *out);
+/* One slab's table by the direct sum, for checking the quadrature; the caller frees it; NULL
+ * when out of memory. m = 0: the tables' own rule (each hat's two-point Gauss rule, so this
+ * is the table without its interpolation); m = 1..16: each linear hat piece split into m
+ * parts, mass at the centroid (second order: the reference the rule is checked against). */
 float *cls_lf_etendue_reference(const cls_lightfield *lf, int k, int m);
 /* Flux of the light field as reconstructed, sum of L * G over every node (slab k only:
  * cls_lf_slab_flux), with a table made for this light field's geometry. */

@@ -140,11 +140,59 @@ double cls_lf_intensity(const cls_lightfield *lf, cls_vec3 w, int sub) {
     return I;
 }
 
-/* The hat function of node i of an n-cell window [x0, x0 + n*d] is piecewise linear on at
- * most two pieces (flat to the window edge for the outermost nodes). Each piece is split
- * into `m` parts, each replaced by its mass at its centroid: exact for integrands linear
- * across a part, second order otherwise. Writes up to 2*m (position, weight) pairs. */
+/* The quadrature of a node's hat function. The hat of node i of an n-cell window
+ * [x0, x0 + n*d] is piecewise linear on at most two pieces (flat to the window edge for the
+ * outermost nodes).
+ *
+ * m = 0 (CLS_ETENDUE_GAUSS, what every table uses): the two-point Gauss rule of the hat as a
+ * weight — the nodes and weights that integrate every cubic against it exactly (from its
+ * moments 0..3; for an inner hat, c +- d / sqrt(6) with equal weights). The étendue density
+ * is smooth across the hat's kink, so this is fourth order: on the OSRAM green file's default
+ * grid the flux is within 1e-6 of an 8-part reference, where m = 2 was 3.5e-5 off, at the
+ * cost of m = 1 (a quarter of m = 2's points in each of the four dimensions).
+ *
+ * m >= 1 (the references of cls_lf_etendue_reference): each piece split into m parts, each
+ * replaced by its mass at its centroid: exact for integrands linear across a part, second
+ * order otherwise.
+ *
+ * Writes up to max(2, 2m) (position, weight) pairs; returns how many. */
+#define CLS_ETENDUE_GAUSS 0
+
+static int hat_gauss2(int i, int n, double x0, double d, double *pos, double *wt) {
+    double c = x0 + (i + 0.5) * d, mu[4] = {0, 0, 0, 0};
+    for (int piece = 0; piece < 2; piece++) {
+        /* piece [ta, tb] about the centre, hat values ya, yb: weight al + be t */
+        double ta, tb, ya, yb;
+        if (piece == 0) {
+            ta = i == 0 ? -0.5 * d : -d; tb = 0;
+            ya = i == 0 ? 1.0 : 0.0; yb = 1.0;
+        } else {
+            ta = 0; tb = i == n - 1 ? 0.5 * d : d;
+            ya = 1.0; yb = i == n - 1 ? 1.0 : 0.0;
+        }
+        double be = (yb - ya) / (tb - ta), al = ya - be * ta;
+        double pa = ta, pb = tb; /* ta^(j+1), tb^(j+1) */
+        for (int j = 0; j < 4; j++) {
+            double qa = pa * ta, qb = pb * tb;
+            mu[j] += al * (pb - pa) / (j + 1) + be * (qb - qa) / (j + 2);
+            pa = qa;
+            pb = qb;
+        }
+    }
+    /* the nodes: roots of t^2 + A t + B, orthogonal to 1 and t under the weight */
+    double det = mu[1] * mu[1] - mu[0] * mu[2];
+    double A = (mu[0] * mu[3] - mu[2] * mu[1]) / det, B = (mu[2] * mu[2] - mu[1] * mu[3]) / det;
+    double disc = sqrt(A * A - 4 * B), t1 = 0.5 * (-A - disc), t2 = 0.5 * (-A + disc);
+    double w1 = (mu[1] - mu[0] * t2) / (t1 - t2);
+    pos[0] = c + t1;
+    wt[0] = w1;
+    pos[1] = c + t2;
+    wt[1] = mu[0] - w1;
+    return 2;
+}
+
 static int hat_points(int i, int n, double x0, double d, int m, double *pos, double *wt) {
+    if (m == CLS_ETENDUE_GAUSS) return hat_gauss2(i, n, x0, d, pos, wt);
     double c = x0 + (i + 0.5) * d;
     int np = 0;
     for (int piece = 0; piece < 2; piece++) {
@@ -171,9 +219,7 @@ static int hat_points(int i, int n, double x0, double d, int m, double *pos, dou
     return np;
 }
 
-#define CLS_ETENDUE_SPLIT 2
-
-/* Etendue of node (iu, iv, is, it) of slab k with `m` parts per hat piece, by the direct sum. */
+/* Etendue of node (iu, iv, is, it) of slab k with quadrature m (hat_points), by the direct sum. */
 static double node_etendue(const cls_lightfield *lf, int k, int m, int iu, int iv, int is, int it) {
     const cls_slab *sl = &lf->slab[k];
     double pu[64], wu[64], pv[64], wv[64], ps[64], ws[64], pt[64], wt[64];
@@ -195,8 +241,8 @@ static double node_etendue(const cls_lightfield *lf, int k, int m, int iu, int i
     return G * h2;
 }
 
-/* Etendue of every node of slab k with `m` parts per hat piece into out (nu*nv*ns*nt) by the
- * direct sum: the reference (cls_lf_etendue_reference) for the tabulated table below. */
+/* Etendue of every node of slab k with quadrature m (hat_points) into out (nu*nv*ns*nt) by
+ * the direct sum: the reference (cls_lf_etendue_reference) for the tabulated table below. */
 static void slab_etendue(const cls_lightfield *lf, int k, int m, const unsigned char *need, float *out) {
     size_t cells = cls_lf_slab_cells(lf);
 #pragma omp parallel for schedule(dynamic, 256)
@@ -218,8 +264,9 @@ static void slab_etendue(const cls_lightfield *lf, int k, int m, const unsigned 
  * (v, t) pairs anew for every (u, s) node. f varies on the scale of h and the range is at
  * most 2 (8 + 1) h wide, so 1024 intervals (a table that stays in the first-level cache)
  * leave the table within 2.4e-7 of the direct sum (cls_lf_etendue_reference): float
- * rounding (test_lightfield checks it). 16,16,128,128: 1.5 s for the six slabs against
- * 4.0 s direct; 16,16,64,64: 0.5 s against 1.0 s (2 cores). */
+ * rounding (test_lightfield checks it). With the two-point rule (2 points a hat and
+ * dimension): the demo's 16,16,96,96 in 0.20 s for the six slabs on 2 cores (0.66 s with
+ * the 4-point centroid rule before it). */
 #define ETAB_N 1024
 
 /* Catmull-Rom interpolation of table f (spacing step from x0) at x, clamped inside. */
@@ -240,7 +287,7 @@ static int slab_etendue_tab(const cls_lightfield *lf, int k, int m, const unsign
     double du = (sl->u1 - sl->u0) / nu, dv = (sl->v1 - sl->v0) / nv;
     double ds = (sl->s1 - sl->s0) / ns, dt = (sl->t1 - sl->t0) / nt;
     double h = sl->h, h2 = h * h;
-    int mp = 2 * m;
+    int mp = m == CLS_ETENDUE_GAUSS ? 2 : 2 * m;
     double *pu = malloc((size_t)nu * mp * sizeof(double)), *wu = malloc((size_t)nu * mp * sizeof(double));
     double *ps = malloc((size_t)ns * mp * sizeof(double)), *ws = malloc((size_t)ns * mp * sizeof(double));
     int *cu = malloc((size_t)nu * sizeof(int)), *cs = malloc((size_t)ns * sizeof(int));
@@ -317,7 +364,8 @@ cls_status cls_lf_etendue_table(cls_etendue **out, cls_ctx *ctx, const cls_light
     /* slab_etendue_tab spreads its own work over the threads; the direct sum (its fallback
      * when out of memory) too */
     for (int k = 0; k < CLS_SLABS; k++)
-        if (!slab_etendue_tab(lf, k, CLS_ETENDUE_SPLIT, NULL, t->G[k])) slab_etendue(lf, k, CLS_ETENDUE_SPLIT, NULL, t->G[k]);
+        if (!slab_etendue_tab(lf, k, CLS_ETENDUE_GAUSS, NULL, t->G[k]))
+            slab_etendue(lf, k, CLS_ETENDUE_GAUSS, NULL, t->G[k]);
     *out = t;
     return CLS_OK;
 }
@@ -328,13 +376,12 @@ void cls_etendue_free(cls_etendue *t) {
     free(t);
 }
 
-void cls_lf_etendue_nodes(const cls_lightfield *lf, int k, int coarse, const unsigned char *need, float *out) {
-    int m = coarse ? 1 : CLS_ETENDUE_SPLIT;
-    if (!slab_etendue_tab(lf, k, m, need, out)) slab_etendue(lf, k, m, need, out);
+void cls_lf_etendue_nodes(const cls_lightfield *lf, int k, const unsigned char *need, float *out) {
+    if (!slab_etendue_tab(lf, k, CLS_ETENDUE_GAUSS, need, out)) slab_etendue(lf, k, CLS_ETENDUE_GAUSS, need, out);
 }
 
 float *cls_lf_etendue_reference(const cls_lightfield *lf, int k, int m) {
-    if (m < 1) m = 1;
+    if (m < 0) m = 0;
     if (m > 16) m = 16;
     float *g = malloc(cls_lf_slab_cells(lf) * sizeof(float));
     if (g) slab_etendue(lf, k, m, NULL, g);

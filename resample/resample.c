@@ -863,7 +863,7 @@ typedef struct {
  * finished by concurrent threads: nothing shared is written, and failures are returned, not
  * recorded. */
 static cls_status finish_slab(cls_lightfield *lf, rs_work *w, const deposit_state *dep, int k, cls_resample_method method,
-                              int kk, int scoring, slab_done *r) {
+                              int kk, slab_done *r) {
     size_t cells = cls_lf_slab_cells(lf);
     rs_balls balls;
     memset(&balls, 0, sizeof balls);
@@ -880,7 +880,7 @@ static cls_status finish_slab(cls_lightfield *lf, rs_work *w, const deposit_stat
     /* the etendue where flux is or will be: the occupied nodes and the balls */
     float *G = w->G[k];
     if (!balls_mark(lf, &balls, w, k)) { balls_free(&balls); return CLS_ERR_NOMEM; }
-    cls_lf_etendue_nodes(lf, k, scoring, w->need[k], G);
+    cls_lf_etendue_nodes(lf, k, w->need[k], G);
     st = balls_spread(NULL, lf, &balls, G, dep->phi[k], dep->phi2[k], &r->spread);
     balls_free(&balls);
     if (st) return st;
@@ -1017,7 +1017,7 @@ static cls_status build_knn(cls_ctx *ctx, cls_ray_source *src, cls_ray *buf, cls
  * nodes, side by side with a thread each (the serial steps of one slab then overlap
  * another's): the same numbers either way. Largest first. */
 static cls_status finish_slabs(cls_ctx *ctx, cls_lightfield *lf, rs_work *w, const deposit_state *dep,
-                               const cls_resample_opts *o, int scoring, cls_resample_report *rep) {
+                               const cls_resample_opts *o, cls_resample_report *rep) {
     slab_done sd[CLS_SLABS];
     memset(sd, 0, sizeof sd);
     int order[CLS_SLABS], nsl = 0;
@@ -1035,7 +1035,7 @@ static cls_status finish_slabs(cls_ctx *ctx, cls_lightfield *lf, rs_work *w, con
     int side_by_side = nsl > 1 && 2 * most <= listed && omp_get_max_threads() > 1;
 #pragma omp parallel for schedule(dynamic, 1) if (side_by_side)
     for (int j = 0; j < nsl; j++)
-        sd[order[j]].st = finish_slab(lf, w, dep, order[j], o->method, o->k, scoring, &sd[order[j]]);
+        sd[order[j]].st = finish_slab(lf, w, dep, order[j], o->method, o->k, &sd[order[j]]);
     double slab_flux[CLS_SLABS] = {0};
     for (int j = 0; j < nsl; j++) {
         int k = order[j];
@@ -1139,7 +1139,7 @@ static cls_status build_deposit(cls_ctx *ctx, cls_ray_source *src, cls_ray *buf,
     if (st) goto done;
     rep->seconds_bin = omp_get_wtime() - t_bin0;
     if (o->progress_fn) o->progress_fn(o->progress_user, 0.7);
-    st = finish_slabs(ctx, lf, w, &dep, o, scoring, rep);
+    st = finish_slabs(ctx, lf, w, &dep, o, rep);
     if (st) goto done;
     rep->flux_missed_box = dep.missed_box;
     rep->flux_missed_window = dep.missed_window;

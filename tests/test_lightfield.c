@@ -93,28 +93,34 @@ int main(void) {
         const float *g = et->G[s];
         double sum = 0;
         for (size_t i = 0; i < cls_lf_slab_cells(lf); i++) sum += g[i];
-        CHECK_REL(sum, e, 2e-4);
+        CHECK_REL(sum, e, 1e-5);
         exact += 2.0 * e;
     }
-    CHECK_REL(flux, exact, 2e-4);
+    /* the two-point Gauss rule of each hat: 8.7e-7 (each hat piece's centroid in two parts,
+     * the rule before it, was 4.5e-5 off) */
+    CHECK_REL(flux, exact, 1e-5);
     printf("uniform field: flux %.9g, exact %.9g, rel %.2e\n", flux, exact, (flux - exact) / exact);
-    /* the table's quadrature against a finer one (8 parts a hat piece), node by node; then,
-     * since the table is tabulated and interpolated (lf_query.c), against the direct sum
-     * with its own quadrature (2 parts), to float rounding */
+    /* node by node: the table's rule against a near-exact reference, the centroid rule with
+     * 8 and 16 parts a hat piece extrapolated (its error falls as 1/parts^2: (4 G16 - G8) / 3):
+     * the two-point Gauss rule 5.8e-4 at worst, the 2-part centroid rule it replaced 4.6e-3.
+     * Then, since the table is tabulated and interpolated (lf_query.c), against the direct
+     * sum with its own rule, to float rounding. */
     const float *g = et->G[CLS_FACE_PZ];
-    const int parts[2] = {8, 2};
-    const double tol[2] = {5e-3, 1e-6};
-    for (int c = 0; c < 2; c++) {
-        float *ref = cls_lf_etendue_reference(lf, CLS_FACE_PZ, parts[c]);
-        double worst = 0;
-        for (size_t i = 0; ref && i < cls_lf_slab_cells(lf); i++) {
-            double dd = fabs(g[i] - ref[i]) / ref[i];
-            if (dd > worst) worst = dd;
-        }
-        printf("node etendue: worst relative difference to the direct %d-part quadrature %.2e\n", parts[c], worst);
-        CHECK(ref && worst < tol[c]);
-        free(ref);
+    float *r8 = cls_lf_etendue_reference(lf, CLS_FACE_PZ, 8), *r16 = cls_lf_etendue_reference(lf, CLS_FACE_PZ, 16);
+    float *own = cls_lf_etendue_reference(lf, CLS_FACE_PZ, 0);
+    CHECK(r8 && r16 && own);
+    double worst_ref = 0, worst_own = 0;
+    for (size_t i = 0; r8 && r16 && own && i < cls_lf_slab_cells(lf); i++) {
+        double R = (4.0 * r16[i] - r8[i]) / 3.0, dr = fabs(g[i] - R) / R, dn = fabs(g[i] - own[i]) / own[i];
+        if (dr > worst_ref) worst_ref = dr;
+        if (dn > worst_own) worst_own = dn;
     }
+    printf("node etendue: worst relative difference to the extrapolated 8/16-part quadrature %.2e, to the direct sum "
+           "of the table's own rule %.2e\n", worst_ref, worst_own);
+    CHECK(worst_ref < 1e-3 && worst_own < 1e-6);
+    free(r8);
+    free(r16);
+    free(own);
     cls_etendue_free(et);
 
     /* illuminance above the +z face from the uniform field (only the +z face is seen from
