@@ -48,6 +48,7 @@ typedef struct mparse {
     cls_ctx *ctx;
     const char *mpath; /* the manifest, for messages */
     const char *dir;   /* the set directory, to resolve file names */
+    cls_path_cache paths; /* its real path and the last image folder's (owned) */
     const char *buf;   /* the text */
     size_t len;
     json_tokener *tok;
@@ -290,7 +291,7 @@ static cls_status file_field(mparse *p, json_object *o, const char *parent, cons
     cls_status st = str_field(p, o, parent, key, 1, &rel);
     if (st) return st;
     join_key(kp, parent, key);
-    int where = cls_path_inside(p->dir, rel, out);
+    int where = cls_path_inside_cached(&p->paths, p->dir, rel, out);
     if (where < 0) {
         free(rel);
         return cls_error(p->ctx, CLS_ERR_NOMEM, p->mpath, 0, "out of memory");
@@ -903,6 +904,7 @@ cls_status cls_mset_read(cls_mset **out, cls_ctx *ctx, const char *dir) {
     if (p) {
         for (size_t i = 0; i < p->n; i++) free(p->m[i].key);
         if (p->tok) json_tokener_free(p->tok);
+        cls_path_cache_free(&p->paths);
         free(p);
     }
     free(buf);

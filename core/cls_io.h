@@ -90,6 +90,23 @@ int cls_read_file(const char *path, size_t max, char **buf, size_t *len);
  * or, failing that, by its text (no absolute name, no `..` climbing above `dir`) — 1 when it
  * leads outside, -1 out of memory. The caller refuses 1 unless cls_limits.allow_outside. */
 int cls_path_inside(const char *dir, const char *name, char **resolved);
+/* The same answers for many names against one `dir` (a measurement set's thousands of
+ * images): the folder's real path is resolved once, and a plain relative name (no `.` or
+ * `..` parts, no empty ones) whose last part is not a symbolic link is judged by its own
+ * folder's real path, resolved once (the last CLS_PATH_CACHE_FOLDERS folders are kept): one
+ * lstat a name instead of a realpath of every part and of `dir`. Anything else goes to
+ * cls_path_inside. Zero-initialise the cache; one cache serves one `dir`;
+ * cls_path_cache_free frees what it holds. */
+#define CLS_PATH_CACHE_FOLDERS 8
+typedef struct cls_path_cache {
+    int tried;          /* dir_real was looked for */
+    char *dir_real;     /* realpath(dir), NULL when it has none */
+    char *folder[CLS_PATH_CACHE_FOLDERS];      /* folder parts seen (relative to dir) */
+    char *folder_real[CLS_PATH_CACHE_FOLDERS]; /* their realpaths, NULL when they have none */
+    int next;           /* the entry replaced next */
+} cls_path_cache;
+int cls_path_inside_cached(cls_path_cache *c, const char *dir, const char *name, char **resolved);
+void cls_path_cache_free(cls_path_cache *c);
 /* JSON texts whose objects repeat a key (json-c keeps the last one silently): 1, with the
  * byte offset of the repeated key's opening quote in *at and its length (between the quotes)
  * in *key_len; 0 when no object repeats a key — also for text that is not JSON, which the

@@ -512,6 +512,87 @@ int cls_path_inside(const char *dir, const char *name, char **resolved) {
     return inside ? 0 : 1;
 }
 
+/* A relative name of plain parts: none empty, none `.` or `..`. */
+static int plain_name(const char *name) {
+    if (!*name || name[0] == '/') return 0;
+    for (const char *s = name;;) {
+        const char *e = strchr(s, '/');
+        size_t len = e ? (size_t)(e - s) : strlen(s);
+        if (len == 0 || (len == 1 && s[0] == '.') || (len == 2 && s[0] == '.' && s[1] == '.')) return 0;
+        if (!e) return 1;
+        s = e + 1;
+    }
+}
+
+int cls_path_inside_cached(cls_path_cache *c, const char *dir, const char *name, char **resolved) {
+    *resolved = NULL;
+    if (!c->tried) {
+        c->tried = 1;
+        c->dir_real = realpath(dir && *dir ? dir : ".", NULL);
+    }
+    if (!c->dir_real || !plain_name(name)) return cls_path_inside(dir, name, resolved);
+    if (!dir || !*dir) dir = ".";
+    const char *slash = strrchr(name, '/');
+    size_t flen = slash ? (size_t)(slash - name) : 0;
+    int e = -1;
+    for (int j = 0; j < CLS_PATH_CACHE_FOLDERS && e < 0; j++)
+        if (c->folder[j] && strlen(c->folder[j]) == flen && strncmp(c->folder[j], name, flen) == 0) e = j;
+    if (e < 0) { /* a folder not seen lately: resolved, in place of the oldest */
+        e = c->next;
+        c->next = (c->next + 1) % CLS_PATH_CACHE_FOLDERS;
+        free(c->folder[e]);
+        free(c->folder_real[e]);
+        c->folder_real[e] = NULL;
+        if (!(c->folder[e] = malloc(flen + 1))) return -1;
+        memcpy(c->folder[e], name, flen);
+        c->folder[e][flen] = 0;
+        if (flen == 0) c->folder_real[e] = strdup(c->dir_real);
+        else {
+            size_t n = strlen(dir) + flen + 2;
+            char *f = malloc(n);
+            if (!f) return -1;
+            snprintf(f, n, "%s/%s", dir, c->folder[e]);
+            c->folder_real[e] = realpath(f, NULL);
+            free(f);
+        }
+    }
+    const char *folder_real = c->folder_real[e];
+    size_t n = strlen(dir) + strlen(name) + 2;
+    char *full = malloc(n);
+    if (!full) return -1;
+    snprintf(full, n, "%s/%s", dir, name);
+    struct stat lb;
+    int there = lstat(full, &lb) == 0;
+    if (!folder_real || (there && S_ISLNK(lb.st_mode))) { /* the general case */
+        free(full);
+        return cls_path_inside(dir, name, resolved);
+    }
+    *resolved = full;
+    int inside;
+    if (there) { /* realpath(full) is the folder's real path and the last part */
+        const char *base = slash ? slash + 1 : name;
+        size_t m = strlen(folder_real) + strlen(base) + 2;
+        char *real = malloc(m);
+        if (!real) return -1;
+        snprintf(real, m, "%s/%s", folder_real, base);
+        inside = below(c->dir_real, real);
+        free(real);
+    } else {
+        inside = below(c->dir_real, folder_real); /* not there (yet): its folder decides */
+    }
+    return inside ? 0 : 1;
+}
+
+void cls_path_cache_free(cls_path_cache *c) {
+    if (!c) return;
+    free(c->dir_real);
+    for (int j = 0; j < CLS_PATH_CACHE_FOLDERS; j++) {
+        free(c->folder[j]);
+        free(c->folder_real[j]);
+    }
+    memset(c, 0, sizeof *c);
+}
+
 cls_status cls_output_error(cls_ctx *ctx, const char *dest, int err, const char *what) {
     return cls_error(ctx, CLS_ERR_IO, dest, 0, "%s: %s — %s", what, strerror(err), cls_output_hint(err));
 }

@@ -3,7 +3,9 @@
  * CLS_OUT_NAMED=1 / without O_TMPFILE, exactly one `<name>.<hex>.tmp`; commit replaces a
  * regular file, abort leaves the folder as it was; a process killed with SIGKILL in the middle
  * of writing leaves nothing (unnamed) or only names of the documented scheme; a missing folder
- * and a directory destination are refused with their messages; the mode follows the umask. */
+ * and a directory destination are refused with their messages; the mode follows the umask.
+ * And names inside files (cls_path_inside): the cached check a measurement set's images go
+ * through gives the uncached answer and path for every kind of name. */
 #include "cls_core.h"
 #include "testutil.h"
 
@@ -144,6 +146,61 @@ static void run(cls_ctx *ctx, const char *dir, int named) {
     unsetenv("CLS_OUT_NAMED");
 }
 
+/* A tree with folders, links inside and out, and missing names: cls_path_inside_cached
+ * answers every name as cls_path_inside does, in an order that makes its folder cache
+ * evict and refill. */
+static void paths(const char *base) {
+    char set[700], p[1400], q[1400];
+    snprintf(set, sizeof set, "%s/paths_set", base);
+    const char *mk[] = {"", "/lamp", "/dark", "/deep", "/deep/er"};
+    for (size_t i = 0; i < sizeof mk / sizeof *mk; i++) {
+        snprintf(p, sizeof p, "%s%s", set, mk[i]);
+        mkdir(p, 0755);
+    }
+    snprintf(p, sizeof p, "%s/paths_outside", base);
+    mkdir(p, 0755);
+    const char *files[] = {"/lamp/a.png", "/dark/b.exr", "/deep/er/c.png", "/top.png"};
+    for (size_t i = 0; i < sizeof files / sizeof *files; i++) {
+        snprintf(p, sizeof p, "%s%s", set, files[i]);
+        FILE *f = fopen(p, "w");
+        if (f) fclose(f);
+    }
+    snprintf(p, sizeof p, "%s/paths_outside/x.png", base);
+    FILE *f = fopen(p, "w");
+    if (f) fclose(f);
+    /* links: a file link out, a file link in, a folder link out, a folder link in */
+    snprintf(p, sizeof p, "%s/paths_outside/x.png", base); snprintf(q, sizeof q, "%s/lamp/out.png", set);
+    unlink(q); CHECK(symlink(p, q) == 0);
+    snprintf(p, sizeof p, "%s/lamp/a.png", set); snprintf(q, sizeof q, "%s/dark/in.png", set);
+    unlink(q); CHECK(symlink(p, q) == 0);
+    snprintf(p, sizeof p, "%s/paths_outside", base); snprintf(q, sizeof q, "%s/away", set);
+    unlink(q); CHECK(symlink(p, q) == 0);
+    snprintf(p, sizeof p, "%s/deep/er", set); snprintf(q, sizeof q, "%s/near", set);
+    unlink(q); CHECK(symlink(p, q) == 0);
+    const char *names[] = {"lamp/a.png", "dark/b.exr", "deep/er/c.png", "top.png", "lamp/out.png", "dark/in.png",
+                           "away/x.png", "away/missing.png", "near/c.png", "lamp/missing.png", "nowhere/missing.png",
+                           "../paths_outside/x.png", "lamp/../top.png", "./top.png", "lamp//a.png", "/etc/passwd",
+                           "lamp/a.png/", "deep/er/../../top.png", "", "a1/b1.png", "a2/b2.png", "a3/b3.png",
+                           "a4/b4.png", "a5/b5.png", "a6/b6.png", "a7/b7.png", "a8/b8.png", "lamp/a.png", "away/x.png"};
+    cls_path_cache c = {0};
+    int same = 0, n = 0, outside = 0;
+    for (int round = 0; round < 3; round++)
+        for (size_t i = 0; i < sizeof names / sizeof *names; i++) {
+            char *r1 = NULL, *r2 = NULL;
+            int a = cls_path_inside(set, names[i], &r1), b = cls_path_inside_cached(&c, set, names[i], &r2);
+            int ok = a == b && r1 && r2 && strcmp(r1, r2) == 0;
+            if (!ok) printf("  %s: uncached %d (%s), cached %d (%s)\n", names[i], a, r1 ? r1 : "-", b, r2 ? r2 : "-");
+            same += ok;
+            outside += a == 1;
+            n++;
+            free(r1);
+            free(r2);
+        }
+    cls_path_cache_free(&c);
+    printf("paths inside a folder: %d of %d names judged alike cached and uncached (%d outside)\n", same, n, outside);
+    CHECK(same == n && outside == 3 * 6);
+}
+
 int main(void) {
     char dir[600];
     snprintf(dir, sizeof dir, "%s/outfile", t_tmpdir());
@@ -152,6 +209,7 @@ int main(void) {
     if (cls_ctx_create(&ctx)) return 3;
     run(ctx, dir, 0);
     run(ctx, dir, 1);
+    paths(t_tmpdir());
     cls_ctx_free(ctx);
     return t_report("test_outfile");
 }
