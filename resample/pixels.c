@@ -34,7 +34,8 @@
 #define PX_DEF_K 8
 #define PX_DEF_QUANTILE 2.5e-4
 #define PX_DEF_MAXTAN 8.0
-#define PX_BLOCK 65536           /* samples per storage block (1 MiB) */
+#define PX_BLOCK_BYTES ((size_t)4 << 20) /* a storage block: two huge pages (px_block_new) */
+#define PX_BLOCK ((PX_BLOCK_BYTES - 16) / 16) /* samples a block holds (its header first) */
 #define PX_QCHUNK ((size_t)1 << 18) /* kNN queries per FLANN call */
 #define PX_MAX_K 1024            /* the largest --k */
 #define PX_UV_SCALE 100.0        /* k-d tree distance of one uv cell, in st cells: neighbours
@@ -77,6 +78,17 @@ typedef struct px_thread {
     uint64_t n_far;              /* of which beyond +-T (outside every window) */
     uint64_t n_stored;
 } px_thread;
+
+/* A fresh storage block, aligned to 2 MiB and hinted to huge pages: the samples are written
+ * once, in order, and 26 M of them (the demo's set, 418 MB) otherwise fault in 100 000 small
+ * pages. NULL when out of memory. */
+static px_block *px_block_new(void) {
+    void *p = NULL;
+    _Static_assert(sizeof(px_block) <= PX_BLOCK_BYTES, "a storage block is two huge pages");
+    if (posix_memalign(&p, (size_t)2 << 20, PX_BLOCK_BYTES) != 0) return NULL;
+    cls_mem_hint_huge(p, PX_BLOCK_BYTES);
+    return p;
+}
 
 static void free_blocks(px_block *b) {
     while (b) {
@@ -142,7 +154,7 @@ static double *px_lens_table(const cls_rig *rig) {
 static inline int push_sample(px_thread *th, int k, const px_sample *s) {
     px_block *b = th->blocks[k];
     if (!b || b->n == PX_BLOCK) {
-        px_block *nb = malloc(sizeof *nb);
+        px_block *nb = px_block_new();
         if (!nb) return 0;
         nb->next = b;
         nb->n = 0;
