@@ -79,12 +79,15 @@ typedef struct px_thread {
     uint64_t n_stored;
 } px_thread;
 
-/* A fresh storage block, aligned to 2 MiB and hinted to huge pages: the samples are written
- * once, in order, and 26 M of them (the demo's set, 418 MB) otherwise fault in 100 000 small
- * pages. NULL when out of memory. */
-static px_block *px_block_new(void) {
+/* A fresh storage block. After a thread's first block of a slab (huge: 0), aligned to 2 MiB
+ * and hinted to huge pages: the samples are written once, in order, and 26 M of them (the
+ * demo's set, 418 MB) otherwise fault in 100 000 small pages. The first block of each keeps
+ * small pages, so that a small set does not hold a huge page per thread and slab. NULL when
+ * out of memory. */
+static px_block *px_block_new(int huge) {
     void *p = NULL;
     _Static_assert(sizeof(px_block) <= PX_BLOCK_BYTES, "a storage block is two huge pages");
+    if (!huge) return malloc(sizeof(px_block));
     if (posix_memalign(&p, (size_t)2 << 20, PX_BLOCK_BYTES) != 0) return NULL;
     cls_mem_hint_huge(p, PX_BLOCK_BYTES);
     return p;
@@ -154,7 +157,7 @@ static double *px_lens_table(const cls_rig *rig) {
 static inline int push_sample(px_thread *th, int k, const px_sample *s) {
     px_block *b = th->blocks[k];
     if (!b || b->n == PX_BLOCK) {
-        px_block *nb = px_block_new();
+        px_block *nb = px_block_new(b != NULL);
         if (!nb) return 0;
         nb->next = b;
         nb->n = 0;
