@@ -67,7 +67,9 @@ static void job_end(png_job *j) {
 
 /* ---------------------------------------------------------------- the fast path */
 
-#define PNG_FAST_MAX_FILE ((size_t)1 << 30) /* larger files stream through libpng */
+/* Files up to this size are read whole (a 24 MP 16-bit frame deflates to about 40 MB); a
+ * larger one streams through libpng, so a file padded with huge chunks takes no more memory. */
+#define PNG_FAST_MAX_FILE ((size_t)64 << 20)
 
 static inline uint32_t rd32(const unsigned char *p) {
     return (uint32_t)p[0] << 24 | (uint32_t)p[1] << 16 | (uint32_t)p[2] << 8 | p[3];
