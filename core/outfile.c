@@ -567,19 +567,22 @@ int cls_path_inside_cached(cls_path_cache *c, const char *dir, const char *name,
         free(full);
         return cls_path_inside(dir, name, resolved);
     }
-    *resolved = full;
     int inside;
     if (there) { /* realpath(full) is the folder's real path and the last part */
         const char *base = slash ? slash + 1 : name;
         size_t m = strlen(folder_real) + strlen(base) + 2;
         char *real = malloc(m);
-        if (!real) return -1;
+        if (!real) {
+            free(full);
+            return -1;
+        }
         snprintf(real, m, "%s/%s", folder_real, base);
         inside = below(c->dir_real, real);
         free(real);
     } else {
         inside = below(c->dir_real, folder_real); /* not there (yet): its folder decides */
     }
+    *resolved = full;
     return inside ? 0 : 1;
 }
 
