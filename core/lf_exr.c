@@ -351,7 +351,9 @@ typedef struct {
     uint8_t **data;      /* the batch's chunk bytes, by tile */
     uint64_t *size;
     int slot;            /* the tile being encoded, within the batch */
-    struct libdeflate_compressor *zc; /* this thread's deflater (tile_deflate); NULL: OpenEXR's */
+    struct libdeflate_compressor *zc, *zc_runs; /* this thread's deflaters (tile_deflate: the
+                                                   dense tiles', the mostly zero ones'); NULL:
+                                                   OpenEXR's */
     uint8_t *scratch, *zbuf;          /* tile_deflate's buffers, zcap bytes each; the chunk's
                                          enc->compressed_bytes bytes are in zbuf */
     size_t zcap;
@@ -360,11 +362,16 @@ typedef struct {
 /* The ZIP compression of a chunk, done here with libdeflate instead of OpenEXR's zlib
  * compress2: the same format (OpenEXR's ZIP: the bytes split into the even and the odd
  * ones, each byte replaced by its difference from the one before plus 128, then one zlib
- * stream), any OpenEXR reader decodes it, and at the same level (6) the files are as small
- * and written 2.5 times faster (docs/FORMAT.md §1). A chunk that does not
- * deflate to fewer bytes than its raw size is stored raw, as the format says (so OpenEXR
- * 3.1.5's equal-size mistake, the guard above, cannot happen here). */
-#define CLS_EXR_DEFLATE_LEVEL 6
+ * stream), and any OpenEXR reader decodes it. libdeflate's level 1 is its fastest on the
+ * noisy floats of a measured light field (1.3-2x level 6, files 1 % larger), but on long
+ * runs of one byte (a tile mostly zero) it is half as fast as level 2, which is then as fast
+ * as any: a tile with at least CLS_EXR_RUNS_PERCENT % zero values gets level 2
+ * (docs/FORMAT.md §1 has the measurements). A chunk that does not deflate to fewer bytes
+ * than its raw size is stored raw, as the format says (so OpenEXR 3.1.5's equal-size
+ * mistake, the guard above, cannot happen here). */
+#define CLS_EXR_DEFLATE_LEVEL 1
+#define CLS_EXR_DEFLATE_LEVEL_RUNS 2
+#define CLS_EXR_RUNS_PERCENT 50
 static exr_result_t tile_deflate(exr_encode_pipeline_t *enc) {
     tile_capture *c = enc->encoding_user_data;
     size_t n = (size_t)enc->packed_bytes;
@@ -377,18 +384,27 @@ static exr_result_t tile_deflate(exr_encode_pipeline_t *enc) {
         if (!a || !b) return EXR_ERR_OUT_OF_MEMORY;
         c->zcap = n;
     }
-    uint8_t *t1 = c->scratch, *t2 = c->scratch + (n + 1) / 2;
-    for (size_t i = 0; i < n; i += 2) {
-        *t1++ = src[i];
-        if (i + 1 < n) *t2++ = src[i + 1];
+    /* the even bytes, then the odd ones (into zbuf, free until the deflate) */
+    uint8_t *t1 = c->zbuf, *t2 = c->zbuf + (n + 1) / 2;
+    size_t half = n / 2;
+    for (size_t i = 0; i < half; i++) {
+        t1[i] = src[2 * i];
+        t2[i] = src[2 * i + 1];
     }
-    int p = c->scratch[0];
-    for (size_t i = 1; i < n; i++) {
-        int d = (int)c->scratch[i] - p + (128 + 256);
-        p = c->scratch[i];
-        c->scratch[i] = (uint8_t)d;
+    if (n & 1) t1[half] = src[n - 1];
+    /* each byte's difference from the one before, plus 128 (mod 256) */
+    uint8_t *d = c->scratch;
+    if (n) d[0] = c->zbuf[0];
+    for (size_t i = 1; i < n; i++) d[i] = (uint8_t)(c->zbuf[i] - c->zbuf[i - 1] + 128u);
+    /* the share of zero values (the pipeline packs whole 4-byte floats) */
+    size_t words = n / 4, zeros = 0;
+    for (size_t i = 0; i < words; i++) {
+        uint32_t w;
+        memcpy(&w, src + 4 * i, sizeof w);
+        zeros += w == 0;
     }
-    size_t m = n > 1 ? libdeflate_zlib_compress(c->zc, c->scratch, n, c->zbuf, n - 1) : 0;
+    struct libdeflate_compressor *z = 100 * zeros >= (size_t)CLS_EXR_RUNS_PERCENT * words ? c->zc_runs : c->zc;
+    size_t m = n > 1 ? libdeflate_zlib_compress(z, c->scratch, n, c->zbuf, n - 1) : 0;
     if (m == 0) { /* not smaller: raw */
         memcpy(c->zbuf, src, n);
         m = n;
@@ -442,8 +458,15 @@ static exr_result_t write_part_tiles(exr_context_t ex, int k, const cls_lightfie
 #pragma omp parallel if (!stop)
     {
         exr_encode_pipeline_t enc = EXR_ENCODE_PIPELINE_INITIALIZER;
-        tile_capture cap = {{0}, data, size, 0, NULL, NULL, NULL, 0};
-        cap.zc = libdeflate_alloc_compressor(CLS_EXR_DEFLATE_LEVEL); /* NULL: OpenEXR's compressor */
+        tile_capture cap = {{0}, data, size, 0, NULL, NULL, NULL, NULL, 0};
+        cap.zc = libdeflate_alloc_compressor(CLS_EXR_DEFLATE_LEVEL);
+        cap.zc_runs = libdeflate_alloc_compressor(CLS_EXR_DEFLATE_LEVEL_RUNS);
+        if (!cap.zc || !cap.zc_runs) { /* OpenEXR's compressor instead */
+            if (cap.zc) libdeflate_free_compressor(cap.zc);
+        if (cap.zc_runs) libdeflate_free_compressor(cap.zc_runs);
+            if (cap.zc_runs) libdeflate_free_compressor(cap.zc_runs);
+            cap.zc = cap.zc_runs = NULL;
+        }
         int first = 1, stopped = 0;
         for (int t0 = 0; t0 < ntiles && !stopped; t0 += TILE_BATCH) {
             int n = ntiles - t0 < TILE_BATCH ? ntiles - t0 : TILE_BATCH;

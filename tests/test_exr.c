@@ -165,6 +165,46 @@ static void test_round_trip(cls_ctx *ctx, const char *dir, int stats) {
     CHECK(count_prefixed(dir, prefix) == 0);
 }
 
+/* Tiles of both kinds tile_deflate tells apart (core/lf_exr.c): mostly zero ones (level 2)
+ * and dense ones (level 1), compressible enough to be deflated rather than stored raw. The
+ * file must read back bit for bit and be much smaller than the raw node values. */
+static void test_round_trip_deflate(cls_ctx *ctx, const char *dir) {
+    char path[1024];
+    path_in(path, sizeof path, dir, "rt_deflate.cls.exr");
+    cls_lightfield *a = make_lf(ctx, 4, 4, 32, 32, 1, 5);
+    CHECK(a != NULL);
+    if (!a) return;
+    cls_rng rng;
+    cls_rng_seed(&rng, 11);
+    size_t cells = cls_lf_slab_cells(a), st_cells = 32 * 32;
+    size_t zero_tiles = 0, dense_tiles = 0;
+    for (int k = 0; k < CLS_SLABS; k++)
+        for (size_t i = 0; i < cells; i++) {
+            size_t tile = i / st_cells, j = i % st_cells;
+            int sparse = (tile + (size_t)k) % 2 == 0;
+            if (j == 0) { if (sparse) zero_tiles++; else dense_tiles++; }
+            /* sparse: a few lit nodes in one corner (97 % of the values zero); dense: a smooth
+             * ramp with noise in its last bits */
+            float v = 0.0f;
+            if (!sparse) v = (float)(100.0 + 0.01 * (double)j + 1e-4 * cls_rng_uniform(&rng));
+            else if (j % 32 < 4 && j / 32 < 8) v = (float)(50.0 * cls_rng_uniform(&rng));
+            a->L[k][i] = v;
+            a->weight[k][i] = sparse ? (v != 0.0f) : (float)(cls_rng_next(&rng) % 4);
+            a->sigma[k][i] = v * 1e-2f;
+        }
+    CHECK(zero_tiles > 0 && dense_tiles > 0);
+    cls_status st = cls_lf_write_exr(ctx, path, a);
+    CHECK_MSG(st == CLS_OK, "write: %s", cls_ctx_message(ctx));
+    long raw = (long)(cells * CLS_SLABS * 3 * sizeof(float)), got = file_size(path);
+    CHECK_MSG(got > 0 && got < raw / 3, "%s: %ld bytes for %ld bytes of node values", path, got, raw);
+    cls_lightfield *b = NULL;
+    st = cls_lf_read_exr(&b, ctx, path);
+    CHECK_MSG(st == CLS_OK, "read: %s", cls_ctx_message(ctx));
+    if (b) check_equal(a, b);
+    cls_lf_free(a);
+    cls_lf_free(b);
+}
+
 static void test_unwritable(cls_ctx *ctx, const char *dir) {
     cls_lightfield *a = make_lf(ctx, 2, 2, 2, 2, 0, 1);
     if (!a) { CHECK(0); return; }
@@ -594,6 +634,7 @@ int main(void) {
     test_round_trip(ctx, dir, 0);
     test_round_trip(ctx, dir, 1);
     test_round_trip(ctx, dir, 2);
+    test_round_trip_deflate(ctx, dir);
     test_unwritable(ctx, dir);
     test_truncated(ctx, dir);
     test_not_exr(ctx, dir);
