@@ -7,17 +7,23 @@
 
 int cls_lf_line_coords(const cls_lightfield *lf, cls_vec3 p, cls_vec3 d, double uvst[4], int *in_window) {
     if (in_window) *in_window = 0;
-    double t0, t1;
-    if (!cls_box_line(lf->box, p, d, &t0, &t1)) return -1;
-    /* The exit face is the one whose far bound gives the smallest exit parameter. */
+    /* cls_box_line's slab test, which also finds the exit face: the one whose far bound gives
+     * the smallest exit parameter (the first such axis), the far bound's parameter being the
+     * larger of the axis's two */
+    double lo = -INFINITY, best = INFINITY;
     int axis = -1;
-    double best = INFINITY;
     for (int a = 0; a < 3; a++) {
-        double da = cls_v3_get(d, a);
-        if (da == 0.0) continue;
-        double far = da > 0 ? cls_v3_get(lf->box.max, a) : cls_v3_get(lf->box.min, a);
-        double ta = (far - cls_v3_get(p, a)) / da;
-        if (ta < best) { best = ta; axis = a; }
+        double pa = cls_v3_get(p, a), da = cls_v3_get(d, a);
+        double mn = cls_v3_get(lf->box.min, a), mx = cls_v3_get(lf->box.max, a);
+        if (da == 0.0) {
+            if (pa < mn || pa > mx) return -1;
+            continue;
+        }
+        double ta = (mn - pa) / da, tb = (mx - pa) / da;
+        if (ta > tb) { double x = ta; ta = tb; tb = x; }
+        if (ta > lo) lo = ta;
+        if (tb < best) { best = tb; axis = a; }
+        if (lo > best) return -1;
     }
     if (axis < 0) return -1;
     double dax = cls_v3_get(d, axis);
