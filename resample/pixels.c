@@ -500,12 +500,22 @@ typedef struct {
 
 #define PX_BUCKET 8
 
+/* The squared distance from st node (qs, qt) to the nearest node of bucket (cx, cy). */
+static inline int bucket_gap2(int cx, int cy, int qs, int qt) {
+    int x0 = cx * PX_BUCKET, y0 = cy * PX_BUCKET;
+    int dx = qs < x0 ? x0 - qs : qs > x0 + PX_BUCKET - 1 ? qs - (x0 + PX_BUCKET - 1) : 0;
+    int dy = qt < y0 ? y0 - qt : qt > y0 + PX_BUCKET - 1 ? qt - (y0 + PX_BUCKET - 1) : 0;
+    return dx * dx + dy * dy;
+}
+
 /* The knn sampled nodes of the uv cell nearest to st node (qs, qt), nearest first (ties:
  * the first found, buckets ring by ring, each in raster order); 1 when they are certain to
  * be the regression's neighbours — knn found, the farthest nearer than a uv cell (any node
  * of another uv cell is at least PX_UV_SCALE away) — else 0. lim: a squared distance the
  * knn-th neighbour is known not to exceed (INT_MAX: none); nodes beyond it are not looked
- * at, which changes nothing found: they could not be among the knn. */
+ * at, which changes nothing found: they could not be among the knn. Nor is a bucket whose
+ * nearest node lies beyond the distance still taken (bucket_gap2): none of its nodes would
+ * be. */
 static int lattice_knn(lattice *lt, int nbs, int nbt, size_t base, int qs, int qt, int knn, int lim) {
     int found = 0, bs = qs / PX_BUCKET, bt = qt / PX_BUCKET;
     int rmax = nbs > nbt ? nbs : nbt;
@@ -519,7 +529,7 @@ static int lattice_knn(lattice *lt, int nbs, int nbt, size_t base, int qs, int q
             if (cy < 0 || cy >= nbt) continue;
             int edge = cy == bt - r || cy == bt + r;
             for (int cx = bs - r; cx <= bs + r; cx += edge ? 1 : 2 * r) {
-                if (cx >= 0 && cx < nbs) {
+                if (cx >= 0 && cx < nbs && bucket_gap2(cx, cy, qs, qt) <= thr) {
                     int b = cy * nbs + cx;
                     for (int m = lt->start[b]; m < lt->start[b + 1]; m++) {
                         int ds = lt->ns_[m] - qs, dt = lt->nt_[m] - qt, d2 = ds * ds + dt * dt;
@@ -724,9 +734,50 @@ static inline double grid_diff(const float *L, size_t idx, size_t stride, int i,
 
 /* ---------------------------------------------------------------- driver */
 
+/* The samples of block b (slab k) added to their cells' nodes (L, weight, sigma); atomic:
+ * other threads add to the same slab. Adds the samples inside the windows to *n_in and their
+ * radiance to *w_in. */
+static inline void px_block_sums(cls_lightfield *lf, const px_pass *ps, const px_block *b, int k, int atomic,
+                                 uint64_t *n_in, double *w_in) {
+    const cls_slab *sl = &lf->slab[k];
+    double Ts = ps->qt.Ts[k], Tt = ps->qt.Tt[k];
+    float *Lk = lf->L[k], *Wk = lf->weight[k], *Vk = lf->sigma[k];
+    uint64_t n = 0;
+    double w = 0;
+    for (size_t j = 0; j < b->n; j++) {
+        const px_sample *s = &b->s[j];
+        double u = sl->u0 + dq16(s->q[0]) * (sl->u1 - sl->u0);
+        double v = sl->v0 + dq16(s->q[1]) * (sl->v1 - sl->v0);
+        double ss = u + sl->h * (-Ts + dq16(s->q[2]) * 2 * Ts);
+        double tt = v + sl->h * (-Tt + dq16(s->q[3]) * 2 * Tt);
+        if (!(ss >= sl->s0 && ss <= sl->s1 && tt >= sl->t0 && tt <= sl->t1)) continue;
+        size_t idx = cls_lf_index(lf, rs_cell_of(u, sl->u0, sl->u1, lf->nu), rs_cell_of(v, sl->v0, sl->v1, lf->nv),
+                                  rs_cell_of(ss, sl->s0, sl->s1, lf->ns), rs_cell_of(tt, sl->t0, sl->t1, lf->nt));
+        if (atomic) {
+#pragma omp atomic
+            Lk[idx] += s->L;
+#pragma omp atomic
+            Wk[idx] += 1.0f;
+#pragma omp atomic
+            Vk[idx] += s->var;
+        } else {
+            Lk[idx] += s->L;
+            Wk[idx] += 1.0f;
+            Vk[idx] += s->var;
+        }
+        n++;
+        if (s->L > 0) w += s->L;
+    }
+    *n_in += n;
+    *w_in += w;
+}
+
 /* Step 3, the sums: every sample's radiance, count and variance added to its cell's node
- * (L, weight, sigma), in parallel over the threads' sample blocks; *n_in and *w_in, the
- * samples inside the windows and their radiance. */
+ * (L, weight, sigma); *n_in and *w_in, the samples inside the windows and their radiance.
+ * Where no slab holds much more than its share of the samples (1/threads), each slab is
+ * summed by one thread, without atomics, largest first; else the blocks are shared out and
+ * the sums are atomic. Summed by its owner, a node's samples are added in the order one
+ * thread adds them, block after block (docs/RESAMPLING.md, "Speed"). */
 static cls_status px_cell_sums(cls_ctx *ctx, cls_lightfield *lf, const px_pass *ps, px_thread *ths, int nth,
                                size_t nblocks, uint64_t *n_in_out, double *w_in_out) {
     px_block **blist = malloc((nblocks ? nblocks : 1) * sizeof *blist);
@@ -736,42 +787,60 @@ static cls_status px_cell_sums(cls_ctx *ctx, cls_lightfield *lf, const px_pass *
         free(bslab);
         return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
     }
+    /* the blocks slab by slab, each slab's in the threads' order */
+    size_t first[CLS_SLABS + 1];
+    uint64_t per[CLS_SLABS] = {0}, total = 0, most = 0;
     nblocks = 0;
-    for (int t = 0; t < nth; t++)
-        for (int k = 0; k < CLS_SLABS; k++)
-            for (px_block *b = ths[t].blocks[k]; b; b = b->next) { blist[nblocks] = b; bslab[nblocks++] = k; }
-    uint64_t n_in = 0;
-    double w_in = 0;
-#pragma omp parallel for schedule(dynamic) reduction(+ : n_in, w_in)
-    for (size_t bi = 0; bi < nblocks; bi++) {
-        const px_block *b = blist[bi];
-        int k = bslab[bi];
-        const cls_slab *sl = &lf->slab[k];
-        double Ts = ps->qt.Ts[k], Tt = ps->qt.Tt[k];
-        float *Lk = lf->L[k], *Wk = lf->weight[k], *Vk = lf->sigma[k];
-        for (size_t j = 0; j < b->n; j++) {
-            const px_sample *s = &b->s[j];
-            double u = sl->u0 + dq16(s->q[0]) * (sl->u1 - sl->u0);
-            double v = sl->v0 + dq16(s->q[1]) * (sl->v1 - sl->v0);
-            double ss = u + sl->h * (-Ts + dq16(s->q[2]) * 2 * Ts);
-            double tt = v + sl->h * (-Tt + dq16(s->q[3]) * 2 * Tt);
-            if (!(ss >= sl->s0 && ss <= sl->s1 && tt >= sl->t0 && tt <= sl->t1)) continue;
-            size_t idx = cls_lf_index(lf, rs_cell_of(u, sl->u0, sl->u1, lf->nu), rs_cell_of(v, sl->v0, sl->v1, lf->nv),
-                                      rs_cell_of(ss, sl->s0, sl->s1, lf->ns), rs_cell_of(tt, sl->t0, sl->t1, lf->nt));
-#pragma omp atomic
-            Lk[idx] += s->L;
-#pragma omp atomic
-            Wk[idx] += 1.0f;
-#pragma omp atomic
-            Vk[idx] += s->var;
-            n_in++;
-            if (s->L > 0) w_in += s->L;
+    for (int k = 0; k < CLS_SLABS; k++) {
+        first[k] = nblocks;
+        for (int t = 0; t < nth; t++)
+            for (px_block *b = ths[t].blocks[k]; b; b = b->next) {
+                blist[nblocks] = b;
+                bslab[nblocks++] = k;
+                per[k] += b->n;
+            }
+        total += per[k];
+        if (per[k] > most) most = per[k];
+    }
+    first[CLS_SLABS] = nblocks;
+    uint64_t n_in[CLS_SLABS] = {0};
+    double w_in[CLS_SLABS] = {0};
+    if (nth == 1 || (double)most * nth <= 1.25 * (double)total) {
+        int order[CLS_SLABS];
+        for (int k = 0; k < CLS_SLABS; k++) order[k] = k;
+        for (int i = 1; i < CLS_SLABS; i++)
+            for (int j = i; j > 0 && per[order[j]] > per[order[j - 1]]; j--) {
+                int x = order[j]; order[j] = order[j - 1]; order[j - 1] = x;
+            }
+#pragma omp parallel for schedule(dynamic, 1)
+        for (int i = 0; i < CLS_SLABS; i++) {
+            int k = order[i];
+            for (size_t bi = first[k]; bi < first[k + 1]; bi++) px_block_sums(lf, ps, blist[bi], k, 0, &n_in[k], &w_in[k]);
         }
+    } else {
+#pragma omp parallel
+        {
+            uint64_t n_t[CLS_SLABS] = {0};
+            double w_t[CLS_SLABS] = {0};
+#pragma omp for schedule(dynamic)
+            for (size_t bi = 0; bi < nblocks; bi++) px_block_sums(lf, ps, blist[bi], bslab[bi], 1, &n_t[bslab[bi]], &w_t[bslab[bi]]);
+#pragma omp critical(px_cell_sums)
+            for (int k = 0; k < CLS_SLABS; k++) {
+                n_in[k] += n_t[k];
+                w_in[k] += w_t[k];
+            }
+        }
+    }
+    uint64_t n_sum = 0;
+    double w_sum = 0;
+    for (int k = 0; k < CLS_SLABS; k++) {
+        n_sum += n_in[k];
+        w_sum += w_in[k];
     }
     free(blist);
     free(bslab);
-    *n_in_out = n_in;
-    *w_in_out = w_in;
+    *n_in_out = n_sum;
+    *w_in_out = w_sum;
     return CLS_OK;
 }
 
