@@ -601,6 +601,9 @@ static cls_status fill_slab(cls_ctx *ctx, cls_lightfield *lf, int k, int kk, con
         return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the regression of empty nodes");
     }
     for (int d = 0; d < NIDW; d++) idw[d] = idw_weight((float)d);
+    /* every direction covered (a full survey): no node's needs looking up */
+    int all_covered = 1;
+    for (size_t m = 0; m < (size_t)6 * PX_CUBE * PX_CUBE && all_covered; m++) all_covered = covered[m] != 0;
     int fail = 0;
     size_t filled = 0, empty = 0, nleft = 0;
     double t0 = omp_get_wtime();
@@ -644,7 +647,7 @@ static cls_status fill_slab(cls_ctx *ctx, cls_lightfield *lf, int k, int kk, con
                     size_t i = base + (size_t)it * ns + is;
                     if (W[i] > 0) continue;
                     int q[4] = {iu, iv, is, it};
-                    if (!covered[cube_cell(node_dir(lf, k, q))]) { empty++; continue; }
+                    if (!all_covered && !covered[cube_cell(node_dir(lf, k, q))]) { empty++; continue; }
                     filled++;
                     int lim = have_prev ? lattice_lim(prev_k2, prev_s, prev_t, is, it) : INT_MAX;
                     if (nsamp >= knn && lattice_knn(&lt, nbs, nbt, base, is, it, knn, lim)) {

@@ -382,6 +382,63 @@ static void partial_coverage(cls_ctx *ctx) {
     cls_lamp_free(lamp);
 }
 
+/* The cell sums by thread count: with one thread every slab is summed by its owner; the cap
+ * set puts most samples on +z, so with 2 and 8 threads no slab can be owned and the sums are
+ * atomic (resample/pixels.c px_cell_sums). Every node must count the same samples (the
+ * counts are whole numbers, exact in any order) and hold the same values up to the order of
+ * the float additions. */
+static void threads_alike(cls_ctx *ctx) {
+    cls_lamp *lamp = NULL;
+    CHECK(cls_lamp_create(&lamp, ctx, "disk") == CLS_OK);
+    if (!lamp) return;
+    cls_rig rig;
+    test_rig(&rig);
+    cls_box env = cls_lamp_box(lamp);
+    size_t n = fib_cap(NULL, 40.0, 5.0);
+    cls_vec3 *dirs = malloc(n * sizeof *dirs);
+    CHECK(dirs != NULL);
+    if (!dirs) { cls_lamp_free(lamp); return; }
+    fib_cap(dirs, 40.0, 5.0);
+    tsource ts = {0};
+    CHECK(render_frames(&ts, lamp, &rig, default_cube(env), dirs, n));
+    free(dirs);
+    cls_frame_source src = {ts.n, t_get, t_release, &ts, CLS_LUMINANCE, "threads"};
+    cls_resample_opts o;
+    cls_resample_pixels_opts_default(&o);
+    o.nu = o.nv = 4; o.ns = o.nt = 32;
+    int nth0 = omp_get_max_threads();
+    static const int counts[] = {1, 2, 8};
+    cls_lightfield *lf[3] = {NULL, NULL, NULL};
+    for (int j = 0; j < 3; j++) {
+        omp_set_num_threads(counts[j]);
+        cls_resample_report rep;
+        CHECK_MSG(cls_resample_pixels(&lf[j], ctx, &rig, env, &src, &o, &rep) == CLS_OK, "%s", cls_ctx_message(ctx));
+        cls_ctx_clear(ctx);
+    }
+    omp_set_num_threads(nth0);
+    for (int j = 1; j < 3 && lf[0]; j++) {
+        if (!lf[j]) continue;
+        size_t cells = cls_lf_slab_cells(lf[0]), wdiff = 0, ldiff = 0;
+        double peak = 0, worst = 0;
+        for (int k = 0; k < CLS_SLABS; k++)
+            for (size_t i = 0; i < cells; i++) peak = fmax(peak, fabs(lf[0]->L[k][i]));
+        for (int k = 0; k < CLS_SLABS; k++)
+            for (size_t i = 0; i < cells; i++) {
+                wdiff += lf[0]->weight[k][i] != lf[j]->weight[k][i];
+                double d = fabs((double)lf[0]->L[k][i] - lf[j]->L[k][i]);
+                if (d > worst) worst = d;
+                ldiff += d > 1e-5 * peak;
+            }
+        printf("threads 1 vs %d: counts differ at %zu nodes, values at %zu (largest difference %.3g of the peak)\n",
+               counts[j], wdiff, ldiff, peak > 0 ? worst / peak : 0.0);
+        CHECK(wdiff == 0);
+        CHECK(ldiff == 0);
+    }
+    for (int j = 0; j < 3; j++) cls_lf_free(lf[j]);
+    free_frames(&ts);
+    cls_lamp_free(lamp);
+}
+
 int main(void) {
     const char *scale = getenv("CLS_TEST_SCALE");
     int asan = scale && strcmp(scale, "asan") == 0;
@@ -390,6 +447,7 @@ int main(void) {
     if (!ctx) return t_report("test_resample_pixels");
     bad_input(ctx);
     partial_coverage(ctx);
+    threads_alike(ctx);
     if (asan) {
         run_lamp(ctx, "disk", 1, 0.05, 0.07); /* sparse plan: flux +4.1 % at h = 4 (docs/RESAMPLING.md) */
         run_lamp(ctx, "parabolic", 1, 0.05, 0.15);
