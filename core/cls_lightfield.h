@@ -129,8 +129,44 @@ static inline void cls_slab_line(const cls_slab *sl, double u, double v, double 
 /* The slab a line leaves the box through, and its (u,v,s,t): the line through p with
  * direction d (any length), traversed along +d. Returns the slab index, or -1 when the line
  * misses the box; `in_window` tells whether (s,t) falls inside the st window. */
-int cls_lf_line_coords(const cls_lightfield *lf, cls_vec3 p, cls_vec3 d,
-                       double uvst[4], int *in_window);
+/* (inline: the camera path calls it once per pixel) */
+static inline int cls_lf_line_coords(const cls_lightfield *lf, cls_vec3 p, cls_vec3 d, double uvst[4],
+                                     int *in_window) {
+    if (in_window) *in_window = 0;
+    /* cls_box_line's slab test, which also finds the exit face: the one whose far bound gives
+     * the smallest exit parameter (the first such axis), the far bound's parameter being the
+     * larger of the axis's two */
+    double lo = -HUGE_VAL, best = HUGE_VAL;
+    int axis = -1;
+    for (int a = 0; a < 3; a++) {
+        double pa = cls_v3_get(p, a), da = cls_v3_get(d, a);
+        double mn = cls_v3_get(lf->box.min, a), mx = cls_v3_get(lf->box.max, a);
+        if (da == 0.0) {
+            if (pa < mn || pa > mx) return -1;
+            continue;
+        }
+        double ta = (mn - pa) / da, tb = (mx - pa) / da;
+        if (ta > tb) { double x = ta; ta = tb; tb = x; }
+        if (ta > lo) lo = ta;
+        if (tb < best) { best = tb; axis = a; }
+        if (lo > best) return -1;
+    }
+    if (axis < 0) return -1;
+    double dax = cls_v3_get(d, axis);
+    int k = axis * 2 + (dax > 0 ? 0 : 1);
+    const cls_slab *sl = &lf->slab[k];
+    int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
+    double u = cls_v3_get(p, a1) + best * cls_v3_get(d, a1);
+    double v = cls_v3_get(p, a2) + best * cls_v3_get(d, a2);
+    if (u < sl->u0) u = sl->u0; else if (u > sl->u1) u = sl->u1;
+    if (v < sl->v0) v = sl->v0; else if (v > sl->v1) v = sl->v1;
+    double inv = sl->h / fabs(dax);
+    double s = u + inv * cls_v3_get(d, a1);
+    double t = v + inv * cls_v3_get(d, a2);
+    uvst[0] = u; uvst[1] = v; uvst[2] = s; uvst[3] = t;
+    if (in_window) *in_window = s >= sl->s0 && s <= sl->s1 && t >= sl->t0 && t <= sl->t1;
+    return k;
+}
 /* Quadrilinear reconstruction in slab k at world coordinates (u,v,s,t); 0 outside the st
  * window, clamped to the outermost nodes inside it. */
 double cls_lf_slab_lookup(const cls_lightfield *lf, int k, double u, double v, double s, double t);

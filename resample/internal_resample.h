@@ -21,6 +21,15 @@ static inline int rs_hist_bin(double q, double max_tan) {
     int b = 1 + (int)((q + max_tan) / (2 * max_tan) * RS_HIST);
     return b > RS_HIST ? RS_HIST : b;
 }
+/* The same with the bins per unit of q given (scale = RS_HIST / (2 max_tan)): a multiplication
+ * instead of a division, for the camera path's per-pixel histograms. A q within a rounding
+ * error of a bin's edge may fall in the bin beside. */
+static inline int rs_hist_bin_scaled(double q, double max_tan, double scale) {
+    if (q < -max_tan) return 0;
+    if (q >= max_tan) return RS_HIST + 1;
+    int b = 1 + (int)((q + max_tan) * scale);
+    return b > RS_HIST ? RS_HIST : b;
+}
 
 /* Lower (upper = 0) or upper (upper = 1) tangent of a histogram `h` (RS_HIST + 2 bins)
  * leaving at most `allow` weight outside. */

@@ -60,6 +60,11 @@ typedef struct px_block {
  * (windows end at +-max_tan, and s - u0 differs from s - u by at most the face's width). */
 typedef struct px_quant {
     double Ts[CLS_SLABS], Tt[CLS_SLABS];
+    /* reciprocals for the frame pass (a multiplication instead of a division per pixel and
+     * use): 1/h, 1/(u1 - u0), 1/(v1 - v0), 1/(2 Ts), 1/(2 Tt), and the histograms' bins
+     * per unit of tangent */
+    double inv_h[CLS_SLABS], inv_du[CLS_SLABS], inv_dv[CLS_SLABS], inv_2Ts[CLS_SLABS], inv_2Tt[CLS_SLABS];
+    double hist_scale;
 } px_quant;
 
 static inline uint16_t q16(double f) {
@@ -227,18 +232,20 @@ static cls_status frame_samples(px_pass *ps, px_thread *th, cls_ctx *tctx, size_
             double wgt = L > 0 ? L : 0.0;
             th->n_box++;
             th->weight[k] += wgt;
-            th->hist[k][0][rs_hist_bin((c[2] - sl->u0) / sl->h, ps->max_tan)] += wgt;
-            th->hist[k][1][rs_hist_bin((c[2] - sl->u1) / sl->h, ps->max_tan)] += wgt;
-            th->hist[k][2][rs_hist_bin((c[3] - sl->v0) / sl->h, ps->max_tan)] += wgt;
-            th->hist[k][3][rs_hist_bin((c[3] - sl->v1) / sl->h, ps->max_tan)] += wgt;
-            double ts = (c[2] - c[0]) / sl->h, tt = (c[3] - c[1]) / sl->h;
-            double Ts = ps->qt.Ts[k], Tt = ps->qt.Tt[k];
+            const px_quant *qt = &ps->qt;
+            double ih = qt->inv_h[k], mt = ps->max_tan, hs = qt->hist_scale;
+            th->hist[k][0][rs_hist_bin_scaled((c[2] - sl->u0) * ih, mt, hs)] += wgt;
+            th->hist[k][1][rs_hist_bin_scaled((c[2] - sl->u1) * ih, mt, hs)] += wgt;
+            th->hist[k][2][rs_hist_bin_scaled((c[3] - sl->v0) * ih, mt, hs)] += wgt;
+            th->hist[k][3][rs_hist_bin_scaled((c[3] - sl->v1) * ih, mt, hs)] += wgt;
+            double ts = (c[2] - c[0]) * ih, tt = (c[3] - c[1]) * ih;
+            double Ts = qt->Ts[k], Tt = qt->Tt[k];
             if (!(fabs(ts) <= Ts && fabs(tt) <= Tt)) { th->n_far++; continue; }
             px_sample s;
-            s.q[0] = q16((c[0] - sl->u0) / (sl->u1 - sl->u0));
-            s.q[1] = q16((c[1] - sl->v0) / (sl->v1 - sl->v0));
-            s.q[2] = q16((ts + Ts) / (2 * Ts));
-            s.q[3] = q16((tt + Tt) / (2 * Tt));
+            s.q[0] = q16((c[0] - sl->u0) * qt->inv_du[k]);
+            s.q[1] = q16((c[1] - sl->v0) * qt->inv_dv[k]);
+            s.q[2] = q16((ts + Ts) * qt->inv_2Ts[k]);
+            s.q[3] = q16((tt + Tt) * qt->inv_2Tt[k]);
             s.L = (float)L;
             s.var = (float)varL;
             if (!push_sample(th, k, &s))
@@ -1190,7 +1197,13 @@ static cls_status px_pass_init(cls_ctx *ctx, px_pass *ps, const cls_rig *rig, cl
         const cls_slab *sl = &(*geo)->slab[k];
         ps->qt.Ts[k] = max_tan + (sl->u1 - sl->u0) / sl->h;
         ps->qt.Tt[k] = max_tan + (sl->v1 - sl->v0) / sl->h;
+        ps->qt.inv_h[k] = 1.0 / sl->h;
+        ps->qt.inv_du[k] = 1.0 / (sl->u1 - sl->u0);
+        ps->qt.inv_dv[k] = 1.0 / (sl->v1 - sl->v0);
+        ps->qt.inv_2Ts[k] = 1.0 / (2 * ps->qt.Ts[k]);
+        ps->qt.inv_2Tt[k] = 1.0 / (2 * ps->qt.Tt[k]);
     }
+    ps->qt.hist_scale = RS_HIST / (2 * max_tan);
     ps->angles = calloc(src->n * 2, sizeof(double)); /* 0 for the frames another process reads */
     ps->seen = calloc(src->n, 1);
     if (!ps->angles || !ps->seen) return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory");
