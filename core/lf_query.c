@@ -371,9 +371,32 @@ double cls_lf_flux(const cls_lightfield *lf, const cls_etendue *t) {
 }
 
 cls_status cls_lf_total_flux(double *out, cls_ctx *ctx, const cls_lightfield *lf) {
-    cls_etendue *t;
-    cls_status st = cls_lf_etendue_table(&t, ctx, lf);
-    *out = st ? NAN : cls_lf_flux(lf, t);
-    cls_etendue_free(t);
-    return st;
+    /* cls_lf_flux's sum, with the etendue of the nodes that hold light only: the others add
+     * exactly 0 (the same total, bit for bit), and a dark part of the grid costs nothing */
+    *out = NAN;
+    size_t cells = cls_lf_slab_cells(lf);
+    unsigned char *need = malloc(cells ? cells : 1);
+    float *g = malloc((cells ? cells : 1) * sizeof(float));
+    if (!need || !g) {
+        free(need);
+        free(g);
+        return cls_error(ctx, CLS_ERR_NOMEM, NULL, 0, "out of memory for the etendue table (%zu nodes)", cells * CLS_SLABS);
+    }
+    double total = 0;
+    for (int k = 0; k < CLS_SLABS; k++) {
+        const float *L = lf->L[k];
+        size_t lit = 0;
+        for (size_t i = 0; i < cells; i++) lit += need[i] = L[i] != 0;
+        double sum = 0;
+        if (lit) {
+            cls_lf_etendue_nodes(lf, k, need, g);
+            for (size_t i = 0; i < cells; i++)
+                if (need[i]) sum += (double)L[i] * g[i];
+        }
+        total += sum;
+    }
+    free(need);
+    free(g);
+    *out = total;
+    return CLS_OK;
 }

@@ -747,6 +747,22 @@ static inline double grid_diff(const float *L, size_t idx, size_t stride, int i,
 /* The samples of block b (slab k) added to their cells' nodes (L, weight, sigma); atomic:
  * other threads add to the same slab. Adds the samples inside the windows to *n_in and their
  * radiance to *w_in. */
+static inline size_t px_sample_node(const cls_lightfield *lf, const cls_slab *sl, double Ts, double Tt,
+                                    const px_sample *s) {
+    double u = sl->u0 + dq16(s->q[0]) * (sl->u1 - sl->u0);
+    double v = sl->v0 + dq16(s->q[1]) * (sl->v1 - sl->v0);
+    double ss = u + sl->h * (-Ts + dq16(s->q[2]) * 2 * Ts);
+    double tt = v + sl->h * (-Tt + dq16(s->q[3]) * 2 * Tt);
+    if (!(ss >= sl->s0 && ss <= sl->s1 && tt >= sl->t0 && tt <= sl->t1)) return SIZE_MAX;
+    return cls_lf_index(lf, rs_cell_of(u, sl->u0, sl->u1, lf->nu), rs_cell_of(v, sl->v0, sl->v1, lf->nv),
+                        rs_cell_of(ss, sl->s0, sl->s1, lf->ns), rs_cell_of(tt, sl->t0, sl->t1, lf->nt));
+}
+
+/* The samples of block b (slab k) added to their cells' nodes (L, weight, sigma); atomic:
+ * other threads add to the same slab. Adds the samples inside the windows to *n_in and their
+ * radiance to *w_in. The nodes are found PX_AHEAD samples ahead and their three values
+ * prefetched: they lie all over the slab's arrays. */
+#define PX_AHEAD 16
 static inline void px_block_sums(cls_lightfield *lf, const px_pass *ps, const px_block *b, int k, int atomic,
                                  uint64_t *n_in, double *w_in) {
     const cls_slab *sl = &lf->slab[k];
@@ -754,15 +770,27 @@ static inline void px_block_sums(cls_lightfield *lf, const px_pass *ps, const px
     float *Lk = lf->L[k], *Wk = lf->weight[k], *Vk = lf->sigma[k];
     uint64_t n = 0;
     double w = 0;
+    size_t ahead[PX_AHEAD];
+    for (size_t j = 0; j < PX_AHEAD && j < b->n; j++) {
+        size_t idx = ahead[j] = px_sample_node(lf, sl, Ts, Tt, &b->s[j]);
+        if (idx != SIZE_MAX) {
+            __builtin_prefetch(Lk + idx, 1);
+            __builtin_prefetch(Wk + idx, 1);
+            __builtin_prefetch(Vk + idx, 1);
+        }
+    }
     for (size_t j = 0; j < b->n; j++) {
         const px_sample *s = &b->s[j];
-        double u = sl->u0 + dq16(s->q[0]) * (sl->u1 - sl->u0);
-        double v = sl->v0 + dq16(s->q[1]) * (sl->v1 - sl->v0);
-        double ss = u + sl->h * (-Ts + dq16(s->q[2]) * 2 * Ts);
-        double tt = v + sl->h * (-Tt + dq16(s->q[3]) * 2 * Tt);
-        if (!(ss >= sl->s0 && ss <= sl->s1 && tt >= sl->t0 && tt <= sl->t1)) continue;
-        size_t idx = cls_lf_index(lf, rs_cell_of(u, sl->u0, sl->u1, lf->nu), rs_cell_of(v, sl->v0, sl->v1, lf->nv),
-                                  rs_cell_of(ss, sl->s0, sl->s1, lf->ns), rs_cell_of(tt, sl->t0, sl->t1, lf->nt));
+        size_t idx = ahead[j % PX_AHEAD];
+        if (j + PX_AHEAD < b->n) {
+            size_t nx = ahead[j % PX_AHEAD] = px_sample_node(lf, sl, Ts, Tt, &b->s[j + PX_AHEAD]);
+            if (nx != SIZE_MAX) {
+                __builtin_prefetch(Lk + nx, 1);
+                __builtin_prefetch(Wk + nx, 1);
+                __builtin_prefetch(Vk + nx, 1);
+            }
+        }
+        if (idx == SIZE_MAX) continue;
         if (atomic) {
 #pragma omp atomic
             Lk[idx] += s->L;
