@@ -208,7 +208,8 @@ float *cls_lf_etendue_reference(const cls_lightfield *lf, int k, int m);
  * cls_lf_slab_flux), with a table made for this light field's geometry. */
 double cls_lf_flux(const cls_lightfield *lf, const cls_etendue *t);
 double cls_lf_slab_flux(const cls_lightfield *lf, const cls_etendue *t, int k);
-/* The same for a caller that has no table: one is made and freed (the cost of a table). */
+/* The same for a caller that has no table: the étendue of the nodes with L != 0 is computed
+ * and freed (a dark part of the grid costs nothing; the same sum bit for bit). */
 cls_status cls_lf_total_flux(double *out, cls_ctx *ctx, const cls_lightfield *lf);
 
 /* .cls.exr: one multi-part tiled OpenEXR file, one part per slab (docs/FORMAT.md). The
