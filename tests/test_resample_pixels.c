@@ -325,30 +325,48 @@ static void bad_input(cls_ctx *ctx) {
     free(rate);
 }
 
+/* The disk seen by frames on a cap about +z (cap_deg wide, step_deg apart), with the frame
+ * source and the options of a small grid (4,4,32,32). */
+typedef struct {
+    cls_rig rig;
+    cls_box env;
+    tsource ts;
+    cls_frame_source src;
+    cls_resample_opts o;
+} cap_set;
+
+/* The lamp, or NULL on failure (nothing to free then); s must stay where it is while used. */
+static cls_lamp *disk_cap(cls_ctx *ctx, double cap_deg, double step_deg, const char *name, cap_set *s) {
+    memset(s, 0, sizeof *s);
+    cls_lamp *lamp = NULL;
+    CHECK(cls_lamp_create(&lamp, ctx, "disk") == CLS_OK);
+    if (!lamp) return NULL;
+    test_rig(&s->rig);
+    s->env = cls_lamp_box(lamp);
+    size_t n = fib_cap(NULL, cap_deg, step_deg);
+    cls_vec3 *dirs = malloc(n * sizeof *dirs);
+    CHECK(dirs != NULL);
+    if (!dirs) { cls_lamp_free(lamp); return NULL; }
+    fib_cap(dirs, cap_deg, step_deg);
+    CHECK(render_frames(&s->ts, lamp, &s->rig, default_cube(s->env), dirs, n));
+    free(dirs);
+    cls_frame_source src = {s->ts.n, t_get, t_release, &s->ts, CLS_LUMINANCE, name};
+    s->src = src;
+    cls_resample_pixels_opts_default(&s->o);
+    s->o.nu = s->o.nv = 4;
+    s->o.ns = s->o.nt = 32;
+    return lamp;
+}
+
 /* Frames from the cap about +z only: nodes whose directions no frame saw (down, sideways)
  * carry no information (L 0, weight 0, sigma NaN); those near +z are regressed or sampled. */
 static void partial_coverage(cls_ctx *ctx) {
-    cls_lamp *lamp = NULL;
-    CHECK(cls_lamp_create(&lamp, ctx, "disk") == CLS_OK);
+    cap_set cs;
+    cls_lamp *lamp = disk_cap(ctx, 20.0, 4.0, "cap-only", &cs);
     if (!lamp) return;
-    cls_rig rig;
-    test_rig(&rig);
-    cls_box env = cls_lamp_box(lamp);
-    size_t n = fib_cap(NULL, 20.0, 4.0);
-    cls_vec3 *dirs = malloc(n * sizeof *dirs);
-    CHECK(dirs != NULL);
-    if (!dirs) { cls_lamp_free(lamp); return; }
-    fib_cap(dirs, 20.0, 4.0);
-    tsource ts = {0};
-    CHECK(render_frames(&ts, lamp, &rig, default_cube(env), dirs, n));
-    free(dirs);
-    cls_frame_source src = {ts.n, t_get, t_release, &ts, CLS_LUMINANCE, "cap-only"};
-    cls_resample_opts o;
-    cls_resample_pixels_opts_default(&o);
-    o.nu = o.nv = 4; o.ns = o.nt = 32;
     cls_resample_report rep;
     cls_lightfield *lf = NULL;
-    CHECK_MSG(cls_resample_pixels(&lf, ctx, &rig, env, &src, &o, &rep) == CLS_OK, "%s", cls_ctx_message(ctx));
+    CHECK_MSG(cls_resample_pixels(&lf, ctx, &cs.rig, cs.env, &cs.src, &cs.o, &rep) == CLS_OK, "%s", cls_ctx_message(ctx));
     if (lf) {
         size_t cells = cls_lf_slab_cells(lf), nan_side = 0, nan_top_axis = 0, top_axis = 0, nan_bad = 0;
         for (int k = 0; k < CLS_SLABS; k++)
@@ -369,7 +387,7 @@ static void partial_coverage(cls_ctx *ctx) {
                 }
             }
         printf("cap-only: %zu frames, regressed %zu, -z slab nodes without information %zu of %zu, +z near-axis %zu of %zu\n",
-               ts.n, rep.nodes_smoothed, nan_side, cells, nan_top_axis, top_axis);
+               cs.ts.n, rep.nodes_smoothed, nan_side, cells, nan_top_axis, top_axis);
         CHECK(cls_ctx_warning_count(ctx) >= 1);
         if (cls_ctx_warning_count(ctx)) printf("cap-only warning: %s\n", cls_ctx_warning(ctx, cls_ctx_warning_count(ctx) - 1));
         cls_ctx_clear(ctx);
@@ -378,7 +396,7 @@ static void partial_coverage(cls_ctx *ctx) {
         CHECK(top_axis > 0 && nan_top_axis == 0);
         cls_lf_free(lf);
     }
-    free_frames(&ts);
+    free_frames(&cs.ts);
     cls_lamp_free(lamp);
 }
 
@@ -388,31 +406,16 @@ static void partial_coverage(cls_ctx *ctx) {
  * counts are whole numbers, exact in any order) and hold the same values up to the order of
  * the float additions. */
 static void threads_alike(cls_ctx *ctx) {
-    cls_lamp *lamp = NULL;
-    CHECK(cls_lamp_create(&lamp, ctx, "disk") == CLS_OK);
+    cap_set cs;
+    cls_lamp *lamp = disk_cap(ctx, 40.0, 5.0, "threads", &cs);
     if (!lamp) return;
-    cls_rig rig;
-    test_rig(&rig);
-    cls_box env = cls_lamp_box(lamp);
-    size_t n = fib_cap(NULL, 40.0, 5.0);
-    cls_vec3 *dirs = malloc(n * sizeof *dirs);
-    CHECK(dirs != NULL);
-    if (!dirs) { cls_lamp_free(lamp); return; }
-    fib_cap(dirs, 40.0, 5.0);
-    tsource ts = {0};
-    CHECK(render_frames(&ts, lamp, &rig, default_cube(env), dirs, n));
-    free(dirs);
-    cls_frame_source src = {ts.n, t_get, t_release, &ts, CLS_LUMINANCE, "threads"};
-    cls_resample_opts o;
-    cls_resample_pixels_opts_default(&o);
-    o.nu = o.nv = 4; o.ns = o.nt = 32;
     int nth0 = omp_get_max_threads();
     static const int counts[] = {1, 2, 8};
     cls_lightfield *lf[3] = {NULL, NULL, NULL};
     for (int j = 0; j < 3; j++) {
         omp_set_num_threads(counts[j]);
         cls_resample_report rep;
-        CHECK_MSG(cls_resample_pixels(&lf[j], ctx, &rig, env, &src, &o, &rep) == CLS_OK, "%s", cls_ctx_message(ctx));
+        CHECK_MSG(cls_resample_pixels(&lf[j], ctx, &cs.rig, cs.env, &cs.src, &cs.o, &rep) == CLS_OK, "%s", cls_ctx_message(ctx));
         cls_ctx_clear(ctx);
     }
     omp_set_num_threads(nth0);
@@ -435,7 +438,7 @@ static void threads_alike(cls_ctx *ctx) {
         CHECK(ldiff == 0);
     }
     for (int j = 0; j < 3; j++) cls_lf_free(lf[j]);
-    free_frames(&ts);
+    free_frames(&cs.ts);
     cls_lamp_free(lamp);
 }
 
