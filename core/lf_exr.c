@@ -463,7 +463,6 @@ static exr_result_t write_part_tiles(exr_context_t ex, int k, const cls_lightfie
         cap.zc_runs = libdeflate_alloc_compressor(CLS_EXR_DEFLATE_LEVEL_RUNS);
         if (!cap.zc || !cap.zc_runs) { /* OpenEXR's compressor instead */
             if (cap.zc) libdeflate_free_compressor(cap.zc);
-        if (cap.zc_runs) libdeflate_free_compressor(cap.zc_runs);
             if (cap.zc_runs) libdeflate_free_compressor(cap.zc_runs);
             cap.zc = cap.zc_runs = NULL;
         }
@@ -525,6 +524,7 @@ static exr_result_t write_part_tiles(exr_context_t ex, int k, const cls_lightfie
             }
         }
         if (cap.zc) libdeflate_free_compressor(cap.zc);
+        if (cap.zc_runs) libdeflate_free_compressor(cap.zc_runs);
         free(cap.scratch);
         free(cap.zbuf);
     }
