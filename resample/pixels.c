@@ -744,9 +744,7 @@ static inline double grid_diff(const float *L, size_t idx, size_t stride, int i,
 
 /* ---------------------------------------------------------------- driver */
 
-/* The samples of block b (slab k) added to their cells' nodes (L, weight, sigma); atomic:
- * other threads add to the same slab. Adds the samples inside the windows to *n_in and their
- * radiance to *w_in. */
+/* The node of sample s's cell in slab sl, or SIZE_MAX when it lies outside the st windows. */
 static inline size_t px_sample_node(const cls_lightfield *lf, const cls_slab *sl, double Ts, double Tt,
                                     const px_sample *s) {
     double u = sl->u0 + dq16(s->q[0]) * (sl->u1 - sl->u0);
@@ -770,7 +768,7 @@ static inline void px_block_sums(cls_lightfield *lf, const px_pass *ps, const px
     float *Lk = lf->L[k], *Wk = lf->weight[k], *Vk = lf->sigma[k];
     uint64_t n = 0;
     double w = 0;
-    size_t ahead[PX_AHEAD];
+    size_t ahead[PX_AHEAD]; /* ahead[j % PX_AHEAD]: sample j's node, found PX_AHEAD samples early */
     for (size_t j = 0; j < PX_AHEAD && j < b->n; j++) {
         size_t idx = ahead[j] = px_sample_node(lf, sl, Ts, Tt, &b->s[j]);
         if (idx != SIZE_MAX) {
